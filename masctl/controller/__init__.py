@@ -1,0 +1,5 @@
+"""The controller of every agent (SPEC §3): it sees measurements π only, never the plant ι."""
+
+from masctl.controller import backstepping, filter, observer, rbf
+
+__all__ = ["backstepping", "filter", "observer", "rbf"]

@@ -1,0 +1,221 @@
+"""Traced parameters: every number a user may sweep, as one flat pytree of canonical names.
+
+A parameter set is a plain ``dict[str, array]``; each leaf is a scalar (shared by all agents) or
+a per-agent vector of length M. Per-state gains have one name per state (``c1``, ``c2``, ...,
+``cn``), so the flat names are the CLI's and the sweep files' vocabulary. `PARAMETERS` is the
+registry (symbol, equation, default, domain) that drives validation, help text and the README.
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+from dataclasses import dataclass
+from typing import Any, Mapping
+
+import numpy as np
+
+
+class ParameterError(ValueError):
+    """A parameter name or value that the simulator does not accept."""
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    """One traced parameter: paper symbol, equation, domain and the paper's value.
+
+    ``per_state`` parameters exist once per state k (name + k); ``default`` is then a tuple
+    indexed by k (the last entry repeats for larger n). ``domain`` is one of ``positive``,
+    ``nonnegative``, ``nonnegative_or_inf``, ``unit_open`` (0 < x < 1), ``nonzero``, ``flag``
+    (0 or 1), ``real``.
+    """
+
+    name: str
+    symbol: str
+    equation: str
+    description: str
+    default: Any
+    domain: str = "positive"
+    per_state: bool = False
+    paper: bool = True
+
+
+# fmt: off
+PARAMETERS: tuple[ParamSpec, ...] = (
+    ParamSpec("c", "c_k", "(15), (17)", "backstepping / compensation gain of state k",
+              (15.0, 20.0), per_state=True),
+    ParamSpec("nu", "ν_k", "(9)", "disturbance-observer gain of state k", (15.0, 15.0),
+              per_state=True),
+    ParamSpec("filter_a1", "a₁", "(14)", "command-filter bandwidth", 100.0),
+    ParamSpec("filter_a2", "a₂", "(14)", "command-filter damping", 1.0),
+    ParamSpec("rho_bar", "ρ̄", "(11)", "smoothing constant of the tanh control law", 0.05),
+    ParamSpec("h", "h_k", "(18)", "leakage (σ-modification) of the RBF weights of state k",
+              (5.0, 8.0), per_state=True),
+    ParamSpec("h_phi", "h_ϕ", "(19)", "leakage of the sensor-bias estimate ϕ̂", 12.0),
+    ParamSpec("h_r", "h_r", "(20)", "leakage of the estimate r̂", 4.0),
+    ParamSpec("gamma_theta", "γ_θ,k", "(18)", "adaptation rate of the RBF weights of state k",
+              (0.15, 0.08), per_state=True),
+    ParamSpec("gamma_phi", "γ_ϕ", "(19)",
+              "adaptation rate of ϕ̂ [choice: not given in the paper]", 0.15, paper=False),
+    ParamSpec("gamma_r", "γ_r", "(20)", "adaptation rate of r̂", 0.008),
+    ParamSpec("varpi1", "ϖ̄₁", "(10), (11)", "trigger offset in the relative mode (|v| < H)", 0.08),
+    ParamSpec("varpi2", "ϖ̄₂", "(10), (11)", "fixed trigger threshold (|v| >= H)", 0.15),
+    ParamSpec("H", "H", "(10)", "switching level: 0 = fixed (FT), inf = relative (RT)", 0.6,
+              domain="nonnegative_or_inf"),
+    ParamSpec("g", "g", "(10)", "decay rate of the dynamic threshold Δ", 0.005,
+              domain="nonnegative"),
+    ParamSpec("Delta0", "Δ₀", "(10), (11)", "initial dynamic threshold, in (0, 1)", 0.5,
+              domain="unit_open"),
+    ParamSpec("Gamma_bar", "Γ̄_i", "(15), (17)",
+              "known sensor-gain bound per agent [choice: read as a known constant]",
+              (0.34, 1.0), domain="nonzero"),
+    ParamSpec("eta_bar", "η̄", "(11)",
+              "known lower bound of actuator efficiency [choice: known constant]", 0.5),
+    ParamSpec("observer", "—", "(9)", "disturbance observer on (1) or off (0, D̂ ≡ 0)", 1.0,
+              domain="flag", paper=False),
+    ParamSpec("sensor_gain", "Γ_i", "§4", "sensor gain after the sensor-fault onset", 1.0,
+              domain="real", paper=False),
+    ParamSpec("sensor_bias", "ϕ_i", "§4", "sensor-bias amplitude after onset (× sin t)", 0.0,
+              domain="real", paper=False),
+    ParamSpec("actuator_efficiency", "η_i", "§4", "actuator efficiency after the fault onset",
+              1.0, domain="real", paper=False),
+    ParamSpec("actuator_bias", "ϖ_i", "§4", "actuator-bias amplitude after onset (× sin t)",
+              0.0, domain="real", paper=False),
+)
+# fmt: on
+
+_BY_BASE = {spec.name: spec for spec in PARAMETERS}
+
+DOMAIN_TEXT = {
+    "positive": "a finite number > 0",
+    "nonnegative": "a finite number >= 0",
+    "nonnegative_or_inf": "a number >= 0 or inf",
+    "unit_open": "a number in the open interval (0, 1)",
+    "nonzero": "a finite non-zero number",
+    "flag": "0 or 1 (also true/false, on/off)",
+    "real": "a finite number",
+}
+
+
+def parameter_names(n_states: int) -> tuple[str, ...]:
+    """Canonical flat names for a scenario with ``n_states`` states (``c1 .. cn`` etc.)."""
+    names = []
+    for spec in PARAMETERS:
+        if spec.per_state:
+            names.extend(f"{spec.name}{k}" for k in range(1, n_states + 1))
+        else:
+            names.append(spec.name)
+    return tuple(names)
+
+
+def spec_of(name: str, n_states: int) -> ParamSpec:
+    """The `ParamSpec` behind a canonical flat name, or a `ParameterError` with a suggestion."""
+    if name in _BY_BASE and not _BY_BASE[name].per_state:
+        return _BY_BASE[name]
+    base, digits = name.rstrip("0123456789"), name[len(name.rstrip("0123456789")) :]
+    if digits and base in _BY_BASE and _BY_BASE[base].per_state:
+        if 1 <= int(digits) <= n_states:
+            return _BY_BASE[base]
+    valid = parameter_names(n_states)
+    close = difflib.get_close_matches(name, valid, n=1)
+    hint = f" Did you mean {close[0]!r}?" if close else ""
+    raise ParameterError(
+        f"unknown parameter {name!r}.{hint} Valid names: {', '.join(valid)}"
+    )
+
+
+def _default_value(spec: ParamSpec, name: str, n_agents: int) -> np.ndarray:
+    if spec.per_state:
+        k = int(name[len(spec.name) :])
+        values = spec.default
+        return np.asarray(values[min(k, len(values)) - 1], dtype=np.float64)
+    if spec.name == "Gamma_bar":  # agent 1 has the sensor fault in the paper scenario
+        first, rest = spec.default
+        return np.asarray([first] + [rest] * (n_agents - 1), dtype=np.float64)
+    return np.asarray(spec.default, dtype=np.float64)
+
+
+def default_params(n_agents: int, n_states: int) -> dict[str, np.ndarray]:
+    """The paper's gains (SPEC.md §5) for every canonical name; fault magnitudes neutral."""
+    return {
+        name: _default_value(spec_of(name, n_states), name, n_agents)
+        for name in parameter_names(n_states)
+    }
+
+
+def parse_value(name: str, text: str) -> np.ndarray:
+    """Parse ``--set`` text: a number, ``inf``, a flag word, or comma-separated per-agent values."""
+    words = {"true": 1.0, "on": 1.0, "yes": 1.0, "false": 0.0, "off": 0.0, "no": 0.0}
+    out = []
+    for part in str(text).split(","):
+        part = part.strip()
+        if part.lower() in words:
+            out.append(words[part.lower()])
+            continue
+        try:
+            out.append(float(part))
+        except ValueError:
+            raise ParameterError(
+                f"parameter {name!r}: cannot read {part!r} as a number "
+                f"(give a number, inf, or comma-separated per-agent numbers)"
+            ) from None
+    return np.asarray(out[0] if len(out) == 1 else out, dtype=np.float64)
+
+
+def check_value(name: str, value: Any, n_agents: int, n_states: int) -> np.ndarray:
+    """Validate one value against its domain and shape; returns it as a float64 array."""
+    spec = spec_of(name, n_states)
+    if isinstance(value, bool):
+        value = float(value)
+    try:
+        arr = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ParameterError(f"parameter {name!r}: {value!r} is not a number") from None
+    if arr.ndim > 1 or (arr.ndim == 1 and arr.shape[0] != n_agents):
+        raise ParameterError(
+            f"parameter {name!r}: got shape {arr.shape}; allowed: a scalar or one value per "
+            f"agent ({n_agents} values)"
+        )
+    if not _in_domain(arr, spec.domain):
+        shown = value if arr.ndim == 0 else list(np.atleast_1d(arr))
+        raise ParameterError(
+            f"parameter {name!r} = {shown}: allowed values are {DOMAIN_TEXT[spec.domain]}"
+        )
+    return arr
+
+
+def _in_domain(arr: np.ndarray, domain: str) -> bool:
+    if np.isnan(arr).any():
+        return False
+    finite = bool(np.isfinite(arr).all())
+    checks = {
+        "positive": lambda: finite and bool((arr > 0).all()),
+        "nonnegative": lambda: finite and bool((arr >= 0).all()),
+        "nonnegative_or_inf": lambda: bool((arr >= 0).all()),
+        "unit_open": lambda: finite and bool(((arr > 0) & (arr < 1)).all()),
+        "nonzero": lambda: finite and bool((arr != 0).all()),
+        "flag": lambda: bool(np.isin(arr, (0.0, 1.0)).all()),
+        "real": lambda: finite,
+    }
+    return checks[domain]()
+
+
+def with_overrides(
+    params: Mapping[str, Any], overrides: Mapping[str, Any], n_agents: int, n_states: int
+) -> dict[str, np.ndarray]:
+    """A copy of ``params`` with validated ``overrides`` (values or ``--set`` strings)."""
+    out = dict(params)
+    for name, value in overrides.items():
+        if isinstance(value, str):
+            value = parse_value(name, value)
+        out[name] = check_value(name, value, n_agents, n_states)
+    return out
+
+
+def trigger_H(mechanism: str, paper_H: float = 0.6) -> float:
+    """``H`` for a named mechanism: ST = the paper's switching level, FT = 0, RT = inf (eq. 10)."""
+    table = {"ST": paper_H, "FT": 0.0, "RT": math.inf}
+    key = mechanism.upper()
+    if key not in table:
+        raise ParameterError(f"trigger {mechanism!r}: allowed values are ST, FT, RT")
+    return table[key]

@@ -1,0 +1,92 @@
+"""The plant (SPEC §1): strict-feedback dynamics, disturbances, sensor and actuator faults.
+
+Arrays carry the batch as their last axis: a per-agent signal is ``(M, B)``, a state is a list of
+``n`` such arrays. Time-only signals (leader, deterministic disturbance) are scalars shared by
+the whole batch, so they cost nothing per run.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple, Sequence
+
+import jax.numpy as jnp
+import numpy as np
+
+from masctl.scenario import Scenario, Sinusoid
+
+
+def sinusoids(terms: Sequence[Sinusoid], t):
+    """``Σ A sin(ω t + φ)`` and its time derivative, for a scalar time ``t``."""
+    value = sum(term.amplitude * jnp.sin(term.frequency * t + term.phase) for term in terms)
+    rate = sum(term.amplitude * term.frequency * jnp.cos(term.frequency * t + term.phase)
+               for term in terms)
+    return value, rate
+
+
+def leader(scenario: Scenario, t):
+    """Leader output y_d(t) and its analytic derivative ẏ_d(t) (SPEC §1)."""
+    return sinusoids(scenario.leader, t)
+
+
+class FaultState(NamedTuple):
+    """Fault signals at one instant, each ``(M, B)``: y^f = Γ ι₁ + ϕ,  u = η v + ϖ."""
+
+    sensor_gain: jnp.ndarray
+    sensor_bias: jnp.ndarray
+    sensor_bias_rate: jnp.ndarray
+    actuator_efficiency: jnp.ndarray
+    actuator_bias: jnp.ndarray
+
+
+def faults_at(scenario: Scenario, p: dict, t) -> FaultState:
+    """Γ_i(t), ϕ_i(t), η_i(t), ϖ_i(t): healthy up to each onset, faulty strictly after it."""
+    dtype = p["sensor_gain"].dtype
+    sensor_on = (t > np.asarray(scenario.faults.sensor_onset))[:, None]
+    actuator_on = (t > np.asarray(scenario.faults.actuator_onset))[:, None]
+    omega = scenario.faults.bias_frequency
+    sin_t, cos_t = jnp.sin(omega * t).astype(dtype), jnp.cos(omega * t).astype(dtype)
+    zero, one = jnp.zeros((), dtype), jnp.ones((), dtype)
+    return FaultState(
+        sensor_gain=jnp.where(sensor_on, p["sensor_gain"], one),
+        sensor_bias=jnp.where(sensor_on, p["sensor_bias"] * sin_t, zero),
+        sensor_bias_rate=jnp.where(sensor_on, p["sensor_bias"] * omega * cos_t, zero),
+        actuator_efficiency=jnp.where(actuator_on, p["actuator_efficiency"], one),
+        actuator_bias=jnp.where(actuator_on, p["actuator_bias"] * sin_t, zero),
+    )
+
+
+def nonlinearity(iota: Sequence[jnp.ndarray]) -> list:
+    """f_{i,k}(ῑ_{i,k}) [choice: signs]: f_k = 0 (k < n), f_n = -ι₁ exp(-ι₁) - 0.5 ι_n."""
+    n = len(iota)
+    zero = jnp.zeros_like(iota[0])
+    return [zero] * (n - 1) + [-iota[0] * jnp.exp(-iota[0]) - 0.5 * iota[n - 1]]
+
+
+def disturbance(scenario: Scenario, t, noise, dtype) -> list:
+    """d_{i,k}(t) = deterministic sinusoids + amplitude·ξ_{i,k}; ``noise`` is ``(n, M, B)``."""
+    out = []
+    for k in range(scenario.n_states):
+        value, _ = sinusoids(scenario.disturbance_terms(k), t)
+        out.append(jnp.asarray(value, dtype) + scenario.noise_amplitude * noise[k])
+    return out
+
+
+def measurements(iota: Sequence[jnp.ndarray], faults: FaultState) -> list:
+    """π_{i,1} = Γ_i ι_{i,1} + ϕ_i (the faulty sensor), π_{i,k} = ι_{i,k} for k >= 2."""
+    return [faults.sensor_gain * iota[0] + faults.sensor_bias] + list(iota[1:])
+
+
+def plant_derivative(iota, applied_input, f, d) -> list:
+    """dι_k/dt = ι_{k+1} + f_k + d_k (k < n),  dι_n/dt = u + f_n + d_n (SPEC §1)."""
+    n = len(iota)
+    return [iota[k + 1] + f[k] + d[k] for k in range(n - 1)] + [applied_input + f[n - 1]
+                                                              + d[n - 1]]
+
+
+def applied_input(v, faults: FaultState):
+    """u_i = η_i(t) v_i + ϖ_i(t): the faulty actuator applied to the held command v_i."""
+    return faults.actuator_efficiency * v + faults.actuator_bias
+
+
+__all__ = ["leader", "faults_at", "nonlinearity", "disturbance", "measurements",
+           "plant_derivative", "applied_input", "sinusoids", "FaultState"]

@@ -1,0 +1,177 @@
+"""Public entry points: one run (`run`, pure and vmappable), a host-side run (`simulate`) and a
+batch of parameter sets sharded over every local device (`simulate_batch`).
+
+Keys: a run's noise key is ``jax.random.key(seed)``. Runs that share a seed share their noise
+(common random numbers), so two parameter sets are compared on the same disturbance; the key
+never depends on where a run sits in a batch, chunk or device.
+"""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass, field
+from typing import Any, Mapping, Sequence
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax.sharding import Mesh, PartitionSpec
+
+from masctl.params import ParameterError, check_value, with_overrides
+from masctl.scenario import Scenario
+from masctl.simulate import RECORDABLE, expand_params, simulate_core
+
+
+def _dtype(x64: bool):
+    if x64 and not jax.config.jax_enable_x64:
+        jax.config.update("jax_enable_x64", True)
+    return jnp.float64 if x64 else jnp.float32
+
+
+def run(scenario: Scenario, params: Mapping[str, Any], key, record: Sequence[str] = (),
+        every: int = 1):
+    """One closed-loop run as a pure JAX function: metrics ``(M,)`` and recorded signals.
+
+    ``params`` has every canonical name (scalars or ``(M,)``); ``key`` is a PRNG key. This is
+    the reference semantics of the batch API: ``jax.vmap(run, (None, 0, 0))`` over parameter
+    sets equals `simulate_batch`.
+    """
+    dtype = jnp.asarray(params["c1"]).dtype
+    dtype = dtype if jnp.issubdtype(dtype, jnp.floating) else jnp.float32
+    leaves = expand_params(scenario, params, 1, dtype)
+    result, trajectory = simulate_core(scenario, leaves, jax.random.key_data(key)[None],
+                                       tuple(record), every)
+    return ({k: v[0] for k, v in result.items()},
+            {k: v[:, 0] for k, v in trajectory.items()})
+
+
+@functools.partial(jax.jit, static_argnames=("scenario", "record", "every", "n_devices"))
+def _compiled(scenario, leaves, key_data, record, every, n_devices):
+    core = functools.partial(simulate_core, scenario, record=record, every=every)
+    if n_devices == 1:
+        return core(leaves, key_data)
+    mesh = Mesh(np.asarray(jax.local_devices()[:n_devices]), ("batch",))
+    sharded = jax.shard_map(core, mesh=mesh, in_specs=(PartitionSpec("batch"),
+                                                       PartitionSpec("batch")),
+                            out_specs=(PartitionSpec("batch"), PartitionSpec(None, "batch")))
+    return sharded(leaves, key_data)
+
+
+@dataclass
+class BatchResult:
+    """Metrics of a batch (``(B, M)`` arrays, ``diverged`` ``(B,)``) and recorded signals
+    (``(steps, B, ...)``), as NumPy arrays; ``time`` holds the recorded step starts."""
+
+    metrics: dict[str, np.ndarray]
+    trajectory: dict[str, np.ndarray] = field(default_factory=dict)
+    time: np.ndarray | None = None
+
+    @property
+    def diverged(self) -> np.ndarray:
+        return self.metrics["diverged"]
+
+
+def validate_batched(scenario: Scenario, batched: Mapping[str, Any]) -> tuple[dict, int]:
+    """Check names, shapes and domains of batched leaves; returns them and the batch size."""
+    M, n = scenario.n_agents, scenario.n_states
+    out, size = {}, None
+    for name, value in batched.items():
+        arr = np.asarray(value, dtype=np.float64)
+        if arr.ndim not in (1, 2) or (arr.ndim == 2 and arr.shape[1] != M):
+            raise ParameterError(f"batched parameter {name!r}: shape {arr.shape}; allowed: "
+                                 f"(batch,) or (batch, {M})")
+        if size is not None and arr.shape[0] != size:
+            raise ParameterError(f"batched parameter {name!r}: batch size {arr.shape[0]} != "
+                                 f"{size} of the others")
+        size = arr.shape[0]
+        for row in arr:  # the domain check of one run, run by run
+            check_value(name, row if arr.ndim == 2 else row.item(), M, n)
+        out[name] = arr
+    return out, size or 0
+
+
+def simulate_batch(scenario: Scenario, batched: Mapping[str, Any] | None = None, *,
+                   params: Mapping[str, Any] | None = None, seeds: Any = 0,
+                   x64: bool = False, record: Sequence[str] = (), every: int = 1,
+                   devices: int | None = None) -> BatchResult:
+    """Simulate many parameter sets at once, sharded over the local devices.
+
+    Arguments:
+        scenario: the static structure (`masctl.paper_scenario()` etc.).
+        batched: swept parameters, each ``(B,)`` (one value per run) or ``(B, M)``.
+        params: shared parameters (defaults: ``scenario.default_params()``).
+        seeds: noise seed per run, an int (all runs) or ``(B,)`` ints.
+        x64: simulate in float64 (enables JAX's x64 mode).
+        record: names from `RECORDABLE` to record per step; ``every`` decimates them.
+        devices: how many local devices to shard over (default: all that divide evenly).
+    """
+    base = scenario.default_params() if params is None else dict(params)
+    batched, size = validate_batched(scenario, batched or {})
+    seeds_arr = np.atleast_1d(np.asarray(seeds, dtype=np.int64))
+    size = max(size, seeds_arr.shape[0] if seeds_arr.ndim else 1, 1)
+    if seeds_arr.shape[0] not in (1, size):
+        raise ParameterError(f"seeds: {seeds_arr.shape[0]} values for a batch of {size}")
+    seeds_arr = np.broadcast_to(seeds_arr, (size,))
+    unknown = [name for name in record if name not in RECORDABLE]
+    if unknown:
+        raise ParameterError(f"record: unknown signal(s) {unknown}; allowed: {RECORDABLE}")
+    if every < 1:
+        raise ParameterError(f"every = {every}: allowed: an integer >= 1")
+
+    n_dev = devices or len(jax.local_devices())
+    n_dev = max(1, min(n_dev, size))
+    padded = -(-size // n_dev) * n_dev
+    pad = padded - size
+    dtype = _dtype(x64)
+    batched_padded = {k: np.concatenate([v, np.repeat(v[-1:], pad, axis=0)]) for k, v in
+                      batched.items()}
+    leaves = expand_params(scenario, base, padded, dtype, batched_padded)
+    seeds_padded = np.concatenate([seeds_arr, np.repeat(seeds_arr[-1:], pad)])
+    key_data = jax.vmap(lambda s: jax.random.key_data(jax.random.key(s)))(
+        jnp.asarray(seeds_padded, dtype=jnp.uint32))
+    result, trajectory = _compiled(scenario, leaves, key_data, tuple(record), every, n_dev)
+    result = {k: np.asarray(v)[:size] for k, v in result.items()}
+    trajectory = {k: np.asarray(v)[:, :size] for k, v in trajectory.items()}
+    time = (np.arange(0, scenario.n_steps, every) * scenario.dt) if record else None
+    return BatchResult(result, trajectory, time)
+
+
+@dataclass
+class RunResult:
+    """One run: per-agent metrics ``(M,)``, ``diverged``, parameters and recorded signals."""
+
+    scenario: Scenario
+    parameters: dict[str, np.ndarray]
+    metrics: dict[str, np.ndarray]
+    diverged: bool
+    seed: int
+    trajectory: dict[str, np.ndarray] = field(default_factory=dict)
+    time: np.ndarray | None = None
+
+    def agents(self) -> list[dict[str, Any]]:
+        """Per-agent metric rows, agents numbered from 1 as in the paper."""
+        rows = []
+        for i in range(self.scenario.n_agents):
+            row: dict[str, Any] = {"agent": i + 1}
+            for name in ("mae", "mae_true", "triggers", "min_inter_event", "mean_inter_event"):
+                value = float(self.metrics[name][i])
+                row[name] = int(value) if name == "triggers" and np.isfinite(value) else value
+            rows.append(row)
+        return rows
+
+
+def simulate(scenario: Scenario, params: Mapping[str, Any] | None = None, *, seed: int = 0,
+             overrides: Mapping[str, Any] | None = None, x64: bool = False,
+             record: Sequence[str] = (), every: int = 1) -> RunResult:
+    """Simulate one run of ``scenario`` (defaults: its paper parameters) and return its metrics.
+
+    ``overrides`` maps canonical names to values or ``--set``-style strings, validated first.
+    """
+    base = scenario.default_params() if params is None else dict(params)
+    base = with_overrides(base, overrides or {}, scenario.n_agents, scenario.n_states)
+    out = simulate_batch(scenario, {}, params=base, seeds=seed, x64=x64, record=record,
+                         every=every, devices=1)
+    metrics = {k: v[0] for k, v in out.metrics.items()}
+    trajectory = {k: v[:, 0] for k, v in out.trajectory.items()}
+    return RunResult(scenario, base, metrics, bool(metrics["diverged"]), seed, trajectory,
+                     out.time)

@@ -1,0 +1,250 @@
+"""Static structure of a simulation: shapes, schedules, topology, horizon (jit-static, hashable).
+
+Everything here changes the compiled program; every sweepable number lives in the parameter
+pytree instead (`masctl.params`). A `Scenario` is a frozen dataclass of tuples so that it can be a
+static argument of `jax.jit`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from typing import Any, Mapping
+
+import numpy as np
+
+from masctl import params as params_mod
+from masctl.topology import TopologyMode, paper_modes, switching_tables
+
+
+class ScenarioError(ValueError):
+    """A scenario field with a value the simulator does not accept."""
+
+
+@dataclass(frozen=True)
+class Sinusoid:
+    """One term ``amplitude * sin(frequency * t + phase)`` of a signal (rad/s, rad)."""
+
+    amplitude: float
+    frequency: float
+    phase: float = 0.0
+
+
+_COS = math.pi / 2  # cos(x) = sin(x + pi/2)
+
+#: Leader y_d(t) = 0.8 sin t + 0.2 sin 3t (SPEC §1); its derivative is taken analytically.
+PAPER_LEADER = (Sinusoid(0.8, 1.0), Sinusoid(0.2, 3.0))
+
+#: Deterministic part of d_{i,k}(t), per state (SPEC §1). For n > 2 states the pattern repeats
+#: (odd states like d_1, even states like d_2).
+PAPER_DISTURBANCE = (
+    (Sinusoid(0.8, 2.0), Sinusoid(0.1, 5.0)),
+    (Sinusoid(0.4, 1.2, _COS), Sinusoid(0.1, 4.0, _COS)),
+)
+
+
+@dataclass(frozen=True)
+class Faults:
+    """Fault schedule (SPEC §1): onsets per agent (s, ``inf`` = never) and default magnitudes.
+
+    Before its onset an agent's sensor is healthy (Γ = 1, ϕ = 0) and its actuator too (η = 1,
+    ϖ = 0); strictly after it, Γ_i, ϕ_i(t) = bias·sin(ω t), η_i, ϖ_i(t) = bias·sin(ω t) take the
+    magnitudes from the parameter pytree (``sensor_gain``, ``sensor_bias``,
+    ``actuator_efficiency``, ``actuator_bias``); the values here are only their defaults.
+    """
+
+    sensor_onset: tuple[float, ...]
+    actuator_onset: tuple[float, ...]
+    sensor_gain: tuple[float, ...]
+    sensor_bias: tuple[float, ...]
+    actuator_efficiency: tuple[float, ...]
+    actuator_bias: tuple[float, ...]
+    bias_frequency: float = 1.0
+
+    @classmethod
+    def none(cls, n_agents: int) -> "Faults":
+        """No faults at all."""
+        inf = (math.inf,) * n_agents
+        return cls(inf, inf, (1.0,) * n_agents, (0.0,) * n_agents, (1.0,) * n_agents,
+                   (0.0,) * n_agents)
+
+    @classmethod
+    def paper(cls, n_agents: int = 4) -> "Faults":
+        """Agent 1: Γ = 0.34, ϕ = 0.28 sin t after 15 s; all: η = 0.5, ϖ = 0.5 sin t after 10 s."""
+        rest = n_agents - 1
+        return cls(
+            sensor_onset=(15.0,) + (math.inf,) * rest,
+            actuator_onset=(10.0,) * n_agents,
+            sensor_gain=(0.34,) + (1.0,) * rest,
+            sensor_bias=(0.28,) + (0.0,) * rest,
+            actuator_efficiency=(0.5,) * n_agents,
+            actuator_bias=(0.5,) * n_agents,
+        )
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """The static part of a run. Fields marked [choice] are readings of the garbled paper."""
+
+    topology: tuple[TopologyMode, ...]
+    initial_state: tuple[tuple[float, ...], ...]
+    faults: Faults
+    horizon: float = 30.0
+    dt: float = 1e-3
+    integrator: str = "rk4"
+    leader: tuple[Sinusoid, ...] = PAPER_LEADER
+    disturbance: tuple[tuple[Sinusoid, ...], ...] = PAPER_DISTURBANCE
+    #: Amplitude of the white noise ξ added to every d_{i,k} (SPEC §1); 0 switches noise off.
+    noise_amplitude: float = 0.05
+    #: RBF centres ς_j [choice: the symmetric grid -3..3; the text's centres are garbled].
+    rbf_centers: tuple[float, ...] = (-3.0, -2.0, -1.0, 0.0, 1.0, 2.0, 3.0)
+    #: RBF width ζ in Φ_j(x) = exp(-‖x - ς_j‖² / ζ²).
+    rbf_width: float = 2.0
+    #: Initial RBF weights θ̂(0) [choice: the paper's [0.05, 0.05]ᵀ read as every weight].
+    theta0: float = 0.05
+    #: Initial estimates ϕ̂(0), r̂(0).
+    phi_hat0: float = 0.1
+    r_hat0: float = 0.1
+    #: A run is flagged diverged when any state is non-finite or exceeds this (SPEC §5).
+    divergence_bound: float = 1e6
+    #: Steps per block of pre-drawn noise (performance only: results do not depend on it).
+    noise_block: int = 250
+    name: str = field(default="custom", compare=False)
+
+    @property
+    def n_agents(self) -> int:
+        return len(self.initial_state)
+
+    @property
+    def n_states(self) -> int:
+        return len(self.initial_state[0])
+
+    @property
+    def n_steps(self) -> int:
+        """N_s = T / dt step starts (rounded; the horizon must be a multiple of dt)."""
+        return int(round(self.horizon / self.dt))
+
+    def replace(self, **changes: Any) -> "Scenario":
+        """A validated copy with some fields changed."""
+        return dataclasses.replace(self, **changes).validated()
+
+    def validated(self) -> "Scenario":
+        """Check every field; raise `ScenarioError` naming the field, value and what is allowed."""
+        M, n = self.n_agents, self.n_states
+        if n < 2 or any(len(row) != n for row in self.initial_state):
+            raise ScenarioError(f"initial_state: every agent needs the same n >= 2 states, got "
+                                f"{self.initial_state}")
+        for label, value in (("horizon", self.horizon), ("dt", self.dt)):
+            if not (math.isfinite(value) and value > 0):
+                raise ScenarioError(f"{label} = {value}: allowed values are finite numbers > 0")
+        if self.dt > self.horizon:
+            raise ScenarioError(f"dt = {self.dt} is larger than the horizon {self.horizon}")
+        if abs(self.n_steps * self.dt - self.horizon) > 1e-9 * max(1.0, self.horizon):
+            raise ScenarioError(f"horizon = {self.horizon} is not a whole number of steps of "
+                                f"dt = {self.dt}")
+        if self.integrator not in ("rk4", "euler"):
+            raise ScenarioError(f"integrator = {self.integrator!r}: allowed values are 'rk4', "
+                                f"'euler'")
+        if not (self.noise_amplitude >= 0 and math.isfinite(self.noise_amplitude)):
+            raise ScenarioError(f"noise_amplitude = {self.noise_amplitude}: allowed values are "
+                                f"finite numbers >= 0")
+        if len(self.disturbance) < 1:
+            raise ScenarioError("disturbance: give at least one state's terms")
+        if not self.rbf_centers or not (self.rbf_width > 0):
+            raise ScenarioError("rbf_centers must be non-empty and rbf_width > 0")
+        if self.noise_block < 1:
+            raise ScenarioError(f"noise_block = {self.noise_block}: allowed: an integer >= 1")
+        for label in ("sensor_onset", "actuator_onset", "sensor_gain", "sensor_bias",
+                      "actuator_efficiency", "actuator_bias"):
+            if len(getattr(self.faults, label)) != M:
+                raise ScenarioError(f"faults.{label}: needs {M} values (one per agent)")
+        try:
+            tables = switching_tables(self.topology)
+        except ValueError as err:
+            raise ScenarioError(f"topology: {err}") from None
+        if tables.parents.shape[1] != M:
+            raise ScenarioError(f"topology has {tables.parents.shape[1]} agents but "
+                                f"initial_state has {M}")
+        return self
+
+    def disturbance_terms(self, k: int) -> tuple[Sinusoid, ...]:
+        """Deterministic disturbance terms of state k (0-based), repeating the paper's pattern."""
+        return self.disturbance[k % len(self.disturbance)]
+
+    def default_params(self) -> dict[str, np.ndarray]:
+        """The paper's gains plus this scenario's default fault magnitudes."""
+        out = params_mod.default_params(self.n_agents, self.n_states)
+        for label in ("sensor_gain", "sensor_bias", "actuator_efficiency", "actuator_bias"):
+            out[label] = np.asarray(getattr(self.faults, label), dtype=np.float64)
+        return out
+
+    def describe(self) -> dict[str, Any]:
+        """A JSON-friendly summary (for manifests and ``--json`` output)."""
+        return {
+            "name": self.name,
+            "agents": self.n_agents,
+            "states": self.n_states,
+            "horizon": self.horizon,
+            "dt": self.dt,
+            "steps": self.n_steps,
+            "integrator": self.integrator,
+            "noise_amplitude": self.noise_amplitude,
+            "topology_switch_times": [mode.start for mode in self.topology],
+            "sensor_fault_onsets": [_json_float(t) for t in self.faults.sensor_onset],
+            "actuator_fault_onsets": [_json_float(t) for t in self.faults.actuator_onset],
+            "rbf_centers": list(self.rbf_centers),
+            "rbf_width": self.rbf_width,
+        }
+
+
+def _json_float(x: float) -> float | None:
+    return x if math.isfinite(x) else None
+
+
+#: The paper's initial plant state ι_i(0) [choice: signs lost in the text, taken as printed].
+PAPER_INITIAL_STATE = ((0.2, 0.2), (0.15, 0.2), (0.1, 0.3), (0.15, 0.3))
+
+
+def paper_scenario(**overrides: Any) -> Scenario:
+    """The paper's Section 4 example: 4 agents, 2 states, faults at 10 s / 15 s, switch at 19 s."""
+    base = Scenario(topology=paper_modes(), initial_state=PAPER_INITIAL_STATE,
+                    faults=Faults.paper(4), name="paper")
+    return base.replace(**overrides)
+
+
+PRESETS = {"paper": paper_scenario}
+
+
+def preset(name: str, **overrides: Any) -> Scenario:
+    """A named scenario preset with field overrides."""
+    if name not in PRESETS:
+        raise ScenarioError(f"preset {name!r}: allowed values are {', '.join(PRESETS)}")
+    return PRESETS[name](**overrides)
+
+
+def scenario_from_mapping(table: Mapping[str, Any]) -> Scenario:
+    """Build a scenario from a TOML-like table: ``preset`` plus overrides, ``noise = false``."""
+    table = dict(table)
+    name = table.pop("preset", "paper")
+    noise = table.pop("noise", None)
+    allowed = {f.name for f in dataclasses.fields(Scenario)} - {"topology", "faults",
+                                                                 "initial_state", "name"}
+    for key in table:
+        if key not in allowed:
+            close = sorted(allowed)
+            raise ScenarioError(f"[scenario] unknown key {key!r}; allowed: preset, noise, "
+                                f"{', '.join(close)}")
+    if noise is not None:
+        if not isinstance(noise, bool):
+            raise ScenarioError(f"[scenario] noise = {noise!r}: allowed values are true, false")
+        if not noise:
+            table["noise_amplitude"] = 0.0
+    for key in ("leader", "disturbance", "rbf_centers"):
+        if key in table:
+            raise ScenarioError(f"[scenario] {key}: set it from Python (masctl.Scenario), "
+                                f"not from a sweep file")
+    try:
+        return preset(name, **table)
+    except TypeError as err:
+        raise ScenarioError(f"[scenario]: {err}") from None

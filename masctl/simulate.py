@@ -1,0 +1,220 @@
+"""The step function, integrators and the scan over the horizon (SPEC §4-§5).
+
+Layout: inside the compiled loop every array carries the batch as its *last* axis, so that the
+per-run arithmetic vectorises across runs; the public functions take and return the batch as
+the *first* axis with plain ``vmap`` semantics (`simulate_batch` equals `jax.vmap(run)`).
+
+The horizon is scanned in blocks of ``scenario.noise_block`` steps: the block's noise is drawn
+at once (one key per run and step, ``fold_in(run_key, step)``, so draws do not depend on the
+block size, the batch or the chunking), and the error sums are folded per block (pairwise-style
+summation keeps float32 metrics accurate over 30,000 steps).
+"""
+
+from __future__ import annotations
+
+import functools
+from typing import Mapping, NamedTuple, Sequence
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax import lax
+
+from masctl import dynamics, metrics, trigger
+from masctl.dynamics import ContinuousState
+from masctl.params import PARAMETERS, parameter_names
+from masctl.scenario import Scenario
+
+#: Signals a trajectory run can record (each per step start, after the trigger decision).
+RECORDABLE = ("y", "y_measured", "target", "y_d", "tau1", "z", "w", "v", "Delta", "triggered",
+              "D_hat", "D_true", "iota", "alpha")
+
+
+class Carry(NamedTuple):
+    x: ContinuousState
+    trig: trigger.TriggerState
+    acc: metrics.Accumulators
+
+
+def gather_params(scenario: Scenario, leaves: Mapping[str, jnp.ndarray]) -> dict:
+    """Group the flat leaves for the controller: per-state names become lists over k."""
+    n = scenario.n_states
+    p = {}
+    for spec in PARAMETERS:
+        if spec.per_state:
+            p[spec.name] = [leaves[f"{spec.name}{k}"] for k in range(1, n + 1)]
+        else:
+            p[spec.name] = leaves[spec.name]
+    return p
+
+
+def initial_state(scenario: Scenario, p: dict, batch: int, dtype):
+    """x(0), v(0) and Δ(0) (SPEC §5): ρ(0) = α(0) in order k = 1..n-1, v(0) = w(0) with v = 0."""
+    M, n, N = scenario.n_agents, scenario.n_states, len(scenario.rbf_centers)
+    shape = (M, batch)
+    iota0 = jnp.asarray(np.asarray(scenario.initial_state).T[:, :, None], dtype)
+    x = ContinuousState(
+        iota=jnp.broadcast_to(iota0, (n,) + shape),
+        q_hat=jnp.zeros((n,) + shape, dtype),
+        theta=jnp.full((n, N) + shape, scenario.theta0, dtype),
+        phi_hat=jnp.full(shape, scenario.phi_hat0, dtype),
+        r_hat=jnp.full(shape, scenario.r_hat0, dtype),
+        delta=jnp.zeros((n,) + shape, dtype),
+        rho=jnp.zeros((n - 1,) + shape, dtype),
+        rho_prime=jnp.zeros((n - 1,) + shape, dtype),
+    )
+    t0 = jnp.zeros((), dtype)
+    for k in range(n - 1):  # α_k(0) depends on ρ_{k-1}(0): fill the filter outputs in order
+        sig = dynamics.evaluate(scenario, p, x, t0)
+        x = x._replace(rho=x.rho.at[k].set(sig.alpha[k]))
+    sig = dynamics.evaluate(scenario, p, x, t0)
+    v0 = dynamics.control_input(p, sig, jnp.zeros(shape, dtype))
+    Delta0 = jnp.broadcast_to(p["Delta0"], shape).astype(dtype)
+    return x, trigger.TriggerState(v0, Delta0)
+
+
+def _euler(scenario, p, x, sig0, v, t, noise):
+    k1 = dynamics.derivative(scenario, p, x, sig0, v, t, noise)
+    return dynamics.tree_axpy(scenario.dt, k1, x)
+
+
+def _rk4(scenario, p, x, sig0, v, t, noise):
+    """Classical RK4 with v and the noise held; stage 1 reuses the step-start signals (they do
+    not depend on v) but is assembled with the new v. Stages 2-4 are a short loop: written out,
+    XLA fuses and recomputes the whole stage chain."""
+    dt = scenario.dt
+    dtype = x.iota.dtype
+    k1 = dynamics.derivative(scenario, p, x, sig0, v, t, noise)
+    offsets = jnp.asarray([0.5, 0.5, 1.0], dtype)
+    weights = jnp.asarray([2.0, 2.0, 1.0], dtype)
+
+    def stage(i, carry):
+        k_prev, total = carry
+        c = offsets[i]
+        x_stage = dynamics.tree_axpy(c * dt, k_prev, x)
+        t_stage = t + c * dt
+        sig = dynamics.evaluate(scenario, p, x_stage, t_stage)
+        k = dynamics.derivative(scenario, p, x_stage, sig, v, t_stage, noise)
+        return k, dynamics.tree_axpy(weights[i], k, total)
+
+    _, total = lax.fori_loop(0, 3, stage, (k1, k1))
+    return dynamics.tree_axpy(dt / 6.0, total, x)
+
+
+INTEGRATORS = {"rk4": _rk4, "euler": _euler}
+
+
+def _largest_magnitude(x: ContinuousState, trig: trigger.TriggerState):
+    """max |state| per run (NaN if any entry is NaN), over every state and the held input."""
+    leaves = list(x) + [trig.v]
+    per_leaf = [jnp.max(jnp.abs(leaf).reshape(-1, leaf.shape[-1]), axis=0) for leaf in leaves]
+    return functools.reduce(jnp.maximum, per_leaf)
+
+
+def step(scenario: Scenario, p: dict, carry: Carry, s, noise, record: Sequence[str] = ()):
+    """One step s (SPEC §5): controller at t_s, trigger and v update, metrics, advance, Δ."""
+    x, trig, acc = carry
+    dtype = x.iota.dtype
+    t = s.astype(dtype) * scenario.dt
+    bad = ~(_largest_magnitude(x, trig) <= scenario.divergence_bound)
+    sig = dynamics.evaluate(scenario, p, x, t)
+    w = dynamics.control_input(p, sig, trig.v)
+    trig, fired, sigma = trigger.decide(p, trig, w)
+    valid = s < scenario.n_steps
+    abs_true = jnp.abs(x.iota[0] - sig.target * sig.y_d)
+    acc = metrics.accumulate(acc, jnp.abs(sig.tau[0]), abs_true, fired, s, valid, bad)
+    out = _record(scenario, p, x, sig, trig, w, fired, t, noise, record)
+    x_next = INTEGRATORS[scenario.integrator](scenario, p, x, sig, trig.v, t, noise)
+    Delta = trigger.advance_threshold(p, trig.Delta, sigma, scenario.dt)
+    return Carry(x_next, trig._replace(Delta=Delta), acc), out
+
+
+def _record(scenario, p, x, sig, trig, w, fired, t, noise, record):
+    available = {
+        "y": lambda: x.iota[0],
+        "y_measured": lambda: sig.pi[0],
+        "target": lambda: sig.target * sig.y_d,
+        "y_d": lambda: jnp.broadcast_to(sig.y_d, x.iota[0].shape),
+        "tau1": lambda: sig.tau[0],
+        "z": lambda: jnp.stack(sig.z),
+        "w": lambda: w,
+        "v": lambda: trig.v,
+        "Delta": lambda: trig.Delta,
+        "triggered": lambda: fired,
+        "D_hat": lambda: jnp.stack(sig.D_hat),
+        "D_true": lambda: dynamics.lumped_disturbance(scenario, p, x, sig, trig.v, t, noise),
+        "iota": lambda: x.iota,
+        "alpha": lambda: jnp.stack(sig.alpha),
+    }
+    return {name: available[name]() for name in record}
+
+
+def _noise_block(scenario: Scenario, keys, steps, dtype):
+    """ξ for the steps of one block, ``(K, n, M, B)``; one key per (run, step)."""
+    M, n = scenario.n_agents, scenario.n_states
+    if scenario.noise_amplitude == 0.0:
+        return jnp.zeros((steps.shape[0], n, M, keys.shape[0]), dtype)
+
+    def one(key, s):
+        return jax.random.normal(jax.random.fold_in(key, s), (n, M), dtype)
+
+    per_step = jax.vmap(one, in_axes=(None, 0))
+    return jax.vmap(per_step, in_axes=(0, None), out_axes=-1)(keys, steps)
+
+
+def simulate_core(scenario: Scenario, leaves: Mapping[str, jnp.ndarray], key_data,
+                  record: Sequence[str] = (), every: int = 1):
+    """Simulate a batch; ``leaves`` are ``(B, M)`` arrays, ``key_data`` the ``(B, ...)`` raw
+    PRNG key data. Returns metrics ``(B, M)`` (``diverged`` ``(B,)``) and the recorded signals
+    with time first and batch second."""
+    keys = jax.random.wrap_key_data(key_data)
+    first = next(iter(leaves.values()))
+    dtype, batch = first.dtype, first.shape[0]
+    p = gather_params(scenario, {name: value.T for name, value in leaves.items()})
+    x, trig = initial_state(scenario, p, batch, dtype)
+    acc = metrics.initial((scenario.n_agents, batch), dtype)
+    K = min(scenario.noise_block, scenario.n_steps)
+    n_blocks = -(-scenario.n_steps // K)
+
+    def block(carry: Carry, b):
+        steps = b * K + jnp.arange(K, dtype=jnp.int32)
+        noise = _noise_block(scenario, keys, steps, dtype)
+        body = functools.partial(_scan_step, scenario, p, record)
+        inner = carry._replace(acc=metrics.clear_sums(carry.acc))
+        inner, out = lax.scan(body, inner, (steps, noise))
+        return inner._replace(acc=metrics.merge_sums(carry.acc, inner.acc)), out
+
+    carry, out = lax.scan(block, Carry(x, trig, acc), jnp.arange(n_blocks, dtype=jnp.int32))
+    result = {name: value.T for name, value in
+              metrics.finalize(carry.acc, scenario.n_steps, scenario.dt).items()}
+    trajectory = {name: _time_batch(value, scenario.n_steps, every) for name, value in
+                  out.items()}
+    return result, trajectory
+
+
+def _scan_step(scenario, p, record, carry, inputs):
+    s, noise = inputs
+    return step(scenario, p, carry, s, noise, record)
+
+
+def _time_batch(value, n_steps, every):
+    """(blocks, K, ..., B) -> (steps / every, B, ...): time first, batch second."""
+    flat = value.reshape((-1,) + value.shape[2:])[:n_steps:every]
+    return jnp.moveaxis(flat, -1, 1)
+
+
+def expand_params(scenario: Scenario, params: Mapping[str, object], batch: int, dtype,
+                  batched: Mapping[str, object] | None = None) -> dict:
+    """Broadcast every leaf to ``(batch, M)``: shared leaves are scalars or ``(M,)``, leaves in
+    ``batched`` have a leading batch axis: ``(batch,)`` or ``(batch, M)``."""
+    M = scenario.n_agents
+    out = {}
+    batched = dict(batched or {})
+    for name in parameter_names(scenario.n_states):
+        if name in batched:
+            value = jnp.asarray(batched[name], dtype)
+            value = value[:, None] if value.ndim == 1 else value
+        else:
+            value = jnp.asarray(params[name], dtype)
+        out[name] = jnp.broadcast_to(value, (batch, M))
+    return out

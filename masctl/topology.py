@@ -1,0 +1,284 @@
+"""Signed topologies and the hierarchical algorithm (SPEC §2), host side, pure NumPy.
+
+A topology mode is a signed adjacency ``A = [a_ij]`` (agent ``i`` receives from agent ``j``) plus
+leader weights ``l`` (agent ``i`` receives the leader ``y_d``). The hierarchical algorithm turns a
+mode into a spanning tree: BFS layers, parents ``p(i)``, gains ``a_i``, group signs ``s_i`` and
+target gains ``κ_i`` (agent ``i`` tracks ``κ_i y_d``). Agents are 0-based in code and 1-based in
+error messages, as in the paper.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+LEADER = -1
+"""Parent index of a layer-1 agent in :class:`Hierarchy` (its parent is the leader ``y_d``)."""
+
+
+class TopologyError(ValueError):
+    """A topology (mode) is malformed or violates Assumption 1 (leader reaches every agent)."""
+
+
+@dataclass(frozen=True, eq=False)
+class Hierarchy:
+    """Spanning tree of one mode; every array has shape (M,), agents 0-based.
+
+    ``layers``: BFS layer number ``>= 1`` (leader = 0); ``parents``: ``p(i)`` or -1 for the leader;
+    ``gains``: ``a_i = a_{i,p(i)}`` (``l_i`` in layer 1); ``signs``: ``s_i = sign(a_i) s_{p(i)}``;
+    ``targets``: ``κ_i = a_i κ_{p(i)}``, ``κ_leader = 1``.
+    """
+
+    layers: np.ndarray
+    parents: np.ndarray
+    gains: np.ndarray
+    signs: np.ndarray
+    targets: np.ndarray
+
+    @property
+    def n_agents(self) -> int:
+        return int(self.layers.shape[0])
+
+    @property
+    def groups(self) -> tuple[tuple[int, ...], tuple[int, ...]]:
+        """``(X1, X2)``: 0-based agents with ``s_i = +1`` (track ``y_d``) and ``s_i = -1``."""
+        x1 = tuple(int(i) for i in np.flatnonzero(self.signs > 0))
+        x2 = tuple(int(i) for i in np.flatnonzero(self.signs < 0))
+        return x1, x2
+
+
+def _frozen(x: np.ndarray) -> np.ndarray:
+    x.setflags(write=False)
+    return x
+
+
+def _agents(indices: Sequence[int]) -> str:
+    """'agent 3' or 'agents 3, 4' (1-based, as in the paper)."""
+    names = ", ".join(str(int(i) + 1) for i in indices)
+    return f"agent {names}" if len(indices) == 1 else f"agents {names}"
+
+
+def _validate(adjacency, leader_weights) -> tuple[np.ndarray, np.ndarray]:
+    try:
+        a = np.array(adjacency, dtype=float)
+        lw = np.array(leader_weights, dtype=float)
+    except (TypeError, ValueError) as err:
+        raise TopologyError(f"adjacency and leader weights must be real arrays: {err}") from err
+    if a.ndim != 2 or a.shape[0] != a.shape[1]:
+        raise TopologyError(f"adjacency A must be a square M x M matrix, got shape {a.shape}")
+    m = a.shape[0]
+    if m < 1:
+        raise TopologyError("a topology needs at least one agent (M >= 1)")
+    if lw.shape != (m,):
+        raise TopologyError(f"leader weights l must have shape ({m},) to match A, got {lw.shape}")
+    if not (np.all(np.isfinite(a)) and np.all(np.isfinite(lw))):
+        raise TopologyError("adjacency A and leader weights l must be finite")
+    loops = np.flatnonzero(np.diag(a) != 0)
+    if loops.size:
+        raise TopologyError(f"self loops are not allowed: a_ii != 0 for {_agents(loops)}")
+    return a, lw
+
+
+def hierarchy(adjacency, leader_weights) -> Hierarchy:
+    """Hierarchical algorithm of SPEC §2 on one mode ``(A, l)``; raises :class:`TopologyError`.
+
+    ``A[i, j] != 0``: agent ``i`` receives from agent ``j`` with signed weight ``a_ij``;
+    ``l[i] != 0``: agent ``i`` receives the leader with weight ``l_i``. Parent ties go to the
+    lowest index.
+    """
+    a, lw = _validate(adjacency, leader_weights)
+    m = a.shape[0]
+    layers = np.zeros(m, dtype=np.int64)  # 0 = not placed yet
+    parents = np.full(m, LEADER, dtype=np.int64)
+    gains = np.zeros(m, dtype=float)
+    frontier = np.flatnonzero(lw != 0)
+    layers[frontier] = 1
+    gains[frontier] = lw[frontier]
+    depth = 1
+    while frontier.size:
+        depth += 1
+        weights = np.abs(a[:, frontier])  # (M, |frontier|): |a_ij| for j in layer depth-1
+        new = np.flatnonzero((layers == 0) & np.any(weights != 0, axis=1))
+        for i in new:
+            # frontier is sorted ascending and argmax returns the first maximum: ties -> lowest j.
+            j = int(frontier[int(np.argmax(weights[i]))])
+            parents[i], gains[i] = j, a[i, j]
+        layers[new] = depth
+        frontier = new
+    unreachable = np.flatnonzero(layers == 0)
+    if unreachable.size:
+        raise TopologyError(
+            f"{_agents(unreachable)} cannot be reached from the leader (Assumption 1): give "
+            "each a path from the leader (a leader weight l_i != 0 or an edge a_ij != 0 from a "
+            "reachable agent j)"
+        )
+    signs = np.zeros(m, dtype=np.int64)
+    targets = np.zeros(m, dtype=float)
+    for i in np.argsort(layers, kind="stable"):  # parents are settled before their children
+        p = parents[i]
+        s_p, k_p = (1, 1.0) if p == LEADER else (signs[p], targets[p])
+        signs[i] = int(np.sign(gains[i])) * s_p
+        targets[i] = gains[i] * k_p
+    return Hierarchy(*(_frozen(x) for x in (layers, parents, gains, signs, targets)))
+
+
+@dataclass(frozen=True)
+class TopologyMode:
+    """One mode ``(t_start, A, l)`` of a switching topology; hashable (lives in a static Scenario).
+
+    Entries are stored as tuples of Python floats; validation happens in :func:`hierarchy`.
+    """
+
+    start: float
+    adjacency: tuple[tuple[float, ...], ...]
+    leader_weights: tuple[float, ...]
+
+    def __post_init__(self) -> None:
+        start = float(self.start)
+        if not math.isfinite(start):
+            raise TopologyError(f"mode start time must be finite, got {self.start!r}")
+        object.__setattr__(self, "start", start)
+        object.__setattr__(
+            self, "adjacency", tuple(tuple(float(v) for v in row) for row in self.adjacency)
+        )
+        object.__setattr__(self, "leader_weights", tuple(float(v) for v in self.leader_weights))
+
+    @classmethod
+    def from_arrays(cls, start: float, adjacency, leader_weights) -> TopologyMode:
+        a, lw = np.asarray(adjacency, dtype=float), np.asarray(leader_weights, dtype=float)
+        return cls(float(start), tuple(map(tuple, a.tolist())), tuple(lw.tolist()))
+
+    @property
+    def n_agents(self) -> int:
+        return len(self.leader_weights)
+
+    def arrays(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(A, l)`` as float arrays of shapes (M, M) and (M,)."""
+        return np.array(self.adjacency, dtype=float), np.array(self.leader_weights, dtype=float)
+
+    def hierarchy(self) -> Hierarchy:
+        return hierarchy(*self.arrays())
+
+
+@dataclass(frozen=True, eq=False)
+class SwitchingTables:
+    """Per-mode hierarchies stacked for the compiled step; K modes, M agents.
+
+    ``starts`` (K,) mode start times; ``parents`` (K, M) ``p(i)`` with the leader encoded as
+    index ``M`` (so a gather from an (M+1,)-row signal array whose last row is ``y_d`` works);
+    ``gains`` ``a_i``, ``signs`` ``s_i``, ``targets`` ``κ_i`` and ``layers``, all (K, M).
+    """
+
+    starts: np.ndarray
+    parents: np.ndarray
+    gains: np.ndarray
+    signs: np.ndarray
+    targets: np.ndarray
+    layers: np.ndarray
+
+    @property
+    def n_modes(self) -> int:
+        return int(self.starts.shape[0])
+
+    @property
+    def n_agents(self) -> int:
+        return int(self.parents.shape[1])
+
+
+def switching_tables(modes: Sequence[TopologyMode]) -> SwitchingTables:
+    """Run :func:`hierarchy` on every mode and stack the results; raises :class:`TopologyError`."""
+    modes = tuple(modes)
+    if not modes:
+        raise TopologyError("a switching topology needs at least one mode")
+    starts = np.array([md.start for md in modes], dtype=float)
+    if starts[0] > 0.0:
+        raise TopologyError(f"the first mode must start at t <= 0, got t_start = {starts[0]}")
+    for k in range(1, len(modes)):
+        if not starts[k] > starts[k - 1]:
+            raise TopologyError(
+                f"mode start times must be strictly increasing: mode {k} starts at "
+                f"t = {starts[k]} after mode {k - 1} at t = {starts[k - 1]}"
+            )
+    m = modes[0].n_agents
+    trees = []
+    for k, md in enumerate(modes):
+        if md.n_agents != m:
+            raise TopologyError(
+                f"mode {k} (t_start = {md.start}) has {md.n_agents} agents, mode 0 has {m}"
+            )
+        try:
+            trees.append(md.hierarchy())
+        except TopologyError as err:
+            raise TopologyError(f"mode {k} (t_start = {md.start}): {err}") from err
+    parents = np.stack([np.where(h.parents == LEADER, m, h.parents) for h in trees])
+    return SwitchingTables(
+        starts=_frozen(starts),
+        parents=_frozen(parents),
+        gains=_frozen(np.stack([h.gains for h in trees])),
+        signs=_frozen(np.stack([h.signs for h in trees])),
+        targets=_frozen(np.stack([h.targets for h in trees])),
+        layers=_frozen(np.stack([h.layers for h in trees])),
+    )
+
+
+def mode_index(starts, t):
+    """Mode in force at time ``t``: the last ``k`` with ``starts[k] <= t`` (0 before the first).
+
+    ``starts`` must be strictly increasing; ``t`` may be a scalar or an array (same shape out).
+    """
+    k = np.searchsorted(np.asarray(starts, dtype=float), t, side="right") - 1
+    return np.maximum(k, 0)
+
+
+def paper_modes() -> tuple[TopologyMode, ...]:
+    """Paper scenario, Figure 3: the leader feeds agent 1, agent 1 feeds 2, 3, 4; switch at t=19."""
+    lw = [1.0, 0.0, 0.0, 0.0]
+    modes = []
+    for start, (a21, a31, a41) in ((0.0, (1.0, -1.0, -1.0)), (19.0, (-1.0, 1.0, -1.0))):
+        a = np.zeros((4, 4))
+        a[1, 0], a[2, 0], a[3, 0] = a21, a31, a41
+        modes.append(TopologyMode.from_arrays(start, a, lw))
+    return tuple(modes)
+
+
+def figure1_example() -> tuple[np.ndarray, np.ndarray]:
+    """Paper Figure 1: ``l = [1, 1, 0, 0]``, ``a_31 = 1, a_32 = -3, a_41 = 3, a_42 = -1``."""
+    a = np.zeros((4, 4))
+    a[2, 0], a[2, 1], a[3, 0], a[3, 1] = 1.0, -3.0, 3.0, -1.0
+    return a, np.array([1.0, 1.0, 0.0, 0.0])
+
+
+def random_signed_topology(n_agents: int, seed: int, extra_edges: int = 0) -> TopologyMode:
+    """Random reachable signed mode starting at t = 0, deterministic per ``seed``.
+
+    A random spanning tree rooted at the leader (each agent, in random order, attaches to the
+    leader or an earlier agent) plus ``extra_edges`` random agent-to-agent edges; weights are
+    ``±{1, 2, 3}`` with random signs. Extra edges never remove a path, so Assumption 1 holds.
+    """
+    if int(n_agents) != n_agents or n_agents < 1:
+        raise TopologyError(f"n_agents must be a positive integer, got {n_agents!r}")
+    n_agents = int(n_agents)
+    rng = np.random.default_rng(seed)
+
+    def weights(size: int) -> np.ndarray:
+        return rng.choice([1.0, 2.0, 3.0], size=size) * rng.choice([-1.0, 1.0], size=size)
+
+    a = np.zeros((n_agents, n_agents))
+    lw = np.zeros(n_agents)
+    order = rng.permutation(n_agents)
+    tree_w = weights(n_agents)
+    for k, i in enumerate(order):
+        r = int(rng.integers(0, k + 1))  # 0 = leader, r > 0 = agent order[r - 1]
+        if r == 0:
+            lw[i] = tree_w[k]
+        else:
+            a[i, order[r - 1]] = tree_w[k]
+    free = np.flatnonzero((a == 0) & ~np.eye(n_agents, dtype=bool))
+    if not 0 <= extra_edges <= free.size:
+        raise TopologyError(f"extra_edges must be in [0, {free.size}] for M = {n_agents}")
+    picks = rng.choice(free, size=int(extra_edges), replace=False)
+    a.flat[picks] = weights(int(extra_edges))
+    return TopologyMode.from_arrays(0.0, a, lw)
