@@ -21,7 +21,8 @@ class Accumulators(NamedTuple):
 
     abs_tau: jnp.ndarray  # Σ_s |τ_{i,1}(t_s)|
     abs_true: jnp.ndarray  # Σ_s |ι_{i,1}(t_s) - κ_i y_d(t_s)|
-    triggers: jnp.ndarray  # updates, the initial transmission included
+    triggers: jnp.ndarray  # updates, the initial transmission included (float: the relaxed
+    # trigger counts fractional updates)
     last_event: jnp.ndarray  # step index of the latest update instant
     min_gap: jnp.ndarray  # smallest gap (steps) between distinct update instants
     gaps: jnp.ndarray  # number of such gaps
@@ -33,7 +34,7 @@ def initial(shape, dtype) -> Accumulators:
     M, B = shape
     zeros_i = jnp.zeros(shape, jnp.int32)
     return Accumulators(jnp.zeros(shape, dtype), jnp.zeros(shape, dtype),
-                        jnp.ones(shape, jnp.int32), zeros_i, jnp.full(shape, _NO_GAP, jnp.int32),
+                        jnp.ones(shape, dtype), zeros_i, jnp.full(shape, _NO_GAP, jnp.int32),
                         zeros_i, jnp.zeros((B,), bool))
 
 
@@ -45,13 +46,14 @@ def clear_sums(acc: Accumulators) -> Accumulators:
 
 def accumulate(acc: Accumulators, abs_tau, abs_true, fired, step, valid, bad) -> Accumulators:
     """Add one step start ``step``; ``valid`` is False on the padding steps past the horizon."""
-    fired = fired & valid
+    count = jnp.where(valid, fired.astype(acc.triggers.dtype), 0.0)
+    fired = (fired > 0.5) & valid
     distinct = fired & (step > acc.last_event)
     gap = step - acc.last_event
     return Accumulators(
         abs_tau=acc.abs_tau + jnp.where(valid, abs_tau, 0.0),
         abs_true=acc.abs_true + jnp.where(valid, abs_true, 0.0),
-        triggers=acc.triggers + fired.astype(jnp.int32),
+        triggers=acc.triggers + count,
         last_event=jnp.where(distinct, step, acc.last_event),
         min_gap=jnp.where(distinct, jnp.minimum(acc.min_gap, gap), acc.min_gap),
         gaps=acc.gaps + distinct.astype(jnp.int32),
@@ -74,7 +76,7 @@ def finalize(acc: Accumulators, n_steps: int, dt: float) -> dict:
     out = {
         "mae": acc.abs_tau / n_steps,
         "mae_true": acc.abs_true / n_steps,
-        "triggers": acc.triggers.astype(dtype),
+        "triggers": acc.triggers,
         "min_inter_event": jnp.where(has_gap, acc.min_gap.astype(dtype) * dt, nan),
         "mean_inter_event": jnp.where(
             has_gap, acc.last_event.astype(dtype) * dt / jnp.maximum(acc.gaps, 1), nan),

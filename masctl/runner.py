@@ -9,8 +9,9 @@ never depends on where a run sits in a batch, chunk or device.
 from __future__ import annotations
 
 import functools
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 import jax
 import jax.numpy as jnp
@@ -53,7 +54,8 @@ def _compiled(scenario, leaves, key_data, record, every, n_devices):
     mesh = Mesh(np.asarray(jax.local_devices()[:n_devices]), ("batch",))
     sharded = jax.shard_map(core, mesh=mesh, in_specs=(PartitionSpec("batch"),
                                                        PartitionSpec("batch")),
-                            out_specs=(PartitionSpec("batch"), PartitionSpec(None, "batch")))
+                            out_specs=(PartitionSpec("batch"), PartitionSpec(None, "batch")),
+                            check_vma=False)
     return sharded(leaves, key_data)
 
 

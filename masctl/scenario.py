@@ -9,8 +9,9 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 
@@ -63,14 +64,14 @@ class Faults:
     bias_frequency: float = 1.0
 
     @classmethod
-    def none(cls, n_agents: int) -> "Faults":
+    def none(cls, n_agents: int) -> Faults:
         """No faults at all."""
         inf = (math.inf,) * n_agents
         return cls(inf, inf, (1.0,) * n_agents, (0.0,) * n_agents, (1.0,) * n_agents,
                    (0.0,) * n_agents)
 
     @classmethod
-    def paper(cls, n_agents: int = 4) -> "Faults":
+    def paper(cls, n_agents: int = 4) -> Faults:
         """Agent 1: Γ = 0.34, ϕ = 0.28 sin t after 15 s; all: η = 0.5, ϖ = 0.5 sin t after 10 s."""
         rest = n_agents - 1
         return cls(
@@ -125,11 +126,11 @@ class Scenario:
         """N_s = T / dt step starts (rounded; the horizon must be a multiple of dt)."""
         return int(round(self.horizon / self.dt))
 
-    def replace(self, **changes: Any) -> "Scenario":
+    def replace(self, **changes: Any) -> Scenario:
         """A validated copy with some fields changed."""
         return dataclasses.replace(self, **changes).validated()
 
-    def validated(self) -> "Scenario":
+    def validated(self) -> Scenario:
         """Check every field; raise `ScenarioError` naming the field, value and what is allowed."""
         M, n = self.n_agents, self.n_states
         if n < 2 or any(len(row) != n for row in self.initial_state):

@@ -13,7 +13,8 @@ summation keeps float32 metrics accurate over 30,000 steps).
 from __future__ import annotations
 
 import functools
-from typing import Mapping, NamedTuple, Sequence
+from collections.abc import Mapping, Sequence
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -111,15 +112,25 @@ def _largest_magnitude(x: ContinuousState, trig: trigger.TriggerState):
     return functools.reduce(jnp.maximum, per_leaf)
 
 
-def step(scenario: Scenario, p: dict, carry: Carry, s, noise, record: Sequence[str] = ()):
-    """One step s (SPEC §5): controller at t_s, trigger and v update, metrics, advance, Δ."""
+def step(scenario: Scenario, p: dict, carry: Carry, s, noise, record: Sequence[str] = (),
+         relaxed: bool = False):
+    """One step s (SPEC §5): controller at t_s, trigger and v update, metrics, advance, Δ.
+
+    ``relaxed`` swaps in the smooth trigger of `masctl.relaxed` (for gradients only).
+    """
     x, trig, acc = carry
     dtype = x.iota.dtype
     t = s.astype(dtype) * scenario.dt
     bad = ~(_largest_magnitude(x, trig) <= scenario.divergence_bound)
     sig = dynamics.evaluate(scenario, p, x, t)
-    w = dynamics.control_input(p, sig, trig.v)
-    trig, fired, sigma = trigger.decide(p, trig, w)
+    if relaxed:
+        from masctl import relaxed as soft
+
+        w = soft.control_input(p, sig, trig.v)
+        trig, fired, sigma = soft.decide(p, trig, w)
+    else:
+        w = dynamics.control_input(p, sig, trig.v)
+        trig, fired, sigma = trigger.decide(p, trig, w)
     valid = s < scenario.n_steps
     abs_true = jnp.abs(x.iota[0] - sig.target * sig.y_d)
     acc = metrics.accumulate(acc, jnp.abs(sig.tau[0]), abs_true, fired, s, valid, bad)
@@ -163,14 +174,22 @@ def _noise_block(scenario: Scenario, keys, steps, dtype):
 
 
 def simulate_core(scenario: Scenario, leaves: Mapping[str, jnp.ndarray], key_data,
-                  record: Sequence[str] = (), every: int = 1):
+                  record: Sequence[str] = (), every: int = 1, relaxed: bool = False,
+                  remat: bool = False):
     """Simulate a batch; ``leaves`` are ``(B, M)`` arrays, ``key_data`` the ``(B, ...)`` raw
     PRNG key data. Returns metrics ``(B, M)`` (``diverged`` ``(B,)``) and the recorded signals
-    with time first and batch second."""
+    with time first and batch second.
+
+    ``relaxed`` uses the smooth trigger (needs a ``temperature`` leaf and reports fractional
+    ``triggers``); ``remat`` wraps each noise block in `jax.checkpoint`, so reverse-mode
+    gradients through the horizon store one carry per block instead of every step.
+    """
     keys = jax.random.wrap_key_data(key_data)
     first = next(iter(leaves.values()))
     dtype, batch = first.dtype, first.shape[0]
     p = gather_params(scenario, {name: value.T for name, value in leaves.items()})
+    if relaxed:
+        p["temperature"] = leaves["temperature"].T
     x, trig = initial_state(scenario, p, batch, dtype)
     acc = metrics.initial((scenario.n_agents, batch), dtype)
     K = min(scenario.noise_block, scenario.n_steps)
@@ -179,12 +198,13 @@ def simulate_core(scenario: Scenario, leaves: Mapping[str, jnp.ndarray], key_dat
     def block(carry: Carry, b):
         steps = b * K + jnp.arange(K, dtype=jnp.int32)
         noise = _noise_block(scenario, keys, steps, dtype)
-        body = functools.partial(_scan_step, scenario, p, record)
+        body = functools.partial(_scan_step, scenario, p, record, relaxed)
         inner = carry._replace(acc=metrics.clear_sums(carry.acc))
         inner, out = lax.scan(body, inner, (steps, noise))
         return inner._replace(acc=metrics.merge_sums(carry.acc, inner.acc)), out
 
-    carry, out = lax.scan(block, Carry(x, trig, acc), jnp.arange(n_blocks, dtype=jnp.int32))
+    block_fn = jax.checkpoint(block) if remat else block
+    carry, out = lax.scan(block_fn, Carry(x, trig, acc), jnp.arange(n_blocks, dtype=jnp.int32))
     result = {name: value.T for name, value in
               metrics.finalize(carry.acc, scenario.n_steps, scenario.dt).items()}
     trajectory = {name: _time_batch(value, scenario.n_steps, every) for name, value in
@@ -192,9 +212,9 @@ def simulate_core(scenario: Scenario, leaves: Mapping[str, jnp.ndarray], key_dat
     return result, trajectory
 
 
-def _scan_step(scenario, p, record, carry, inputs):
+def _scan_step(scenario, p, record, relaxed, carry, inputs):
     s, noise = inputs
-    return step(scenario, p, carry, s, noise, record)
+    return step(scenario, p, carry, s, noise, record, relaxed)
 
 
 def _time_batch(value, n_steps, every):
@@ -218,3 +238,12 @@ def expand_params(scenario: Scenario, params: Mapping[str, object], batch: int, 
             value = jnp.asarray(params[name], dtype)
         out[name] = jnp.broadcast_to(value, (batch, M))
     return out
+
+
+def draw_noise(scenario: Scenario, seed: int, n_steps: int | None = None, dtype=jnp.float32):
+    """The standard-normal draws ξ a run with ``seed`` sees, ``(steps, M, n)`` (for checks)."""
+    n_steps = scenario.n_steps if n_steps is None else n_steps
+    keys = jax.random.key(seed)[None]
+    steps = jnp.arange(n_steps, dtype=jnp.int32)
+    block = _noise_block(scenario.replace(noise_amplitude=1.0), keys, steps, dtype)
+    return np.asarray(block[..., 0]).transpose(0, 2, 1)

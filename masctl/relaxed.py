@@ -1,0 +1,44 @@
+"""Smooth relaxation of the hybrid trigger, for gradients only (the reported model stays hard).
+
+The two discontinuities of the loop, the trigger decision ``|σ| >= threshold`` (eq. 10) and the
+``|v| < H`` switch of (Δ̄, ϖ̄) (eq. 11), are replaced by logistic sigmoids of their margins with
+temperature ``T = p["temperature"]`` (same units as the margin): a soft decision
+``q = sigmoid((|σ| - threshold) / T)`` blends the held input, ``v ← v + q (w - v)``, and counts
+``q`` as a fractional trigger. As ``T → 0`` both tend to the hard model.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+
+from masctl import trigger
+
+
+def _soft_below(a, b, temperature):
+    """≈ 1 where a < b, ≈ 0 where a > b (a sigmoid of the margin)."""
+    return jax.nn.sigmoid((b - a) / temperature)
+
+
+def control_input(p, sig, v):
+    """w of eq. (11) with the |v| < H switch relaxed."""
+    relative = _soft_below(jnp.abs(v), p["H"], p["temperature"])
+    relative = jnp.where(jnp.isinf(p["H"]), 1.0, relative)
+    delta_bar = relative * p["Delta0"]
+    varpi_bar = relative * p["varpi1"] + (1.0 - relative) * p["varpi2"]
+    alpha_n, z_n, rho_bar = sig.alpha[-1], sig.z[-1], p["rho_bar"]
+    bracket = (alpha_n * jnp.tanh(z_n * alpha_n / rho_bar)
+               + varpi_bar * jnp.tanh(z_n * varpi_bar / rho_bar))
+    return -((delta_bar + 1.0) / p["eta_bar"]) * bracket
+
+
+def decide(p, state: trigger.TriggerState, w):
+    """Soft trigger: returns the blended state, the fractional trigger and the residual σ."""
+    relative = _soft_below(jnp.abs(state.v), p["H"], p["temperature"])
+    relative = jnp.where(jnp.isinf(p["H"]), 1.0, relative)
+    level = relative * (state.Delta * jnp.abs(state.v) + p["varpi1"]) + (1 - relative) * p[
+        "varpi2"]
+    sigma = w - state.v
+    fired = jax.nn.sigmoid((jnp.abs(sigma) - level) / p["temperature"])
+    v = state.v + fired * sigma
+    return trigger.TriggerState(v, state.Delta), fired, w - v
