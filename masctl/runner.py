@@ -23,6 +23,11 @@ from masctl.scenario import Scenario
 from masctl.simulate import RECORDABLE, expand_params, simulate_core
 
 
+#: Runs per device are padded to a multiple of this, so every run sits in a full SIMD vector
+#: and gets bit-identical arithmetic whatever the batch size or its position in the batch.
+LANES = 16
+
+
 def _dtype(x64: bool):
     if x64 and not jax.config.jax_enable_x64:
         jax.config.update("jax_enable_x64", True)
@@ -122,7 +127,8 @@ def simulate_batch(scenario: Scenario, batched: Mapping[str, Any] | None = None,
 
     n_dev = devices or len(jax.local_devices())
     n_dev = max(1, min(n_dev, size))
-    padded = -(-size // n_dev) * n_dev
+    lanes = n_dev * LANES
+    padded = -(-size // lanes) * lanes
     pad = padded - size
     dtype = _dtype(x64)
     batched_padded = {k: np.concatenate([v, np.repeat(v[-1:], pad, axis=0)]) for k, v in

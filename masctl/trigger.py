@@ -39,7 +39,9 @@ def advance_threshold(p, Delta, sigma, dt):
     """Exact step of the stiff dΔ/dt = -g Δ σ²: Δ ← Δ exp(-g σ² dt), so 0 < Δ <= Δ₀ always.
 
     The exact solution never reaches 0; floating point would (exp underflows for huge σ), so Δ
-    is floored at the dtype's smallest normal number to keep the invariant Δ > 0.
+    is floored at the dtype's smallest normal number to keep the invariant Δ > 0, and σ² is
+    capped at the largest finite number so that g = 0 with an overflowing σ leaves Δ alone.
     """
-    decayed = Delta * jnp.exp(-p["g"] * jnp.square(sigma) * dt)
+    sigma_sq = jnp.minimum(jnp.square(sigma), jnp.finfo(Delta.dtype).max)
+    decayed = Delta * jnp.exp(-p["g"] * sigma_sq * dt)
     return jnp.maximum(decayed, jnp.finfo(decayed.dtype).tiny)

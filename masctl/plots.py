@@ -1,0 +1,509 @@
+"""Figures of runs and topologies (PNG, matplotlib's Agg backend: no display needed).
+
+Two layers:
+
+* building blocks that take plain arrays (time first, as `masctl.simulate` records them) and a
+  `Scenario` (for the event markers: fault onsets and topology switches), each writing one PNG
+  and returning its path; `masctl.reproduce` composes them into the paper's Figures 1-18;
+* `run_figures(result, out_dir)`, the standard figures of one `RunResult`, recorded with
+  `RUN_SIGNALS` (used by ``masctl simulate --plot DIR``).
+
+Every figure has a title, axis labels with units and a legend; the actuator-fault onset, the
+sensor-fault onset and the topology switches of the scenario are drawn as vertical lines. The
+start-up transient of w, v and D̂ (|w(0)| in the hundreds, SPEC §3) would flatten everything
+else, so those axes are scaled to the signal after `STARTUP` seconds and the clipped peak is
+written on the axes.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.patches import FancyArrowPatch  # noqa: E402
+
+from masctl.topology import LEADER, hierarchy  # noqa: E402
+
+#: Signals `run_figures` needs; pass as ``record=`` to `masctl.simulate`.
+RUN_SIGNALS = ("y", "target", "y_d", "tau1", "w", "v", "triggered")
+
+#: Seconds of start-up transient left out of the automatic y-range of w, v and D̂.
+STARTUP = 1.0
+
+DPI = 110
+AGENT_COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:purple", "tab:brown", "tab:pink",
+                "tab:olive", "tab:cyan")
+EVENT_STYLES = {
+    "actuator": dict(color="tab:red", linestyle=":", linewidth=1.3),
+    "sensor": dict(color="tab:purple", linestyle="-.", linewidth=1.3),
+    "switch": dict(color="0.35", linestyle="--", linewidth=1.3),
+}
+
+
+def agent_color(i: int) -> str:
+    return AGENT_COLORS[i % len(AGENT_COLORS)]
+
+
+# ---------------------------------------------------------------------------------------------
+# event markers and axis helpers
+
+
+def scenario_events(scenario) -> list[tuple[float, str, str]]:
+    """``(time, kind, label)`` of the fault onsets and topology switches of a scenario."""
+    events = []
+    faults = scenario.faults
+    for t in sorted({float(t) for t in faults.actuator_onset if math.isfinite(t)}):
+        agents = [i + 1 for i, s in enumerate(faults.actuator_onset) if s == t]
+        who = "all agents" if len(agents) == scenario.n_agents else _agent_list(agents)
+        events.append((t, "actuator", f"actuator fault ({who}), t = {t:g} s"))
+    for t in sorted({float(t) for t in faults.sensor_onset if math.isfinite(t)}):
+        agents = [i + 1 for i, s in enumerate(faults.sensor_onset) if s == t]
+        who = "all agents" if len(agents) == scenario.n_agents else _agent_list(agents)
+        events.append((t, "sensor", f"sensor fault ({who}), t = {t:g} s"))
+    for mode in scenario.topology[1:]:
+        events.append((float(mode.start), "switch", f"topology switch, t = {mode.start:g} s"))
+    return events
+
+
+def _agent_list(agents: Sequence[int]) -> str:
+    return ("agent " if len(agents) == 1 else "agents ") + ", ".join(map(str, agents))
+
+
+def mark_events(ax, scenario, t_end: float | None = None, labels: bool = True) -> None:
+    """Vertical lines at the scenario's fault onsets and topology switches (within the axis)."""
+    for t, kind, label in scenario_events(scenario):
+        if t_end is not None and t > t_end:
+            continue
+        ax.axvline(t, label=label if labels else None, zorder=1, **EVENT_STYLES[kind])
+
+
+def _robust_ylim(ax, arrays, time, pad: float = 0.12) -> float | None:
+    """Scale the y-axis to the data after `STARTUP`; returns the clipped peak (or None)."""
+    time = np.asarray(time)
+    late = time >= min(STARTUP, time[-1] * 0.2 if time.size else 0.0)
+    values = [np.asarray(a)[late] for a in arrays]
+    values = [v[np.isfinite(v)] for v in values if v.size]
+    values = [v for v in values if v.size]
+    if not values:
+        return None
+    lo = min(float(v.min()) for v in values)
+    hi = max(float(v.max()) for v in values)
+    span = hi - lo or max(abs(hi), 1e-3)
+    lo, hi = lo - pad * span, hi + pad * span
+    ax.set_ylim(lo, hi)
+    everything = np.concatenate([np.ravel(a) for a in arrays])
+    everything = everything[np.isfinite(everything)]
+    peak = float(np.max(np.abs(everything))) if everything.size else 0.0
+    return peak if peak > max(abs(lo), abs(hi)) * 1.05 else None
+
+
+def _note_clip(ax, peak: float | None) -> None:
+    if peak is not None:
+        ax.text(0.99, 0.02, f"start-up peak |·| = {peak:.3g} clipped", transform=ax.transAxes,
+                ha="right", va="bottom", fontsize=7, color="0.3")
+
+
+def _finish(fig, path: Path | str) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=DPI)
+    plt.close(fig)
+    return path
+
+
+def _grid(n: int, width: float = 12.0, height: float = 2.6, sharex: bool = True):
+    fig, axes = plt.subplots(n, 1, figsize=(width, 1.2 + height * n), sharex=sharex,
+                             squeeze=False)
+    return fig, axes[:, 0]
+
+
+def _legend_outside(fig, scenario, t_end: float, extra: Sequence = ()) -> None:
+    """A figure legend below the title: ``extra`` handles, then the event markers."""
+    from matplotlib.lines import Line2D
+
+    handles = list(extra)
+    for t, kind, label in scenario_events(scenario):
+        if t <= t_end:
+            handles.append(Line2D([], [], label=label, **EVENT_STYLES[kind]))
+    if handles:
+        fig.legend(handles=handles, loc="upper center", ncol=min(4, len(handles)), fontsize=8,
+                   bbox_to_anchor=(0.5, 0.965), frameon=False)
+
+
+def _title_layout(fig, title: str, legend_rows: int = 1) -> None:
+    fig.suptitle(title, fontsize=12, y=0.995)
+    fig.tight_layout(rect=(0, 0, 1, 0.95 - 0.025 * (legend_rows - 1)))
+
+
+# ---------------------------------------------------------------------------------------------
+# building blocks
+
+
+def plot_outputs(time, y, target, scenario, path, title: str | None = None,
+                 y_d=None) -> Path:
+    """Fig. 4: every follower's output ι_{i,1} against its bipartite target and ±y_d."""
+    time, y, target = np.asarray(time), np.asarray(y), np.asarray(target)
+    fig, ax = plt.subplots(figsize=(12, 5.2))
+    if y_d is not None:
+        y_d = np.asarray(y_d)
+        ax.plot(time, y_d, color="black", linewidth=1.6, label="leader $y_d$")
+        ax.plot(time, -y_d, color="black", linewidth=1.6, linestyle="--", label="$-y_d$")
+    for i in range(y.shape[1]):
+        ax.plot(time, y[:, i], color=agent_color(i), linewidth=1.0,
+                label=f"follower {i + 1}: $y_{i + 1} = \\iota_{{{i + 1},1}}$")
+    mark_events(ax, scenario, time[-1])
+    ax.set_xlabel("time t [s]")
+    ax.set_ylabel("output [-]")
+    ax.set_xlim(time[0], time[-1])
+    _robust_ylim(ax, [y, target], time, pad=0.08)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, ncol=3, loc="upper right")
+    ax.set_title(title or "Outputs of all followers against $\\pm y_d$ (bipartite targets)")
+    fig.tight_layout()
+    return _finish(fig, path)
+
+
+def plot_tracking_errors(time, tau1, scenario, path, title: str | None = None) -> Path:
+    """Fig. 5: τ_{i,1} = π_{i,1} - ρ_{i,0} of every follower, one panel each."""
+    time, tau1 = np.asarray(time), np.asarray(tau1)
+    M = tau1.shape[1]
+    fig, axes = _grid(M, height=2.0)
+    for i, ax in enumerate(axes):
+        ax.plot(time, tau1[:, i], color=agent_color(i), linewidth=0.9,
+                label=f"$\\tau_{{{i + 1},1}}$ (follower {i + 1})")
+        ax.axhline(0.0, color="black", linewidth=0.6)
+        mark_events(ax, scenario, time[-1], labels=False)
+        ax.set_ylabel(f"$\\tau_{{{i + 1},1}}$ [-]")
+        _note_clip(ax, _robust_ylim(ax, [tau1[:, i]], time))
+        ax.grid(alpha=0.3)
+        ax.legend(loc="upper right", fontsize=8)
+    axes[-1].set_xlabel("time t [s]")
+    axes[-1].set_xlim(time[0], time[-1])
+    _legend_outside(fig, scenario, time[-1])
+    _title_layout(fig, title or "Tracking errors $\\tau_{i,1}$ (measured output minus reference)")
+    return _finish(fig, path)
+
+
+def plot_observer(time, D_hat, D_true, scenario, path, title: str | None = None) -> Path:
+    """Fig. 6: observer estimate D̂_{i,k} against the true lumped disturbance D_{i,k}.
+
+    ``D_hat``, ``D_true``: ``(steps, n, M)``.
+    """
+    time, D_hat, D_true = np.asarray(time), np.asarray(D_hat), np.asarray(D_true)
+    _, n, M = D_hat.shape
+    fig, axes = plt.subplots(M, n, figsize=(13, 1.4 + 2.1 * M), sharex=True, squeeze=False)
+    for i in range(M):
+        for k in range(n):
+            ax = axes[i, k]
+            ax.plot(time, D_true[:, k, i], color="0.55", linewidth=0.6,
+                    label="true lumped disturbance $D_{i,k}$")
+            ax.plot(time, D_hat[:, k, i], color=agent_color(i), linewidth=1.0,
+                    label="observer estimate $\\hat D_{i,k}$")
+            mark_events(ax, scenario, time[-1], labels=False)
+            ax.set_ylabel(f"$D_{{{i + 1},{k + 1}}}$ [-]")
+            _note_clip(ax, _robust_ylim(ax, [D_hat[:, k, i], D_true[:, k, i]], time))
+            ax.grid(alpha=0.3)
+            if i == 0:
+                ax.set_title(f"state k = {k + 1}", fontsize=10)
+            ax.text(0.01, 0.95, f"follower {i + 1}", transform=ax.transAxes, fontsize=8,
+                    va="top")
+    for k in range(n):
+        axes[-1, k].set_xlabel("time t [s]")
+        axes[-1, k].set_xlim(time[0], time[-1])
+    handles, _ = axes[0, 0].get_legend_handles_labels()
+    _legend_outside(fig, scenario, time[-1], extra=handles)
+    _title_layout(fig, title or "Disturbance observer: estimate $\\hat D$ vs true lumped "
+                                "disturbance $D$", legend_rows=2)
+    return _finish(fig, path)
+
+
+def plot_control(time, w, v, scenario, path, agent: int, title: str | None = None) -> Path:
+    """Figs. 7-10: continuous control law w_i and the event-held input v_i of one agent.
+
+    ``w``, ``v``: ``(steps,)`` of agent ``agent`` (0-based).
+    """
+    time, w, v = np.asarray(time), np.asarray(w), np.asarray(v)
+    fig, ax = plt.subplots(figsize=(12, 4.6))
+    ax.plot(time, w, color=agent_color(agent), linewidth=0.9,
+            label=f"continuous law $w_{agent + 1}$")
+    ax.step(time, v, where="post", color="black", linewidth=0.9, alpha=0.85,
+            label=f"held input $v_{agent + 1}$ (event-triggered)")
+    mark_events(ax, scenario, time[-1])
+    ax.set_xlabel("time t [s]")
+    ax.set_ylabel("control input [-]")
+    ax.set_xlim(time[0], time[-1])
+    _note_clip(ax, _robust_ylim(ax, [w, v], time))
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="upper right", ncol=2)
+    ax.set_title(title or f"Follower {agent + 1}: $w_{agent + 1}$ and $v_{agent + 1}$")
+    fig.tight_layout()
+    return _finish(fig, path)
+
+
+def trigger_times(triggered, dt: float, every: int = 1) -> np.ndarray:
+    """Update instants [s] from a recorded boolean ``triggered`` (steps,) (needs every = 1 for
+    exact instants). The initial transmission at t = 0 is always an update (SPEC §5)."""
+    steps = np.flatnonzero(np.asarray(triggered)) * every
+    return np.unique(np.concatenate([[0.0], steps * dt]))
+
+
+def inter_event_times(triggered, dt: float, every: int = 1) -> tuple[np.ndarray, np.ndarray]:
+    """``(instants, gaps)``: each update after the first and the time since the previous one."""
+    times = trigger_times(triggered, dt, every)
+    return times[1:], np.diff(times)
+
+
+def plot_inter_event(triggered, dt: float, scenario, path, agent: int,
+                     title: str | None = None, updates: int | None = None,
+                     color: str | None = None) -> Path:
+    """Figs. 11-16: inter-event times of one agent (stem at each update instant, height = gap
+    since the previous update), as in the paper. ``triggered``: ``(steps,)`` bool, every = 1."""
+    instants, gaps = inter_event_times(triggered, dt)
+    count = updates if updates is not None else len(instants) + 1
+    fig, ax = plt.subplots(figsize=(12, 4.4))
+    color = color or agent_color(agent)
+    if instants.size:
+        ax.vlines(instants, 0.0, gaps, color=color, linewidth=0.8,
+                  label=f"inter-event time ({count} updates, min {gaps.min():.3f} s, "
+                        f"mean {gaps.mean():.3f} s)")
+        ax.plot(instants, gaps, "o", color=color, markersize=1.8)
+        ax.set_ylim(0.0, float(gaps.max()) * 1.15)
+    else:
+        ax.text(0.5, 0.5, "fewer than two updates", transform=ax.transAxes, ha="center")
+    t_end = scenario.horizon
+    mark_events(ax, scenario, t_end)
+    ax.set_xlim(0.0, t_end)
+    ax.set_xlabel("update instant t [s]")
+    ax.set_ylabel("inter-event time [s]")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="upper right")
+    ax.set_title(title or f"Follower {agent + 1}: inter-event times of the control updates")
+    fig.tight_layout()
+    return _finish(fig, path)
+
+
+def plot_compare(time, curves: Mapping[str, np.ndarray], scenario, path, title: str,
+                 ylabel: str, zoom: tuple[float, float] | None = None) -> Path:
+    """Figs. 17-18: one signal under several designs (``{label: (steps,)}``), with a zoomed
+    lower panel over ``zoom`` (s) where the differences are visible."""
+    time = np.asarray(time)
+    rows = 2 if zoom else 1
+    fig, axes = plt.subplots(rows, 1, figsize=(12, 1.6 + 3.1 * rows), squeeze=False)
+    axes = axes[:, 0]
+    styles = ("-", "--", "-.", ":")
+    for r, ax in enumerate(axes):
+        for c, (label, y) in enumerate(curves.items()):
+            ax.plot(time, np.asarray(y), linewidth=1.0, linestyle=styles[c % len(styles)],
+                    color=AGENT_COLORS[c % len(AGENT_COLORS)], label=label)
+        ax.axhline(0.0, color="black", linewidth=0.6)
+        mark_events(ax, scenario, time[-1], labels=(r == 0))
+        ax.set_ylabel(ylabel)
+        ax.set_xlabel("time t [s]")
+        ax.grid(alpha=0.3)
+        if r == 0:
+            ax.set_xlim(time[0], time[-1])
+            _note_clip(ax, _robust_ylim(ax, list(curves.values()), time))
+        else:
+            lo, hi = zoom
+            ax.set_xlim(lo, hi)
+            window = (time >= lo) & (time <= hi)
+            ax.set_title(f"zoom: {lo:g} s to {hi:g} s", fontsize=9)
+            _robust_ylim(ax, [np.asarray(y)[window] for y in curves.values()], time[window],
+                         pad=0.08)
+        ax.legend(fontsize=8, loc="upper right")
+    _title_layout(fig, title)
+    return _finish(fig, path)
+
+
+# ---------------------------------------------------------------------------------------------
+# topology: layered signed graphs
+
+
+def _layout(h) -> dict[int, tuple[float, float]]:
+    """Node positions: layer ℓ at y = -ℓ; within a layer ordered by the parent's x, then index.
+    Node ``LEADER`` is the leader."""
+    pos = {LEADER: (0.0, 0.0)}
+    for layer in range(1, int(h.layers.max()) + 1):
+        members = [int(i) for i in np.flatnonzero(h.layers == layer)]
+        members.sort(key=lambda i: (pos[int(h.parents[i])][0], i))
+        width = len(members)
+        for rank, i in enumerate(members):
+            pos[i] = (rank - (width - 1) / 2.0, -float(layer))
+    return pos
+
+
+def draw_topology(ax, adjacency, leader_weights, title: str = "") -> None:
+    """Draw one mode as a layered signed graph on ``ax``.
+
+    Nodes are placed in the BFS layers of the hierarchical algorithm (leader on top); every
+    edge ``j -> i`` (agent i receives from j, weight ``a_ij``; the leader's ``l_i``) is drawn
+    solid green if positive and dashed red if negative, with its weight; the spanning-tree
+    edges (``i``'s parent) are thick, the others thin and faded. Node colour = group X1 (tracks
+    y_d) or X2 (tracks -y_d); the hierarchical gain a_i and target κ_i are written beside.
+    """
+    A, lw = np.asarray(adjacency, dtype=float), np.asarray(leader_weights, dtype=float)
+    h = hierarchy(A, lw)
+    pos = _layout(h)
+    M = A.shape[0]
+    edges = [(LEADER, i, lw[i]) for i in range(M) if lw[i] != 0]
+    edges += [(j, i, A[i, j]) for i in range(M) for j in range(M) if A[i, j] != 0]
+    radius = 0.2
+    for src, dst, weight in edges:
+        tree = int(h.parents[dst]) == src
+        (x0, y0), (x1, y1) = pos[src], pos[dst]
+        same_layer_or_up = y1 >= y0
+        rad = 0.0 if tree else (0.35 if same_layer_or_up else 0.18)
+        color = "tab:green" if weight > 0 else "tab:red"
+        arrow = FancyArrowPatch(
+            (x0, y0), (x1, y1), arrowstyle="-|>", mutation_scale=16 if tree else 11,
+            connectionstyle=f"arc3,rad={rad}", color=color, linewidth=3.0 if tree else 1.2,
+            linestyle="-" if weight > 0 else (0, (5, 3)), alpha=1.0 if tree else 0.45,
+            shrinkA=radius * 95, shrinkB=radius * 95, zorder=2 if tree else 1)
+        ax.add_patch(arrow)
+        # label near the middle, pushed sideways for curved edges
+        mx, my = (x0 + x1) / 2.0, (y0 + y1) / 2.0
+        dx, dy = x1 - x0, y1 - y0
+        norm = math.hypot(dx, dy) or 1.0
+        off = rad * norm / 2.0 + 0.09
+        lx, ly = mx - dy / norm * off, my + dx / norm * off
+        ax.text(lx, ly, f"{weight:+g}", color=color, fontsize=9, ha="center", va="center",
+                fontweight="bold" if tree else "normal", alpha=1.0 if tree else 0.7,
+                bbox=dict(boxstyle="round,pad=0.12", fc="white", ec="none", alpha=0.8),
+                zorder=4)
+    group_color = {1: "#cfe2ff", -1: "#ffd9c2"}
+    for node, (x, y) in pos.items():
+        if node == LEADER:
+            fc, text = "#e0e0e0", "$y_d$"
+        else:
+            fc, text = group_color[int(h.signs[node])], f"$x_{node + 1}$"
+        ax.add_patch(plt.Circle((x, y), radius, fc=fc, ec="black", linewidth=1.2, zorder=3))
+        ax.text(x, y, text, ha="center", va="center", fontsize=12, zorder=5)
+        if node != LEADER:
+            ax.text(x + radius * 1.15, y - radius * 0.9,
+                    f"$a_{{{node + 1}}}$={h.gains[node]:+g}, $\\kappa$={h.targets[node]:+g}",
+                    fontsize=7.5, ha="left", va="top", color="0.2", zorder=5)
+    xs = [p[0] for p in pos.values()]
+    layers = int(h.layers.max())
+    ax.set_xlim(min(xs) - 0.9, max(xs) + 1.3)
+    ax.set_ylim(-layers - 0.6, 0.55)
+    ax.set_yticks([-ell for ell in range(layers + 1)])
+    ax.set_yticklabels([f"layer {ell}" for ell in range(layers + 1)])
+    ax.set_xticks([])
+    ax.set_aspect("equal", adjustable="box")
+    for side in ("top", "right", "bottom"):
+        ax.spines[side].set_visible(False)
+    x1, x2 = h.groups
+    group_text = ("X1 = {y_d" + "".join(f", x{i + 1}" for i in x1) + "},  X2 = {"
+                  + ", ".join(f"x{i + 1}" for i in x2) + "}")
+    ax.set_title(f"{title}\n{group_text}" if title else group_text, fontsize=10)
+
+
+def _topology_legend(fig) -> None:
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    handles = [
+        Line2D([], [], color="tab:green", linewidth=2, label="cooperative edge (+)"),
+        Line2D([], [], color="tab:red", linewidth=2, linestyle=(0, (5, 3)),
+               label="antagonistic edge (−)"),
+        Line2D([], [], color="0.3", linewidth=3.0, label="spanning-tree edge (parent)"),
+        Line2D([], [], color="0.3", linewidth=1.0, alpha=0.45, label="other edge"),
+        Patch(fc="#cfe2ff", ec="black", label="X1: tracks $y_d$"),
+        Patch(fc="#ffd9c2", ec="black", label="X2: tracks $-y_d$"),
+    ]
+    fig.legend(handles=handles, loc="lower center", ncol=3, fontsize=8, frameon=False)
+
+
+def plot_topologies(panels: Sequence[tuple[str, object, object]], path,
+                    title: str = "Hierarchical decomposition of the signed topology") -> Path:
+    """Figs. 1 and 3: one layered-graph panel per ``(panel title, A, l)``, side by side."""
+    fig, axes = plt.subplots(1, len(panels), figsize=(5.6 * len(panels), 5.6), squeeze=False)
+    for ax, (label, A, lw) in zip(axes[0], panels):
+        draw_topology(ax, A, lw, label)
+    _topology_legend(fig)
+    fig.suptitle(title, fontsize=12)
+    fig.tight_layout(rect=(0, 0.1, 1, 0.96))
+    return _finish(fig, path)
+
+
+def topology_panels(scenario) -> list[tuple[str, np.ndarray, np.ndarray]]:
+    """One ``(title, A, l)`` per mode of a scenario's switching topology."""
+    modes = scenario.topology
+    out = []
+    for k, mode in enumerate(modes):
+        end = modes[k + 1].start if k + 1 < len(modes) else None
+        span = (f"{mode.start:g} s <= t < {end:g} s" if end is not None
+                else f"t >= {mode.start:g} s")
+        A, lw = mode.arrays()
+        out.append((f"mode {k + 1}: {span}", A, lw))
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
+# one run (masctl simulate --plot DIR)
+
+
+def run_figures(result, out_dir) -> list[Path]:
+    """Standard figures of one `RunResult` recorded with `RUN_SIGNALS`; returns the paths.
+
+    ``outputs.png`` (outputs vs ±y_d), ``tracking_errors.png`` (τ_{i,1}), ``control.png``
+    (w and v of every agent) and ``inter_event.png`` (inter-event times of every agent; exact
+    only when the run was recorded with ``every = 1``).
+    """
+    missing = [name for name in RUN_SIGNALS if name not in result.trajectory]
+    if missing:
+        raise ValueError(f"run_figures: the run did not record {missing}; simulate with "
+                         f"record=masctl.plots.RUN_SIGNALS")
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    scn, tr, time = result.scenario, result.trajectory, np.asarray(result.time)
+    every = int(round((time[1] - time[0]) / scn.dt)) if time.size > 1 else 1
+    tag = f"seed {result.seed}, H = {float(np.max(result.parameters['H'])):g}"
+    paths = [
+        plot_outputs(time, tr["y"], tr["target"], scn, out / "outputs.png", y_d=tr["y_d"][:, 0],
+                     title=f"Outputs of all followers against $\\pm y_d$ ({tag})"),
+        plot_tracking_errors(time, tr["tau1"], scn, out / "tracking_errors.png",
+                             title=f"Tracking errors $\\tau_{{i,1}}$ ({tag})"),
+    ]
+    M = scn.n_agents
+    fig, axes = _grid(M, height=2.1)
+    for i, ax in enumerate(axes):
+        ax.plot(time, tr["w"][:, i], color=agent_color(i), linewidth=0.8,
+                label=f"$w_{i + 1}$ (continuous law)")
+        ax.step(time, tr["v"][:, i], where="post", color="black", linewidth=0.8, alpha=0.8,
+                label=f"$v_{i + 1}$ (held input)")
+        mark_events(ax, scn, time[-1], labels=False)
+        ax.set_ylabel(f"follower {i + 1} [-]")
+        _note_clip(ax, _robust_ylim(ax, [tr["w"][:, i], tr["v"][:, i]], time))
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8, loc="upper right", ncol=2)
+    axes[-1].set_xlabel("time t [s]")
+    axes[-1].set_xlim(time[0], time[-1])
+    _legend_outside(fig, scn, time[-1])
+    _title_layout(fig, f"Control law w and event-held input v ({tag})")
+    paths.append(_finish(fig, out / "control.png"))
+
+    fig, axes = _grid(M, height=1.9)
+    for i, ax in enumerate(axes):
+        instants, gaps = inter_event_times(tr["triggered"][:, i], scn.dt, every)
+        if instants.size:
+            ax.vlines(instants, 0.0, gaps, color=agent_color(i), linewidth=0.8,
+                      label=f"follower {i + 1}: {int(result.metrics['triggers'][i])} updates")
+            ax.set_ylim(0.0, float(gaps.max()) * 1.15)
+        mark_events(ax, scn, time[-1], labels=False)
+        ax.set_ylabel("gap [s]")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8, loc="upper right")
+    axes[-1].set_xlabel("update instant t [s]")
+    axes[-1].set_xlim(0.0, scn.horizon)
+    _legend_outside(fig, scn, time[-1])
+    _title_layout(fig, f"Inter-event times of the control updates ({tag})")
+    paths.append(_finish(fig, out / "inter_event.png"))
+    return paths

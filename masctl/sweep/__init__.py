@@ -1,0 +1,19 @@
+"""Sweeps: TOML sweep files (`spec`), chunked sharded execution (`execute`) and the crash-safe
+results directory (`store`). See docs/sweeps.md for the file schema and the results columns."""
+
+from masctl.sweep.execute import (
+    DEFAULT_CHUNK_SIZE,
+    SweepOutcome,
+    distributed_initialize,
+    merge_sweep,
+    run_sweep,
+)
+from masctl.sweep.sobol import sobol
+from masctl.sweep.spec import Axis, Design, RandomAxis, SweepError, SweepSpec, load_sweep, parse_sweep
+from masctl.sweep.store import SweepStore, read_table
+
+__all__ = [
+    "DEFAULT_CHUNK_SIZE", "SweepOutcome", "distributed_initialize", "merge_sweep", "run_sweep",
+    "sobol", "Axis", "Design", "RandomAxis", "SweepError", "SweepSpec", "load_sweep",
+    "parse_sweep", "SweepStore", "read_table",
+]

@@ -1,0 +1,75 @@
+"""Unscrambled Sobol' points (Joe & Kuo 2008 direction numbers, ``new-joe-kuo-6.21201``).
+
+A small, dependency-free generator for sweep designs: up to `MAX_DIMENSIONS` dimensions and
+2**32 points, in Gray-code order (the order of Antonov & Saleev, also scipy's unscrambled
+order). Point 0 is the origin; every prefix of 2**m points puts exactly one point in each
+dyadic interval of length 2**-m in every dimension.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+#: (s, a, m_1..m_s) for dimensions 2..21: primitive polynomial degree, its coefficients and the
+#: initial direction integers, from Joe & Kuo's new-joe-kuo-6.21201 table.
+_JOE_KUO = (
+    (1, 0, (1,)),
+    (2, 1, (1, 3)),
+    (3, 1, (1, 3, 1)),
+    (3, 2, (1, 1, 1)),
+    (4, 1, (1, 1, 3, 3)),
+    (4, 4, (1, 3, 5, 13)),
+    (5, 2, (1, 1, 5, 5, 17)),
+    (5, 4, (1, 1, 5, 5, 5)),
+    (5, 7, (1, 1, 7, 11, 19)),
+    (5, 11, (1, 1, 5, 1, 1)),
+    (5, 13, (1, 1, 1, 3, 11)),
+    (5, 14, (1, 3, 5, 5, 31)),
+    (6, 1, (1, 3, 3, 9, 7, 49)),
+    (6, 13, (1, 1, 1, 15, 21, 21)),
+    (6, 16, (1, 3, 1, 13, 27, 49)),
+    (6, 19, (1, 1, 1, 15, 7, 5)),
+    (6, 22, (1, 3, 1, 15, 13, 25)),
+    (6, 25, (1, 1, 5, 5, 19, 61)),
+    (7, 1, (1, 3, 7, 11, 23, 15, 103)),
+    (7, 4, (1, 3, 7, 13, 13, 15, 69)),
+)
+
+MAX_DIMENSIONS = 1 + len(_JOE_KUO)
+_BITS = 32
+
+
+def direction_numbers(dim: int) -> np.ndarray:
+    """Direction integers ``V[d, k]`` (``(dim, 32)`` uint64, scaled by 2**32)."""
+    if not 1 <= dim <= MAX_DIMENSIONS:
+        raise ValueError(f"Sobol dimension {dim}: allowed 1..{MAX_DIMENSIONS}")
+    V = np.zeros((dim, _BITS), dtype=np.uint64)
+    V[0] = [1 << (_BITS - 1 - k) for k in range(_BITS)]  # dimension 1: m_k = 1
+    for d in range(1, dim):
+        s, a, m = _JOE_KUO[d - 1]
+        v = [0] * _BITS
+        for k in range(min(s, _BITS)):
+            v[k] = m[k] << (_BITS - 1 - k)
+        for k in range(s, _BITS):
+            value = v[k - s] ^ (v[k - s] >> s)
+            for j in range(1, s):
+                if (a >> (s - 1 - j)) & 1:
+                    value ^= v[k - j]
+            v[k] = value
+        V[d] = v
+    return V
+
+
+def sobol(n: int, dim: int, skip: int = 0) -> np.ndarray:
+    """Points ``skip .. skip + n - 1`` of the ``dim``-dimensional Sobol' sequence, ``(n, dim)``
+    floats in [0, 1)."""
+    if n < 0 or skip < 0 or n + skip > 2**_BITS:
+        raise ValueError(f"Sobol: n = {n}, skip = {skip}; allowed: n + skip <= 2**32")
+    V = direction_numbers(dim)
+    index = np.arange(skip, skip + n, dtype=np.uint64)
+    gray = index ^ (index >> np.uint64(1))
+    out = np.zeros((n, dim), dtype=np.uint64)
+    for k in range(_BITS):
+        bit = ((gray >> np.uint64(k)) & np.uint64(1)).astype(bool)
+        out[bit] ^= V[:, k]
+    return out.astype(np.float64) / 2.0**_BITS

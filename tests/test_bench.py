@@ -1,0 +1,38 @@
+"""``masctl bench`` and `masctl.bench.measure_throughput` (no timing thresholds: CI is noisy)."""
+
+import json
+
+import pytest
+
+from masctl import cli
+from masctl.bench import measure_throughput
+
+KEYS = {"runs_per_second", "compile_seconds", "batch", "horizon", "dtype"}
+
+
+def test_bench_json(capsys):
+    assert cli.main(["bench", "--batch", "4", "--horizon", "0.05", "--repeats", "1",
+                     "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert set(out) == KEYS
+    assert out["batch"] == 4 and out["horizon"] == 0.05 and out["dtype"] == "float32"
+    assert out["runs_per_second"] > 0 and out["compile_seconds"] >= 0
+
+
+def test_bench_readable_line(capsys):
+    assert cli.main(["bench", "--batch", "4", "--horizon", "0.05", "--repeats", "1"]) == 0
+    line = capsys.readouterr().out
+    assert "runs/s" in line and "compile" in line
+
+
+def test_bench_rejects_bad_batch(capsys):
+    assert cli.main(["bench", "--batch", "0"]) == 2
+    assert "--batch" in capsys.readouterr().err
+
+
+def test_measure_throughput_positive():
+    r = measure_throughput(4, 0.05, repeats=2)
+    assert r["runs_per_second"] > 0 and r["compile_seconds"] >= 0
+    assert r["seconds_per_call"] > 0 and len(r["times"]) == 2
+    assert r["steps"] == 50 and r["agents"] == 4 and r["diverged"] == 0
+    assert r["agent_steps_per_second"] == pytest.approx(r["runs_per_second"] * 4 * 50)

@@ -1,0 +1,117 @@
+"""The JAX step function against the slow, literal float64 loop in tests/reference.py."""
+
+import math
+
+import numpy as np
+import pytest
+from reference import paper_cfg, reference_run
+
+import masctl
+from masctl.simulate import draw_noise
+from masctl.topology import TopologyMode, switching_tables
+
+RECORD = ("tau1", "v", "w", "Delta", "triggered", "iota", "D_hat")
+
+
+def cfg_for(scenario, params):
+    """The reference's configuration for a masctl scenario and parameter set."""
+    tables = switching_tables(scenario.topology)
+    M = scenario.n_agents
+    parents = np.where(tables.parents == M, -1, tables.parents)
+    per_agent = {k: np.broadcast_to(np.asarray(v, float), (M,)) for k, v in params.items()}
+    n = scenario.n_states
+    f = scenario.faults
+    return dict(
+        M=M, n=n, dt=scenario.dt, mode_starts=list(tables.starts),
+        parents=parents.tolist(), gains=tables.gains.tolist(), targets=tables.targets.tolist(),
+        c=[float(params[f"c{k}"]) for k in range(1, n + 1)],
+        nu=[float(params[f"nu{k}"]) for k in range(1, n + 1)],
+        h=[float(params[f"h{k}"]) for k in range(1, n + 1)],
+        gamma_theta=np.stack([per_agent[f"gamma_theta{k}"] for k in range(1, n + 1)], 1),
+        **{k: float(params[k]) for k in ("filter_a1", "filter_a2", "rho_bar", "h_phi", "h_r",
+                                         "gamma_phi", "gamma_r", "varpi1", "varpi2", "H", "g",
+                                         "Delta0", "eta_bar")},
+        Gamma_bar=list(per_agent["Gamma_bar"]), observer=bool(params["observer"]),
+        centers=list(scenario.rbf_centers), width=scenario.rbf_width,
+        sensor_onset=list(f.sensor_onset), actuator_onset=list(f.actuator_onset),
+        sensor_gain=list(per_agent["sensor_gain"]), sensor_bias=list(per_agent["sensor_bias"]),
+        actuator_efficiency=list(per_agent["actuator_efficiency"]),
+        actuator_bias=list(per_agent["actuator_bias"]),
+        noise_amplitude=scenario.noise_amplitude, iota0=np.asarray(scenario.initial_state),
+        theta0=scenario.theta0, phi_hat0=scenario.phi_hat0, r_hat0=scenario.r_hat0)
+
+
+def compare(scenario, overrides=(), seed=3):
+    params = masctl.with_overrides(scenario.default_params(), dict(overrides),
+                                   scenario.n_agents, scenario.n_states)
+    ours = masctl.simulate(scenario, params, seed=seed, x64=True, record=RECORD)
+    noise = draw_noise(scenario, seed, dtype=np.float64) if scenario.noise_amplitude else None
+    ref = reference_run(cfg_for(scenario, params), noise, scenario.n_steps,
+                        scenario.integrator)
+    return ours, ref
+
+
+def early_events_scenario(**changes):
+    """The paper case with faults at 0.08 s / 0.12 s and the switch at 0.15 s (short runs)."""
+    base = masctl.paper_scenario()
+    modes = tuple(TopologyMode(t, m.adjacency, m.leader_weights)
+                  for t, m in zip((0.0, 0.15), base.topology))
+    faults = masctl.Faults.paper(4)
+    faults = masctl.Faults(sensor_onset=(0.12,) + faults.sensor_onset[1:],
+                           actuator_onset=(0.08,) * 4, sensor_gain=faults.sensor_gain,
+                           sensor_bias=faults.sensor_bias,
+                           actuator_efficiency=faults.actuator_efficiency,
+                           actuator_bias=faults.actuator_bias)
+    return base.replace(topology=modes, faults=faults, horizon=0.25, **changes)
+
+
+def test_paper_start_matches_reference_step_by_step():
+    scenario = masctl.paper_scenario(horizon=0.3)
+    ours, ref = compare(scenario)
+    # Identical trigger decisions on this stretch, continuous signals to rounding.
+    np.testing.assert_array_equal(ours.trajectory["triggered"], ref["triggered"])
+    np.testing.assert_allclose(ours.trajectory["tau1"], ref["tau1"], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(ours.trajectory["Delta"], ref["Delta"], rtol=1e-10)
+    np.testing.assert_allclose(ours.trajectory["iota"], ref["iota"].transpose(0, 2, 1),
+                               atol=1e-9)
+    np.testing.assert_allclose(ours.trajectory["D_hat"], ref["Dhat"].transpose(0, 2, 1),
+                               atol=1e-7)
+    scale = np.abs(ref["w"]).max()
+    np.testing.assert_allclose(ours.trajectory["w"], ref["w"], atol=1e-6 * scale)
+    np.testing.assert_array_equal(ours.metrics["triggers"], ref["metrics"]["triggers"])
+
+
+@pytest.mark.parametrize("mechanism,observer,integrator", [
+    ("FT", 1.0, "rk4"), ("RT", 1.0, "rk4"), ("ST", 0.0, "rk4"), ("ST", 1.0, "euler")])
+def test_faults_switch_and_mechanisms_match_reference(mechanism, observer, integrator):
+    scenario = early_events_scenario(integrator=integrator)
+    ours, ref = compare(scenario, {"H": masctl.trigger_H(mechanism), "observer": observer})
+    m, r = ours.metrics, ref["metrics"]
+    np.testing.assert_allclose(m["mae"], r["mae"], rtol=1e-3)
+    np.testing.assert_allclose(m["mae_true"], r["mae_true"], rtol=1e-3)
+    # Update counts agree only to a few percent between faithful implementations (SPEC §5).
+    np.testing.assert_allclose(m["triggers"], r["triggers"], rtol=0.03, atol=2)
+    np.testing.assert_allclose(m["mean_inter_event"], r["mean_inter_event"], rtol=0.03)
+    assert not ours.diverged
+
+
+def test_three_states_match_reference():
+    base = masctl.paper_scenario()
+    initial = tuple(row + (0.1,) for row in base.initial_state)
+    scenario = base.replace(initial_state=initial, horizon=0.15, noise_amplitude=0.0)
+    ours, ref = compare(scenario, {"c3": 20.0})
+    np.testing.assert_allclose(ours.metrics["mae"], ref["metrics"]["mae"], rtol=1e-3)
+    np.testing.assert_allclose(ours.metrics["triggers"], ref["metrics"]["triggers"],
+                               rtol=0.03, atol=2)
+
+
+def test_reference_is_sensitive_to_a_structural_slip():
+    """The comparison can fail: flipping one sign of eq. (15) moves the metrics visibly."""
+    scenario = masctl.paper_scenario(horizon=0.3, noise_amplitude=0.0)
+    params = scenario.default_params()
+    cfg = cfg_for(scenario, params)
+    slipped = dict(cfg, Gamma_bar=[-g for g in cfg["Gamma_bar"]])
+    a = reference_run(cfg, None, scenario.n_steps)["metrics"]["mae"]
+    b = reference_run(slipped, None, scenario.n_steps)["metrics"]["mae"]
+    assert not np.allclose(a, b, rtol=1e-3)
+    assert math.isfinite(a[0])

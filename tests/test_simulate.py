@@ -1,0 +1,156 @@
+"""Batching, reproducibility, divergence isolation and numerics of the simulation loop."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import masctl
+from masctl import dynamics
+from masctl.simulate import _rk4, expand_params, gather_params, initial_state
+
+SHORT = masctl.paper_scenario(horizon=0.12)
+METRICS = ("mae", "mae_true", "triggers", "min_inter_event", "mean_inter_event")
+
+#: Gains under which a 3-state chain stays bounded (the paper's n = 2 gains do not carry over:
+#: with them the n = 3 start-up transient diverges); found by a random search over 256 sets.
+THREE_STATE_GAINS = {"c1": 18.0, "c2": 18.0, "c3": 21.0, "nu1": 12.0, "nu2": 2.0, "nu3": 11.0,
+                     "filter_a1": 250.0, "rho_bar": 0.4, "gamma_theta3": 0.001, "h3": 4.6}
+
+
+def test_batch_equals_vmap_of_run_and_runs_one_by_one():
+    c1 = np.array([12.0, 15.0, 18.0])
+    seeds = np.array([0, 1, 2])
+    batch = masctl.simulate_batch(SHORT, {"c1": c1}, seeds=seeds)
+    base = SHORT.default_params()
+    params = {k: jnp.asarray(v, jnp.float32) for k, v in base.items()}
+    axes = {k: None for k in params}
+    axes["c1"] = 0
+    params["c1"] = jnp.asarray(c1, jnp.float32)
+    keys = jax.vmap(jax.random.key)(jnp.asarray(seeds, jnp.uint32))
+    vmapped, _ = jax.jit(jax.vmap(lambda p, k: masctl.run(SHORT, p, k), in_axes=(axes, 0)))(
+        params, keys)
+    for i in range(3):
+        one = masctl.simulate(SHORT, overrides={"c1": c1[i]}, seed=int(seeds[i]))
+        for name in METRICS:
+            # The batch pads every run into full SIMD lanes: bit-identical to a single run.
+            np.testing.assert_array_equal(batch.metrics[name][i], one.metrics[name])
+            # vmap(run) is the same function laid out differently: float32 rounding only.
+            np.testing.assert_allclose(np.asarray(vmapped[name][i]), one.metrics[name],
+                                       rtol=1e-3)
+
+
+def test_fixed_seed_reproduces_and_other_seeds_differ():
+    a = masctl.simulate(SHORT, seed=7).metrics
+    b = masctl.simulate(SHORT, seed=7).metrics
+    c = masctl.simulate(SHORT, seed=8).metrics
+    for name in METRICS:
+        np.testing.assert_array_equal(a[name], b[name])
+    assert not np.array_equal(a["mae"], c["mae"])
+
+
+def test_results_do_not_depend_on_batch_size_devices_or_noise_block():
+    seeds = np.arange(5)
+    full = masctl.simulate_batch(SHORT, {"c1": np.linspace(12, 18, 5)}, seeds=seeds)
+    part = masctl.simulate_batch(SHORT, {"c1": np.linspace(12, 18, 5)[1:3]}, seeds=seeds[1:3],
+                                 devices=1)
+    blocked = masctl.simulate_batch(SHORT.replace(noise_block=7),
+                                    {"c1": np.linspace(12, 18, 5)}, seeds=seeds)
+    for name in METRICS:
+        np.testing.assert_array_equal(part.metrics[name], full.metrics[name][1:3])
+        # The block size only regroups the float32 error sums: same trajectory, ~1 ulp.
+        np.testing.assert_allclose(blocked.metrics[name], full.metrics[name], rtol=2e-6)
+    np.testing.assert_array_equal(blocked.metrics["triggers"], full.metrics["triggers"])
+
+
+def test_unstable_parameter_set_is_flagged_and_isolated():
+    scenario = masctl.paper_scenario(horizon=0.3)
+    out = masctl.simulate_batch(scenario, {"filter_a1": [100.0, 1e5, 100.0]}, seeds=[0, 0, 0])
+    np.testing.assert_array_equal(out.diverged, [False, True, False])
+    assert np.isnan(out.metrics["mae"][1]).all() and np.isnan(out.metrics["triggers"][1]).all()
+    alone = masctl.simulate(scenario, seed=0).metrics
+    for i in (0, 2):
+        np.testing.assert_array_equal(out.metrics["mae"][i], alone["mae"])
+
+
+def test_metrics_follow_their_definitions_from_the_recorded_signals():
+    run = masctl.simulate(SHORT, seed=1, record=("tau1", "y", "target", "triggered"))
+    tr, m = run.trajectory, run.metrics
+    np.testing.assert_allclose(m["mae"], np.abs(tr["tau1"]).mean(0), rtol=1e-5)
+    np.testing.assert_allclose(m["mae_true"], np.abs(tr["y"] - tr["target"]).mean(0), rtol=1e-5)
+    np.testing.assert_array_equal(m["triggers"], 1 + tr["triggered"].sum(0))
+    for i in range(SHORT.n_agents):
+        instants = np.unique(np.r_[0, np.nonzero(tr["triggered"][:, i])[0]]) * SHORT.dt
+        gaps = np.diff(instants)
+        np.testing.assert_allclose(m["min_inter_event"][i], gaps.min(), rtol=1e-5)
+        np.testing.assert_allclose(m["mean_inter_event"][i], gaps.mean(), rtol=1e-5)
+
+
+def _held_input_solution(dt, horizon):
+    """Integrate the closed loop with the held input frozen at v(0): a smooth vector field."""
+    scenario = masctl.paper_scenario(dt=dt, horizon=horizon, noise_amplitude=0.0)
+    with jax.enable_x64(True):
+        leaves = expand_params(scenario, scenario.default_params(), 1, jnp.float64)
+        p = gather_params(scenario, {k: v.T for k, v in leaves.items()})
+        x, trig = initial_state(scenario, p, 1, jnp.float64)
+        noise = jnp.zeros((2, 4, 1))
+
+        @jax.jit
+        def advance(x, s):
+            t = s * dt
+            return _rk4(scenario, p, x, dynamics.evaluate(scenario, p, x, t), trig.v, t, noise)
+
+        for s in range(scenario.n_steps):
+            x = advance(x, jnp.float64(s))
+        return np.asarray(x.iota), np.asarray(x.theta)
+
+
+def test_rk4_error_shrinks_16x_per_halving_on_a_smooth_case():
+    horizon = 0.016
+    exact = _held_input_solution(5e-4 / 8, horizon)
+    errors = []
+    for dt in (5e-4, 2.5e-4, 1.25e-4):
+        iota, theta = _held_input_solution(dt, horizon)
+        errors.append(max(np.abs(iota - exact[0]).max(), np.abs(theta - exact[1]).max()))
+    ratios = np.array(errors[:-1]) / np.array(errors[1:])
+    assert np.all((ratios > 12) & (ratios < 20)), (errors, ratios)
+
+
+def test_euler_and_rk4_agree_on_the_paper_case():
+    """Stated tolerance: over 2 s, MAE within 3 % and update counts within 10 % (Euler is
+    first order and moves trigger instants; the reference loop shows the same gap)."""
+    scenario = masctl.paper_scenario(horizon=2.0)
+    rk4 = masctl.simulate_batch(scenario, {}, seeds=[0, 1])
+    euler = masctl.simulate_batch(scenario.replace(integrator="euler"), {}, seeds=[0, 1])
+    np.testing.assert_allclose(euler.metrics["mae"], rk4.metrics["mae"], rtol=0.03)
+    np.testing.assert_allclose(euler.metrics["triggers"], rk4.metrics["triggers"], rtol=0.10)
+
+
+def test_three_state_closed_loop_stays_bounded():
+    base = masctl.paper_scenario()
+    scenario = base.replace(initial_state=tuple(r + (0.0,) for r in base.initial_state),
+                            horizon=3.0)
+    run = masctl.simulate(scenario, overrides=THREE_STATE_GAINS, seed=2, record=("iota",),
+                          every=10)
+    assert not run.diverged
+    late = run.time > 2.0  # after the start-up transient (|ι| reaches ~100 in it)
+    assert np.abs(run.trajectory["iota"][late]).max() < 20.0  # a diverging run hits 1e6
+    assert np.all(run.metrics["mae"] < 0.1)
+
+
+def test_trajectory_decimation_and_shapes():
+    run = masctl.simulate(SHORT, record=("v", "z", "D_true"), every=4)
+    steps = len(range(0, SHORT.n_steps, 4))
+    assert run.trajectory["v"].shape == (steps, 4)
+    assert run.trajectory["z"].shape == (steps, 2, 4)
+    assert run.time.shape == (steps,) and run.time[1] == pytest.approx(4 * SHORT.dt)
+
+
+def test_no_recompile_for_new_parameter_values():
+    from masctl.runner import _compiled
+
+    masctl.simulate_batch(SHORT, {"c1": [10.0, 11.0]}, seeds=[0, 1])
+    before = _compiled._cache_size()
+    masctl.simulate_batch(SHORT, {"c1": [20.0, 25.0]}, seeds=[3, 4])
+    masctl.simulate_batch(SHORT, {"nu1": [5.0, 9.0]}, seeds=[3, 4])
+    assert _compiled._cache_size() == before
