@@ -278,8 +278,13 @@ def _short(value) -> str:
     return f"{float(value):.4g}"
 
 
-_Y_LABEL = {"mae": "MAE of the measured tracking error, mean |τ_i,1|",
-            "mae_true": "true MAE, mean |ι_i,1 − κ_i y_d|"}
+def _y_label(y: str, agent) -> str:
+    i = "i" if agent == "all" else str(agent)
+    err = (rf"$|\tau_{{{i},1}}|$" if y == "mae"
+           else rf"$|\iota_{{{i},1}} - \kappa_{{{i}}} y_d|$")
+    who = "mean over agents" if agent == "all" else f"agent {agent}"
+    name = "MAE" if y == "mae" else "true MAE"
+    return f"{name} = time mean of {err}, {who} (units of y)"
 
 
 def plot_front(points: Points, front: np.ndarray, path: str | Path, *, agent=1,
@@ -294,7 +299,7 @@ def plot_front(points: Points, front: np.ndarray, path: str | Path, *, agent=1,
 
     who = "all agents (sum)" if agent == "all" else f"agent {agent}"
     over = f" over T = {horizon:g} s" if horizon else ""
-    fig, ax = plt.subplots(figsize=(7, 5), dpi=120)
+    fig, ax = plt.subplots(figsize=(9, 5), dpi=120)
     ax.scatter(points.x, points.y, s=8, color="0.6", alpha=0.35, label="sweep points",
                linewidths=0)
     ax.plot(points.x[front], points.y[front], "-o", color="C0", ms=4, lw=1.5,
@@ -311,12 +316,11 @@ def plot_front(points: Points, front: np.ndarray, path: str | Path, *, agent=1,
                 label=f"{mech}, reported in paper")
         ax.annotate(f"{mech} (paper)", (px, py), xytext=(6, -12), textcoords="offset points")
     ax.set_xlabel(f"control updates of {who}{over} (count)")
-    agent_y = "mean over agents" if agent == "all" else who
-    ax.set_ylabel(f"{_Y_LABEL[y]}, {agent_y} (units of y)")
+    ax.set_ylabel(_y_label(y, agent))
     stat = "worst case" if worst_case else "mean"
     ax.set_title(f"communication vs accuracy ({stat} over seeds)")
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=8, loc="best")
+    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     fig.tight_layout()
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)

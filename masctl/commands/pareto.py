@@ -12,7 +12,8 @@ def _agent(text: str):
     try:
         value = int(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r}: give an agent number (from 1) or 'all'")
+        raise argparse.ArgumentTypeError(
+            f"{text!r}: give an agent number (from 1) or 'all'") from None
     if value < 1:
         raise argparse.ArgumentTypeError(f"{text!r}: agents are numbered from 1")
     return value

@@ -9,7 +9,15 @@ from masctl.sweep.execute import (
     run_sweep,
 )
 from masctl.sweep.sobol import sobol
-from masctl.sweep.spec import Axis, Design, RandomAxis, SweepError, SweepSpec, load_sweep, parse_sweep
+from masctl.sweep.spec import (
+    Axis,
+    Design,
+    RandomAxis,
+    SweepError,
+    SweepSpec,
+    load_sweep,
+    parse_sweep,
+)
 from masctl.sweep.store import SweepStore, read_table
 
 __all__ = [

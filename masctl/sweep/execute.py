@@ -83,7 +83,8 @@ def run_sweep(sweep: str | Path | SweepSpec, out_dir: str | Path, *,
     Arguments:
         sweep: a sweep file path or a `SweepSpec` from `load_sweep`.
         out_dir: results directory (created); must be new unless ``resume``.
-        chunk_size: runs per compiled batch (a resumed sweep keeps its original one).
+        chunk_size: runs per compiled batch, at most the sweep's run count (a resumed sweep
+            keeps its original one).
         resume: skip the chunks whose part files exist; refused for a different sweep file.
         devices: local devices to shard each chunk over (default: all).
         x64: simulate in float64.
@@ -103,6 +104,7 @@ def run_sweep(sweep: str | Path | SweepSpec, out_dir: str | Path, *,
     spec = sweep if isinstance(sweep, SweepSpec) else load_sweep(sweep)
     if chunk_size < 1:
         raise SweepError(f"chunk size {chunk_size}: allowed: an integer >= 1")
+    chunk_size = min(chunk_size, spec.n_runs)  # never pad a small sweep up to a big chunk
     runtime = process_id is None and num_processes is None and jax.process_count() > 1
     pid = jax.process_index() if process_id is None else process_id
     nproc = jax.process_count() if num_processes is None else num_processes

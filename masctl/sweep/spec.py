@@ -71,8 +71,10 @@ class RandomAxis:
 
     def scale(self, u: np.ndarray) -> np.ndarray:
         if self.log:
-            return np.exp(np.log(self.low) + u * (np.log(self.high) - np.log(self.low)))
-        return self.low + u * (self.high - self.low)
+            value = np.exp(np.log(self.low) + u * (np.log(self.high) - np.log(self.low)))
+        else:
+            value = self.low + u * (self.high - self.low)
+        return np.clip(value, self.low, self.high)  # rounding must not leave [low, high]
 
 
 @dataclass(frozen=True)
