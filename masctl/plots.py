@@ -84,8 +84,9 @@ def mark_events(ax, scenario, t_end: float | None = None, labels: bool = True) -
         ax.axvline(t, label=label if labels else None, zorder=1, **EVENT_STYLES[kind])
 
 
-def _robust_ylim(ax, arrays, time, pad: float = 0.12) -> float | None:
-    """Scale the y-axis to the data after `STARTUP`; returns the clipped peak (or None)."""
+def _robust_ylim(ax, arrays, time, pad: float = 0.12, quantile: float = 0.0) -> float | None:
+    """Scale the y-axis to the data after `STARTUP` (between the ``quantile`` and
+    ``100 - quantile`` percentiles); returns the clipped peak |value| (or None)."""
     time = np.asarray(time)
     late = time >= min(STARTUP, time[-1] * 0.2 if time.size else 0.0)
     values = [np.asarray(a)[late] for a in arrays]
@@ -93,8 +94,8 @@ def _robust_ylim(ax, arrays, time, pad: float = 0.12) -> float | None:
     values = [v for v in values if v.size]
     if not values:
         return None
-    lo = min(float(v.min()) for v in values)
-    hi = max(float(v.max()) for v in values)
+    lo = min(float(np.percentile(v, quantile)) for v in values)
+    hi = max(float(np.percentile(v, 100.0 - quantile)) for v in values)
     span = hi - lo or max(abs(hi), 1e-3)
     lo, hi = lo - pad * span, hi + pad * span
     ax.set_ylim(lo, hi)
@@ -106,7 +107,8 @@ def _robust_ylim(ax, arrays, time, pad: float = 0.12) -> float | None:
 
 def _note_clip(ax, peak: float | None) -> None:
     if peak is not None:
-        ax.text(0.99, 0.02, f"start-up peak |·| = {peak:.3g} clipped", transform=ax.transAxes,
+        ax.text(0.99, 0.02, f"y-range clipped (peak |value| = {peak:.3g})",
+                transform=ax.transAxes,
                 ha="right", va="bottom", fontsize=7, color="0.3")
 
 
@@ -147,10 +149,11 @@ def _title_layout(fig, title: str, legend_rows: int = 1) -> None:
 
 
 def plot_outputs(time, y, target, scenario, path, title: str | None = None,
-                 y_d=None) -> Path:
-    """Fig. 4: every follower's output ι_{i,1} against its bipartite target and ±y_d."""
+                 y_d=None, y_measured=None) -> Path:
+    """Fig. 4: every follower's output ι_{i,1} against ±y_d; with ``y_measured``, also the
+    measured output of every agent whose sensor fails (what its controller tracks)."""
     time, y, target = np.asarray(time), np.asarray(y), np.asarray(target)
-    fig, ax = plt.subplots(figsize=(12, 5.2))
+    fig, ax = plt.subplots(figsize=(12, 5.8))
     if y_d is not None:
         y_d = np.asarray(y_d)
         ax.plot(time, y_d, color="black", linewidth=1.6, label="leader $y_d$")
@@ -158,15 +161,26 @@ def plot_outputs(time, y, target, scenario, path, title: str | None = None,
     for i in range(y.shape[1]):
         ax.plot(time, y[:, i], color=agent_color(i), linewidth=1.0,
                 label=f"follower {i + 1}: $y_{i + 1} = \\iota_{{{i + 1},1}}$")
-    mark_events(ax, scenario, time[-1])
+    arrays = [y, target]
+    if y_measured is not None:
+        y_measured = np.asarray(y_measured)
+        for i, onset in enumerate(scenario.faults.sensor_onset):
+            if math.isfinite(onset) and onset <= time[-1]:
+                ax.plot(time, y_measured[:, i], color=agent_color(i), linewidth=0.9,
+                        linestyle=(0, (2, 1.5)), alpha=0.8,
+                        label=f"follower {i + 1}: measured $y^f_{i + 1}$ (faulty sensor)")
+                arrays.append(y_measured[:, i])
+    mark_events(ax, scenario, time[-1], labels=False)
     ax.set_xlabel("time t [s]")
     ax.set_ylabel("output [-]")
     ax.set_xlim(time[0], time[-1])
-    _robust_ylim(ax, [y, target], time, pad=0.08)
+    _robust_ylim(ax, arrays, time, pad=0.08)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8, ncol=3, loc="upper right")
-    ax.set_title(title or "Outputs of all followers against $\\pm y_d$ (bipartite targets)")
-    fig.tight_layout()
+    handles, _ = ax.get_legend_handles_labels()
+    n_events = sum(1 for t, _, _ in scenario_events(scenario) if t <= time[-1])
+    rows = -(-(len(handles) + n_events) // 4)
+    _legend_outside(fig, scenario, time[-1], extra=handles)
+    _title_layout(fig, title or "Outputs of all followers against $\\pm y_d$", legend_rows=rows)
     return _finish(fig, path)
 
 
@@ -208,7 +222,8 @@ def plot_observer(time, D_hat, D_true, scenario, path, title: str | None = None)
                     label="observer estimate $\\hat D_{i,k}$")
             mark_events(ax, scenario, time[-1], labels=False)
             ax.set_ylabel(f"$D_{{{i + 1},{k + 1}}}$ [-]")
-            _note_clip(ax, _robust_ylim(ax, [D_hat[:, k, i], D_true[:, k, i]], time))
+            _note_clip(ax, _robust_ylim(ax, [D_hat[:, k, i], D_true[:, k, i]], time,
+                                        quantile=0.5))
             ax.grid(alpha=0.3)
             if i == 0:
                 ax.set_title(f"state k = {k + 1}", fontsize=10)
@@ -227,23 +242,31 @@ def plot_observer(time, D_hat, D_true, scenario, path, title: str | None = None)
 def plot_control(time, w, v, scenario, path, agent: int, title: str | None = None) -> Path:
     """Figs. 7-10: continuous control law w_i and the event-held input v_i of one agent.
 
-    ``w``, ``v``: ``(steps,)`` of agent ``agent`` (0-based).
+    ``w``, ``v``: ``(steps,)`` of agent ``agent`` (0-based). Top: full range (the start-up and
+    fault transients); bottom: the same with the y-range cut to the 0.5-99.5 percentiles.
     """
     time, w, v = np.asarray(time), np.asarray(w), np.asarray(v)
-    fig, ax = plt.subplots(figsize=(12, 4.6))
-    ax.plot(time, w, color=agent_color(agent), linewidth=0.9,
-            label=f"continuous law $w_{agent + 1}$")
-    ax.step(time, v, where="post", color="black", linewidth=0.9, alpha=0.85,
-            label=f"held input $v_{agent + 1}$ (event-triggered)")
-    mark_events(ax, scenario, time[-1])
-    ax.set_xlabel("time t [s]")
-    ax.set_ylabel("control input [-]")
-    ax.set_xlim(time[0], time[-1])
-    _note_clip(ax, _robust_ylim(ax, [w, v], time))
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8, loc="upper right", ncol=2)
-    ax.set_title(title or f"Follower {agent + 1}: $w_{agent + 1}$ and $v_{agent + 1}$")
-    fig.tight_layout()
+    fig, axes = plt.subplots(2, 1, figsize=(12, 7.2), sharex=True,
+                             gridspec_kw={"height_ratios": [1, 1.6]})
+    for r, ax in enumerate(axes):
+        ax.plot(time, w, color=agent_color(agent), linewidth=0.9,
+                label=f"continuous law $w_{agent + 1}$")
+        ax.step(time, v, where="post", color="black", linewidth=0.8, alpha=0.75,
+                label=f"held input $v_{agent + 1}$ (event-triggered)")
+        mark_events(ax, scenario, time[-1], labels=False)
+        ax.set_ylabel("control input [-]")
+        ax.grid(alpha=0.3)
+        if r == 0:
+            ax.set_title("full range", fontsize=9)
+        else:
+            ax.set_title("detail (0.5-99.5 percentile range)", fontsize=9)
+            _note_clip(ax, _robust_ylim(ax, [w, v], time, pad=0.1, quantile=0.5))
+    axes[-1].set_xlabel("time t [s]")
+    axes[-1].set_xlim(time[0], time[-1])
+    handles, _ = axes[0].get_legend_handles_labels()
+    _legend_outside(fig, scenario, time[-1], extra=handles)
+    _title_layout(fig, title or f"Follower {agent + 1}: $w_{agent + 1}$ and $v_{agent + 1}$",
+                  legend_rows=2)
     return _finish(fig, path)
 
 
@@ -290,28 +313,44 @@ def plot_inter_event(triggered, dt: float, scenario, path, agent: int,
 
 
 def plot_compare(time, curves: Mapping[str, np.ndarray], scenario, path, title: str,
-                 ylabel: str, zoom: tuple[float, float] | None = None) -> Path:
-    """Figs. 17-18: one signal under several designs (``{label: (steps,)}``), with a zoomed
-    lower panel over ``zoom`` (s) where the differences are visible."""
+                 ylabel: str, zoom: tuple[float, float] | None = None,
+                 difference: bool = False) -> Path:
+    """Figs. 17-18: one signal under several designs (``{label: (steps,)}``). A lower panel
+    shows either a zoom over ``zoom`` (s) or, with ``difference``, every curve minus the
+    first one (for curves that lie on top of each other)."""
     time = np.asarray(time)
-    rows = 2 if zoom else 1
+    rows = 2 if (zoom or difference) else 1
     fig, axes = plt.subplots(rows, 1, figsize=(12, 1.6 + 3.1 * rows), squeeze=False)
     axes = axes[:, 0]
     styles = ("-", "--", "-.", ":")
+    labels = list(curves)
+    short = [label.split(" (")[0] for label in labels]
+    ref = np.asarray(curves[labels[0]])
     for r, ax in enumerate(axes):
+        lower_diff = r == 1 and difference
         for c, (label, y) in enumerate(curves.items()):
-            ax.plot(time, np.asarray(y), linewidth=1.0, linestyle=styles[c % len(styles)],
-                    color=AGENT_COLORS[c % len(AGENT_COLORS)], label=label)
+            if lower_diff and c == 0:
+                continue
+            y = np.asarray(y) - ref if lower_diff else np.asarray(y)
+            name = f"{short[c]} minus {short[0]}" if lower_diff else label
+            ax.plot(time, y, linewidth=1.0, linestyle=styles[c % len(styles)],
+                    color=AGENT_COLORS[c % len(AGENT_COLORS)], label=name)
         ax.axhline(0.0, color="black", linewidth=0.6)
         mark_events(ax, scenario, time[-1], labels=(r == 0))
-        ax.set_ylabel(ylabel)
         ax.set_xlabel("time t [s]")
         ax.grid(alpha=0.3)
-        if r == 0:
+        if r == 0 or lower_diff:
             ax.set_xlim(time[0], time[-1])
-            _note_clip(ax, _robust_ylim(ax, list(curves.values()), time))
+            ax.set_ylabel(ylabel if r == 0 else f"difference of {ylabel}")
+            if lower_diff:
+                ax.set_title(f"difference to {short[0]}", fontsize=9)
+                diffs = [np.asarray(y) - ref for y in list(curves.values())[1:]]
+                _note_clip(ax, _robust_ylim(ax, diffs, time, quantile=0.5))
+            else:
+                _note_clip(ax, _robust_ylim(ax, list(curves.values()), time))
         else:
             lo, hi = zoom
+            ax.set_ylabel(ylabel)
             ax.set_xlim(lo, hi)
             window = (time >= lo) & (time <= hi)
             ax.set_title(f"zoom: {lo:g} s to {hi:g} s", fontsize=9)

@@ -108,7 +108,8 @@ FIGURES = (
 )
 
 #: Signals recorded (every step) for the seed-0 trajectories.
-TRAJECTORY_SIGNALS = ("y", "target", "y_d", "tau1", "w", "v", "triggered", "D_hat", "D_true")
+TRAJECTORY_SIGNALS = ("y", "y_measured", "target", "y_d", "tau1", "w", "v", "triggered",
+                      "D_hat", "D_true")
 
 METRICS = ("updates", "mae", "mae_true", "min_inter_event", "mean_inter_event")
 
@@ -427,7 +428,7 @@ def figures(out: Path, scenario, traj, metrics, tick=lambda n=1: None) -> list[P
                                     "switch"))
     tag = "ST, seed 0"
     add(plots.plot_outputs(time, sig("y", "ST"), sig("target", "ST"), scenario, out / FIGURES[2],
-                           y_d=sig("y_d", "ST")[:, 0],
+                           y_d=sig("y_d", "ST")[:, 0], y_measured=sig("y_measured", "ST"),
                            title=f"Fig. 4: outputs of all followers against $\\pm y_d$ ({tag})"))
     add(plots.plot_tracking_errors(time, sig("tau1", "ST"), scenario, out / FIGURES[3],
                                    title=f"Fig. 5: tracking errors $\\tau_{{i,1}}$ ({tag})"))
@@ -459,7 +460,7 @@ def figures(out: Path, scenario, traj, metrics, tick=lambda n=1: None) -> list[P
     curves = {f"{d} (MAE {mae(d):.6f})": sig("tau1", d)[:, 0] for d in ("ST", "FT", "RT")}
     add(plots.plot_compare(time, curves, scenario, out / FIGURES[15],
                            title="Fig. 17: $\\tau_{1,1}$ under the three trigger mechanisms "
-                                 "(seed 0)", ylabel="$\\tau_{1,1}$ [-]", zoom=zoom))
+                                 "(seed 0)", ylabel="$\\tau_{1,1}$ [-]", difference=True))
     curves = {f"with observer (MAE {mae('ST'):.6f})": sig("tau1", "ST")[:, 0],
               f"without observer (MAE {mae('ST-no-observer'):.6f})":
                   sig("tau1", "ST-no-observer")[:, 0]}
