@@ -434,13 +434,6 @@ def simulate_python_loop(params: Mapping[str, object] | None = None, horizon: fl
 
 
 # --------------------------------------------------------------------------- timing
-def sweep_params(batch: int) -> dict[str, np.ndarray]:
-    """A batch of distinct parameter sets (gains spread around the paper's values)."""
-    u = np.linspace(-1.0, 1.0, batch) if batch > 1 else np.zeros(1)
-    return {"c1": 15.0 + 3.0 * u, "c2": 20.0 - 4.0 * u, "nu1": 15.0 + 3.0 * u[::-1],
-            "varpi1": 0.08 + 0.02 * u}
-
-
 def _timed(fn, repeats: int) -> float:
     times = []
     for _ in range(repeats):
@@ -472,6 +465,7 @@ def main(argv: list[str] | None = None) -> int:
     batches = [int(b) for b in args.batches.split(",")]
 
     import masctl
+    from masctl.bench import sweep_params  # the same distinct parameter sets as masctl bench
 
     noise = not args.no_noise
     scenario = masctl.paper_scenario(horizon=args.horizon,
