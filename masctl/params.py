@@ -177,7 +177,7 @@ def check_value(name: str, value: Any, n_agents: int, n_states: int) -> np.ndarr
             f"parameter {name!r}: got shape {arr.shape}; allowed: a scalar or one value per "
             f"agent ({n_agents} values)"
         )
-    if not _in_domain(arr, spec.domain):
+    if not in_domain(arr, spec.domain):
         shown = value if arr.ndim == 0 else list(np.atleast_1d(arr))
         raise ParameterError(
             f"parameter {name!r} = {shown}: allowed values are {DOMAIN_TEXT[spec.domain]}"
@@ -185,7 +185,8 @@ def check_value(name: str, value: Any, n_agents: int, n_states: int) -> np.ndarr
     return arr
 
 
-def _in_domain(arr: np.ndarray, domain: str) -> bool:
+def in_domain(arr: np.ndarray, domain: str) -> bool:
+    """Whether every entry of ``arr`` lies in the named domain (see `ParamSpec`)."""
     if np.isnan(arr).any():
         return False
     finite = bool(np.isfinite(arr).all())

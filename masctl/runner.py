@@ -1,7 +1,7 @@
 """Public entry points: one run (`run`, pure and vmappable), a host-side run (`simulate`) and a
 batch of parameter sets sharded over every local device (`simulate_batch`).
 
-Keys: a run's noise key is ``jax.random.key(seed)``. Runs that share a seed share their noise
+Keys: a run's noise key is ``jax.random.key(seed, impl="rbg")`` (`masctl.simulate.seed_keys`). Runs that share a seed share their noise
 (common random numbers), so two parameter sets are compared on the same disturbance; the key
 never depends on where a run sits in a batch, chunk or device.
 """
@@ -18,9 +18,9 @@ import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, PartitionSpec
 
-from masctl.params import ParameterError, check_value, with_overrides
+from masctl.params import ParameterError, check_value, in_domain, spec_of, with_overrides
 from masctl.scenario import Scenario
-from masctl.simulate import RECORDABLE, expand_params, simulate_core
+from masctl.simulate import RECORDABLE, expand_params, seed_keys, simulate_core
 
 
 #: Runs per device are padded to a multiple of this, so every run sits in a full SIMD vector
@@ -38,7 +38,8 @@ def run(scenario: Scenario, params: Mapping[str, Any], key, record: Sequence[str
         every: int = 1):
     """One closed-loop run as a pure JAX function: metrics ``(M,)`` and recorded signals.
 
-    ``params`` has every canonical name (scalars or ``(M,)``); ``key`` is a PRNG key. This is
+    ``params`` has every canonical name (scalars or ``(M,)``); ``key`` is a PRNG key
+    (``jax.random.key(seed, impl="rbg")`` reproduces `simulate_batch`'s draws for seed). This is
     the reference semantics of the batch API: ``jax.vmap(run, (None, 0, 0))`` over parameter
     sets equals `simulate_batch`.
     """
@@ -91,8 +92,10 @@ def validate_batched(scenario: Scenario, batched: Mapping[str, Any]) -> tuple[di
             raise ParameterError(f"batched parameter {name!r}: batch size {arr.shape[0]} != "
                                  f"{size} of the others")
         size = arr.shape[0]
-        for row in arr:  # the domain check of one run, run by run
-            check_value(name, row if arr.ndim == 2 else row.item(), M, n)
+        spec = spec_of(name, n)
+        if not in_domain(arr, spec.domain):  # one vectorised check; name the first bad run
+            bad = next(i for i in range(size) if not in_domain(arr[i], spec.domain))
+            check_value(name, arr[bad] if arr.ndim == 2 else arr[bad].item(), M, n)
         out[name] = arr
     return out, size or 0
 
@@ -135,8 +138,7 @@ def simulate_batch(scenario: Scenario, batched: Mapping[str, Any] | None = None,
                       batched.items()}
     leaves = expand_params(scenario, base, padded, dtype, batched_padded)
     seeds_padded = np.concatenate([seeds_arr, np.repeat(seeds_arr[-1:], pad)])
-    key_data = jax.vmap(lambda s: jax.random.key_data(jax.random.key(s)))(
-        jnp.asarray(seeds_padded, dtype=jnp.uint32))
+    key_data = seed_keys(seeds_padded)
     result, trajectory = _compiled(scenario, leaves, key_data, tuple(record), every, n_dev)
     result = {k: np.asarray(v)[:size] for k, v in result.items()}
     trajectory = {k: np.asarray(v)[:, :size] for k, v in trajectory.items()}

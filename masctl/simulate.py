@@ -5,9 +5,9 @@ per-run arithmetic vectorises across runs; the public functions take and return 
 the *first* axis with plain ``vmap`` semantics (`simulate_batch` equals `jax.vmap(run)`).
 
 The horizon is scanned in blocks of ``scenario.noise_block`` steps: the block's noise is drawn
-at once (one key per run and step, ``fold_in(run_key, step)``, so draws do not depend on the
-block size, the batch or the chunking), and the error sums are folded per block (pairwise-style
-summation keeps float32 metrics accurate over 30,000 steps).
+at once (one ``fold_in(run_key, block)`` per run and block, so draws depend on the seed only,
+never on the batch, chunking or devices), and the error sums are folded per block
+(pairwise-style summation keeps float32 metrics accurate over 30,000 steps).
 """
 
 from __future__ import annotations
@@ -35,6 +35,23 @@ class Carry(NamedTuple):
     x: ContinuousState
     trig: trigger.TriggerState
     acc: metrics.Accumulators
+
+
+#: PRNG of the noise: "rbg" is XLA's RngBitGenerator (Philox on CPU), 3x faster here than
+#: threefry and, as tested, independent of the batch it is drawn in.
+PRNG_IMPL = "rbg"
+
+
+def seed_keys(seeds) -> jnp.ndarray:
+    """Raw key data ``(B, 4)`` of ``jax.random.key(seed, impl=PRNG_IMPL)`` for each seed."""
+    seeds = jnp.asarray(seeds, dtype=jnp.uint32)
+    return jax.vmap(lambda s: jax.random.key_data(jax.random.key(s, impl=PRNG_IMPL)))(seeds)
+
+
+def wrap_keys(key_data):
+    """Typed keys from raw key data: 4 words are ``rbg`` keys, 2 words threefry keys."""
+    impl = PRNG_IMPL if key_data.shape[-1] == 4 else "threefry2x32"
+    return jax.random.wrap_key_data(key_data, impl=impl)
 
 
 def gather_params(scenario: Scenario, leaves: Mapping[str, jnp.ndarray]) -> dict:
@@ -81,24 +98,17 @@ def _euler(scenario, p, x, sig0, v, t, noise):
 
 def _rk4(scenario, p, x, sig0, v, t, noise):
     """Classical RK4 with v and the noise held; stage 1 reuses the step-start signals (they do
-    not depend on v) but is assembled with the new v. Stages 2-4 are a short loop: written out,
-    XLA fuses and recomputes the whole stage chain."""
+    not depend on v) but is assembled with the new v. The stages are written out: measured
+    here, that is 2.3x faster than a `fori_loop` over stages 2-4 (whose carry copies dominate)."""
     dt = scenario.dt
-    dtype = x.iota.dtype
     k1 = dynamics.derivative(scenario, p, x, sig0, v, t, noise)
-    offsets = jnp.asarray([0.5, 0.5, 1.0], dtype)
-    weights = jnp.asarray([2.0, 2.0, 1.0], dtype)
-
-    def stage(i, carry):
-        k_prev, total = carry
-        c = offsets[i]
-        x_stage = dynamics.tree_axpy(c * dt, k_prev, x)
-        t_stage = t + c * dt
+    total, k_prev = k1, k1
+    for offset, weight in ((0.5, 2.0), (0.5, 2.0), (1.0, 1.0)):
+        x_stage = dynamics.tree_axpy(offset * dt, k_prev, x)
+        t_stage = t + offset * dt
         sig = dynamics.evaluate(scenario, p, x_stage, t_stage)
-        k = dynamics.derivative(scenario, p, x_stage, sig, v, t_stage, noise)
-        return k, dynamics.tree_axpy(weights[i], k, total)
-
-    _, total = lax.fori_loop(0, 3, stage, (k1, k1))
+        k_prev = dynamics.derivative(scenario, p, x_stage, sig, v, t_stage, noise)
+        total = dynamics.tree_axpy(weight, k_prev, total)
     return dynamics.tree_axpy(dt / 6.0, total, x)
 
 
@@ -144,7 +154,7 @@ def _record(scenario, p, x, sig, trig, w, fired, t, noise, record):
     available = {
         "y": lambda: x.iota[0],
         "y_measured": lambda: sig.pi[0],
-        "target": lambda: sig.target * sig.y_d,
+        "target": lambda: jnp.broadcast_to(sig.target * sig.y_d, x.iota[0].shape),
         "y_d": lambda: jnp.broadcast_to(sig.y_d, x.iota[0].shape),
         "tau1": lambda: sig.tau[0],
         "z": lambda: jnp.stack(sig.z),
@@ -160,17 +170,17 @@ def _record(scenario, p, x, sig, trig, w, fired, t, noise, record):
     return {name: available[name]() for name in record}
 
 
-def _noise_block(scenario: Scenario, keys, steps, dtype):
-    """ξ for the steps of one block, ``(K, n, M, B)``; one key per (run, step)."""
+def _noise_block(scenario: Scenario, keys, block, steps: int, dtype):
+    """ξ for one block of ``steps`` steps, ``(steps, n, M, B)``: one draw per run and block from
+    ``fold_in(run_key, block)``, so the draws depend on the seed and the block size only."""
     M, n = scenario.n_agents, scenario.n_states
     if scenario.noise_amplitude == 0.0:
-        return jnp.zeros((steps.shape[0], n, M, keys.shape[0]), dtype)
+        return jnp.zeros((steps, n, M, keys.shape[0]), dtype)
 
-    def one(key, s):
-        return jax.random.normal(jax.random.fold_in(key, s), (n, M), dtype)
+    def one(key):
+        return jax.random.normal(jax.random.fold_in(key, block), (steps, n, M), dtype)
 
-    per_step = jax.vmap(one, in_axes=(None, 0))
-    return jax.vmap(per_step, in_axes=(0, None), out_axes=-1)(keys, steps)
+    return jax.vmap(one, out_axes=-1)(keys)
 
 
 def simulate_core(scenario: Scenario, leaves: Mapping[str, jnp.ndarray], key_data,
@@ -184,7 +194,7 @@ def simulate_core(scenario: Scenario, leaves: Mapping[str, jnp.ndarray], key_dat
     ``triggers``); ``remat`` wraps each noise block in `jax.checkpoint`, so reverse-mode
     gradients through the horizon store one carry per block instead of every step.
     """
-    keys = jax.random.wrap_key_data(key_data)
+    keys = wrap_keys(key_data)
     first = next(iter(leaves.values()))
     dtype, batch = first.dtype, first.shape[0]
     p = gather_params(scenario, {name: value.T for name, value in leaves.items()})
@@ -192,12 +202,12 @@ def simulate_core(scenario: Scenario, leaves: Mapping[str, jnp.ndarray], key_dat
         p["temperature"] = leaves["temperature"].T
     x, trig = initial_state(scenario, p, batch, dtype)
     acc = metrics.initial((scenario.n_agents, batch), dtype)
-    K = min(scenario.noise_block, scenario.n_steps)
+    K = scenario.noise_block
     n_blocks = -(-scenario.n_steps // K)
 
     def block(carry: Carry, b):
         steps = b * K + jnp.arange(K, dtype=jnp.int32)
-        noise = _noise_block(scenario, keys, steps, dtype)
+        noise = _noise_block(scenario, keys, b, K, dtype)
         body = functools.partial(_scan_step, scenario, p, record, relaxed)
         inner = carry._replace(acc=metrics.clear_sums(carry.acc))
         inner, out = lax.scan(body, inner, (steps, noise))
@@ -243,7 +253,8 @@ def expand_params(scenario: Scenario, params: Mapping[str, object], batch: int, 
 def draw_noise(scenario: Scenario, seed: int, n_steps: int | None = None, dtype=jnp.float32):
     """The standard-normal draws ξ a run with ``seed`` sees, ``(steps, M, n)`` (for checks)."""
     n_steps = scenario.n_steps if n_steps is None else n_steps
-    keys = jax.random.key(seed)[None]
-    steps = jnp.arange(n_steps, dtype=jnp.int32)
-    block = _noise_block(scenario.replace(noise_amplitude=1.0), keys, steps, dtype)
-    return np.asarray(block[..., 0]).transpose(0, 2, 1)
+    keys = wrap_keys(seed_keys([seed]))
+    unit = scenario.replace(noise_amplitude=1.0)
+    K = scenario.noise_block
+    blocks = [_noise_block(unit, keys, b, K, dtype)[..., 0] for b in range(-(-n_steps // K))]
+    return np.concatenate([np.asarray(b) for b in blocks])[:n_steps].transpose(0, 2, 1)

@@ -27,7 +27,7 @@ def test_batch_equals_vmap_of_run_and_runs_one_by_one():
     axes = {k: None for k in params}
     axes["c1"] = 0
     params["c1"] = jnp.asarray(c1, jnp.float32)
-    keys = jax.vmap(jax.random.key)(jnp.asarray(seeds, jnp.uint32))
+    keys = jax.vmap(lambda s: jax.random.key(s, impl="rbg"))(jnp.asarray(seeds, jnp.uint32))
     vmapped, _ = jax.jit(jax.vmap(lambda p, k: masctl.run(SHORT, p, k), in_axes=(axes, 0)))(
         params, keys)
     for i in range(3):
@@ -49,18 +49,14 @@ def test_fixed_seed_reproduces_and_other_seeds_differ():
     assert not np.array_equal(a["mae"], c["mae"])
 
 
-def test_results_do_not_depend_on_batch_size_devices_or_noise_block():
+def test_results_do_not_depend_on_batch_size_or_devices():
     seeds = np.arange(5)
     full = masctl.simulate_batch(SHORT, {"c1": np.linspace(12, 18, 5)}, seeds=seeds)
     part = masctl.simulate_batch(SHORT, {"c1": np.linspace(12, 18, 5)[1:3]}, seeds=seeds[1:3],
                                  devices=1)
-    blocked = masctl.simulate_batch(SHORT.replace(noise_block=7),
-                                    {"c1": np.linspace(12, 18, 5)}, seeds=seeds)
     for name in METRICS:
         np.testing.assert_array_equal(part.metrics[name], full.metrics[name][1:3])
-        # The block size only regroups the float32 error sums: same trajectory, ~1 ulp.
-        np.testing.assert_allclose(blocked.metrics[name], full.metrics[name], rtol=2e-6)
-    np.testing.assert_array_equal(blocked.metrics["triggers"], full.metrics["triggers"])
+
 
 
 def test_unstable_parameter_set_is_flagged_and_isolated():
