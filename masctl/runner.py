@@ -1,9 +1,9 @@
 """Public entry points: one run (`run`, pure and vmappable), a host-side run (`simulate`) and a
 batch of parameter sets sharded over every local device (`simulate_batch`).
 
-Keys: a run's noise key is ``jax.random.key(seed, impl="rbg")`` (`masctl.simulate.seed_keys`). Runs that share a seed share their noise
-(common random numbers), so two parameter sets are compared on the same disturbance; the key
-never depends on where a run sits in a batch, chunk or device.
+Keys: a run's noise key is ``jax.random.key(seed)`` (`masctl.simulate.seed_keys`). Runs that
+share a seed share their noise (common random numbers), so two parameter sets are compared on
+the same disturbance; the key never depends on where a run sits in a batch, chunk or device.
 """
 
 from __future__ import annotations
@@ -22,7 +22,6 @@ from masctl.params import ParameterError, check_value, in_domain, spec_of, with_
 from masctl.scenario import Scenario
 from masctl.simulate import RECORDABLE, expand_params, seed_keys, simulate_core
 
-
 #: Runs per device are padded to a multiple of this, so every run sits in a full SIMD vector
 #: and gets bit-identical arithmetic whatever the batch size or its position in the batch.
 LANES = 16
@@ -39,7 +38,7 @@ def run(scenario: Scenario, params: Mapping[str, Any], key, record: Sequence[str
     """One closed-loop run as a pure JAX function: metrics ``(M,)`` and recorded signals.
 
     ``params`` has every canonical name (scalars or ``(M,)``); ``key`` is a PRNG key
-    (``jax.random.key(seed, impl="rbg")`` reproduces `simulate_batch`'s draws for seed). This is
+    (``jax.random.key(seed)`` reproduces `simulate_batch`'s draws for that seed). This is
     the reference semantics of the batch API: ``jax.vmap(run, (None, 0, 0))`` over parameter
     sets equals `simulate_batch`.
     """

@@ -109,8 +109,8 @@ class Scenario:
     r_hat0: float = 0.1
     #: A run is flagged diverged when any state is non-finite or exceeds this (SPEC §5).
     divergence_bound: float = 1e6
-    #: Steps per block of pre-drawn noise. Part of the noise stream's definition: the draws of a
-    #: seed depend on it (like a different seed), nothing else does.
+    #: Steps per block of pre-drawn noise (performance only: the draws do not depend on it; the
+    #: float32 error sums are folded per block, so metrics may move by an ulp).
     noise_block: int = 250
     name: str = field(default="custom", compare=False)
 

@@ -5,14 +5,16 @@ per-run arithmetic vectorises across runs; the public functions take and return 
 the *first* axis with plain ``vmap`` semantics (`simulate_batch` equals `jax.vmap(run)`).
 
 The horizon is scanned in blocks of ``scenario.noise_block`` steps: the block's noise is drawn
-at once (one ``fold_in(run_key, block)`` per run and block, so draws depend on the seed only,
-never on the batch, chunking or devices), and the error sums are folded per block
-(pairwise-style summation keeps float32 metrics accurate over 30,000 steps).
+at once, counter-based (a draw depends on the seed and the step only, never on the batch,
+chunking, devices or block size), and the error sums are folded per block (pairwise-style
+summation keeps float32 metrics accurate over 30,000 steps).
 """
 
 from __future__ import annotations
 
 import functools
+import math
+import os
 from collections.abc import Mapping, Sequence
 from typing import NamedTuple
 
@@ -20,6 +22,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 from jax import lax
+from jax.extend.random import threefry2x32_p
 
 from masctl import dynamics, metrics, trigger
 from masctl.dynamics import ContinuousState
@@ -37,21 +40,10 @@ class Carry(NamedTuple):
     acc: metrics.Accumulators
 
 
-#: PRNG of the noise: "rbg" is XLA's RngBitGenerator (Philox on CPU), 3x faster here than
-#: threefry and, as tested, independent of the batch it is drawn in.
-PRNG_IMPL = "rbg"
-
-
 def seed_keys(seeds) -> jnp.ndarray:
-    """Raw key data ``(B, 4)`` of ``jax.random.key(seed, impl=PRNG_IMPL)`` for each seed."""
+    """Raw threefry key data ``(B, 2)`` of ``jax.random.key(seed)`` for each seed."""
     seeds = jnp.asarray(seeds, dtype=jnp.uint32)
-    return jax.vmap(lambda s: jax.random.key_data(jax.random.key(s, impl=PRNG_IMPL)))(seeds)
-
-
-def wrap_keys(key_data):
-    """Typed keys from raw key data: 4 words are ``rbg`` keys, 2 words threefry keys."""
-    impl = PRNG_IMPL if key_data.shape[-1] == 4 else "threefry2x32"
-    return jax.random.wrap_key_data(key_data, impl=impl)
+    return jax.vmap(lambda s: jax.random.key_data(jax.random.key(s)))(seeds)
 
 
 def gather_params(scenario: Scenario, leaves: Mapping[str, jnp.ndarray]) -> dict:
@@ -102,12 +94,18 @@ def _rk4(scenario, p, x, sig0, v, t, noise):
     here, that is 2.3x faster than a `fori_loop` over stages 2-4 (whose carry copies dominate)."""
     dt = scenario.dt
     k1 = dynamics.derivative(scenario, p, x, sig0, v, t, noise)
+    if os.environ.get("BARRIER3"):
+        k1 = lax.optimization_barrier(k1)
     total, k_prev = k1, k1
     for offset, weight in ((0.5, 2.0), (0.5, 2.0), (1.0, 1.0)):
         x_stage = dynamics.tree_axpy(offset * dt, k_prev, x)
+        if os.environ.get("BARRIER2"):
+            x_stage = lax.optimization_barrier(x_stage)
         t_stage = t + offset * dt
         sig = dynamics.evaluate(scenario, p, x_stage, t_stage)
         k_prev = dynamics.derivative(scenario, p, x_stage, sig, v, t_stage, noise)
+        if os.environ.get("BARRIER"):
+            k_prev = lax.optimization_barrier(k_prev)
         total = dynamics.tree_axpy(weight, k_prev, total)
     return dynamics.tree_axpy(dt / 6.0, total, x)
 
@@ -170,31 +168,43 @@ def _record(scenario, p, x, sig, trig, w, fired, t, noise, record):
     return {name: available[name]() for name in record}
 
 
-def _noise_block(scenario: Scenario, keys, block, steps: int, dtype):
-    """ξ for one block of ``steps`` steps, ``(steps, n, M, B)``: one draw per run and block from
-    ``fold_in(run_key, block)``, so the draws depend on the seed and the block size only."""
+def _noise_block(scenario: Scenario, key_data, first_step, steps: int, dtype):
+    """ξ for ``steps`` steps from ``first_step``, ``(steps, n, M, B)``, batch-last.
+
+    Counter-based: the Threefry-2x32 hash of (run key, step, word) gives each draw, so a draw
+    depends on the seed and the step only: never on the batch, its order, the chunking, the
+    devices or the block size. Uniform bits become normals by ``√2 erf⁻¹(u)``, u ∈ (-1, 1).
+    """
     M, n = scenario.n_agents, scenario.n_states
+    batch = key_data.shape[0]
     if scenario.noise_amplitude == 0.0:
-        return jnp.zeros((steps, n, M, keys.shape[0]), dtype)
-
-    def one(key):
-        return jax.random.normal(jax.random.fold_in(key, block), (steps, n, M), dtype)
-
-    return jax.vmap(one, out_axes=-1)(keys)
+        return jnp.zeros((steps, n, M, batch), dtype)
+    words = n * M
+    step = (first_step + jnp.arange(steps, dtype=jnp.int32)).astype(jnp.uint32)
+    pair = jnp.arange((words + 1) // 2, dtype=jnp.uint32)
+    k0, k1 = key_data[:, 0][None, None, :], key_data[:, 1][None, None, :]
+    hi, lo = threefry2x32_p.bind(*jnp.broadcast_arrays(k0, k1, step[:, None, None],
+                                                      pair[None, :, None]))
+    bits = jnp.concatenate([hi, lo], axis=1)[:, :words]
+    mantissa = (bits >> 9).astype(dtype) * (2.0**-23)  # [0, 1) on a 2^-23 grid
+    u = 2.0 * mantissa - (1.0 - 2.0**-23)  # symmetric in (-1, 1)
+    normal = math.sqrt(2.0) * lax.erf_inv(u)  # a Python float stays weakly typed
+    return normal.reshape(steps, n, M, batch)
 
 
 def simulate_core(scenario: Scenario, leaves: Mapping[str, jnp.ndarray], key_data,
                   record: Sequence[str] = (), every: int = 1, relaxed: bool = False,
-                  remat: bool = False):
+                  remat: bool = False, grad_window: int = 0):
     """Simulate a batch; ``leaves`` are ``(B, M)`` arrays, ``key_data`` the ``(B, ...)`` raw
     PRNG key data. Returns metrics ``(B, M)`` (``diverged`` ``(B,)``) and the recorded signals
     with time first and batch second.
 
     ``relaxed`` uses the smooth trigger (needs a ``temperature`` leaf and reports fractional
     ``triggers``); ``remat`` wraps each noise block in `jax.checkpoint`, so reverse-mode
-    gradients through the horizon store one carry per block instead of every step.
+    gradients through the horizon store one carry per block instead of every step;
+    ``grad_window > 0`` stops the state's gradient every ``grad_window`` steps (truncated
+    backpropagation for tuning; forward values are unchanged).
     """
-    keys = wrap_keys(key_data)
     first = next(iter(leaves.values()))
     dtype, batch = first.dtype, first.shape[0]
     p = gather_params(scenario, {name: value.T for name, value in leaves.items()})
@@ -207,8 +217,8 @@ def simulate_core(scenario: Scenario, leaves: Mapping[str, jnp.ndarray], key_dat
 
     def block(carry: Carry, b):
         steps = b * K + jnp.arange(K, dtype=jnp.int32)
-        noise = _noise_block(scenario, keys, b, K, dtype)
-        body = functools.partial(_scan_step, scenario, p, record, relaxed)
+        noise = _noise_block(scenario, key_data, b * K, K, dtype)
+        body = functools.partial(_scan_step, scenario, p, record, relaxed, grad_window)
         inner = carry._replace(acc=metrics.clear_sums(carry.acc))
         inner, out = lax.scan(body, inner, (steps, noise))
         return inner._replace(acc=metrics.merge_sums(carry.acc, inner.acc)), out
@@ -222,8 +232,13 @@ def simulate_core(scenario: Scenario, leaves: Mapping[str, jnp.ndarray], key_dat
     return result, trajectory
 
 
-def _scan_step(scenario, p, record, relaxed, carry, inputs):
+def _scan_step(scenario, p, record, relaxed, grad_window, carry, inputs):
     s, noise = inputs
+    if grad_window > 0:
+        cut = s % grad_window == 0
+        x, trig = jax.tree_util.tree_map(lambda a: jnp.where(cut, lax.stop_gradient(a), a),
+                                         (carry.x, carry.trig))
+        carry = carry._replace(x=x, trig=trig)
     return step(scenario, p, carry, s, noise, record, relaxed)
 
 
@@ -253,8 +268,6 @@ def expand_params(scenario: Scenario, params: Mapping[str, object], batch: int, 
 def draw_noise(scenario: Scenario, seed: int, n_steps: int | None = None, dtype=jnp.float32):
     """The standard-normal draws ξ a run with ``seed`` sees, ``(steps, M, n)`` (for checks)."""
     n_steps = scenario.n_steps if n_steps is None else n_steps
-    keys = wrap_keys(seed_keys([seed]))
     unit = scenario.replace(noise_amplitude=1.0)
-    K = scenario.noise_block
-    blocks = [_noise_block(unit, keys, b, K, dtype)[..., 0] for b in range(-(-n_steps // K))]
-    return np.concatenate([np.asarray(b) for b in blocks])[:n_steps].transpose(0, 2, 1)
+    block = _noise_block(unit, seed_keys([seed]), 0, n_steps, dtype)[..., 0]
+    return np.asarray(block).transpose(0, 2, 1)

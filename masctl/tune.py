@@ -30,20 +30,10 @@ from typing import Any
 import jax
 import jax.numpy as jnp
 import numpy as np
-from jax import lax
 
-from masctl import metrics
 from masctl.params import ParameterError, check_value, spec_of
 from masctl.scenario import Scenario, scenario_from_mapping
-from masctl.simulate import (
-    Carry,
-    _noise_block,
-    _scan_step,
-    expand_params,
-    gather_params,
-    initial_state,
-    simulate_core,
-)
+from masctl.simulate import expand_params, seed_keys, simulate_core
 
 
 class TuneError(ParameterError):
@@ -303,35 +293,8 @@ def _check_optimizer(name) -> None:
 def relaxed_metrics(scenario: Scenario, leaves, key_data, window: int = 0) -> dict:
     """Metrics of the relaxed model; ``window > 0`` cuts the state's gradient every ``window``
     steps (truncated backpropagation; the forward values are unchanged)."""
-    if window <= 0:
-        return simulate_core(scenario, leaves, key_data, relaxed=True, remat=True)[0]
-    keys = jax.random.wrap_key_data(key_data)
-    first = next(iter(leaves.values()))
-    dtype, batch = first.dtype, first.shape[0]
-    p = gather_params(scenario, {name: value.T for name, value in leaves.items()})
-    p["temperature"] = leaves["temperature"].T
-    x, trig = initial_state(scenario, p, batch, dtype)
-    acc = metrics.initial((scenario.n_agents, batch), dtype)
-    K = min(scenario.noise_block, scenario.n_steps)
-    n_blocks = -(-scenario.n_steps // K)
-
-    def body(carry: Carry, inputs):
-        cut = inputs[0] % window == 0
-        state = jax.tree_util.tree_map(lambda a: jnp.where(cut, lax.stop_gradient(a), a),
-                                       (carry.x, carry.trig))
-        return _scan_step(scenario, p, (), True, Carry(*state, carry.acc), inputs)
-
-    @jax.checkpoint
-    def block(carry: Carry, b):
-        steps = b * K + jnp.arange(K, dtype=jnp.int32)
-        noise = _noise_block(scenario, keys, steps, dtype)
-        inner, _ = lax.scan(body, carry._replace(acc=metrics.clear_sums(carry.acc)),
-                            (steps, noise))
-        return inner._replace(acc=metrics.merge_sums(carry.acc, inner.acc)), None
-
-    carry, _ = lax.scan(block, Carry(x, trig, acc), jnp.arange(n_blocks, dtype=jnp.int32))
-    return {name: value.T for name, value in
-            metrics.finalize(carry.acc, scenario.n_steps, scenario.dt).items()}
+    return simulate_core(scenario, leaves, key_data, relaxed=True, remat=True,
+                         grad_window=max(window, 0))[0]
 
 
 def make_objective(spec: TuneSpec):
@@ -340,7 +303,7 @@ def make_objective(spec: TuneSpec):
     scn, S, L = spec.scenario, len(spec.seeds), len(spec.lambdas)
     dtype = jnp.float64 if spec.x64 else jnp.float32
     seeds = np.tile(np.asarray(spec.seeds, dtype=np.uint32), L)
-    key_data = jax.vmap(lambda s: jax.random.key_data(jax.random.key(s)))(jnp.asarray(seeds))
+    key_data = seed_keys(seeds)  # the keys simulate_batch uses for these seeds
     agents = np.asarray(spec.agents)
     is_log = np.asarray([t.log for t in spec.tuned])
 
@@ -442,7 +405,7 @@ def optimise(spec: TuneSpec, progress: bool = True) -> TuneRun:
                 break
             G = np.where(active[:, None] & np.isfinite(G), G, 0.0)
             updates, new_state = update(jnp.asarray(G, dtype), state, U)
-            new_U = jnp.clip(U + updates, lo, hi)
+            new_U = jnp.clip(U + updates, lo, hi).astype(dtype)  # optax may promote under x64
             keep = jnp.asarray(active)
             U = jnp.where(keep[:, None], new_U, U)
             state = jax.tree_util.tree_map(functools.partial(_select_rows, keep), new_state,
@@ -452,7 +415,10 @@ def optimise(spec: TuneSpec, progress: bool = True) -> TuneRun:
 
         print(f"masctl tune: {stopped}", file=sys.stderr)
     start = {t.name: t.start for t in spec.tuned}
-    best = [dict(zip(spec.names, _physical(spec, best_U[i][None])[0].tolist())) for i in range(L)]
+    # a row that never beat its start reports the start exactly (not its float32 round trip:
+    # update counts flip under 1e-7 relative changes of a gain)
+    best = [dict(start) if best_step[i] == 0 else
+            dict(zip(spec.names, _physical(spec, best_U[i][None])[0].tolist())) for i in range(L)]
     gradient = {"compile_seconds": compile_s, "seconds_per_eval": float(np.median(times)),
                 "evaluations": len(times), "window": spec.window, "batch": L * len(spec.seeds),
                 "horizon": spec.scenario.horizon, **memory, "peak_rss_bytes": peak_rss_bytes()}
@@ -560,7 +526,7 @@ def read_front(directory) -> tuple[list[tuple[float, float]] | None, str]:
         reader = csv.DictReader(fh)
         columns = reader.fieldnames or []
         trig = _pick(columns, "triggers")
-        mae = _pick(columns, "mae", exclude="mae_true")
+        mae = _pick(columns, "mae", exclude="mae_true") or _pick(columns, "mae")
         if trig is None or mae is None:
             return None, (f"{path}: needs a column with 'triggers' and one with 'mae' in its "
                           f"name (found {columns}): plotting the tuning path alone")

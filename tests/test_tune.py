@@ -1,0 +1,256 @@
+"""Tests for gradient tuning (issue 4): relaxed gradients, the T -> 0 limit, the optax loop,
+bounds and log space, the tuning file's validation, fronts. Horizons are 0.05-0.3 s."""
+
+from __future__ import annotations
+
+import copy
+import json
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from masctl import tune
+from masctl.runner import simulate_batch
+from masctl.scenario import paper_scenario
+from masctl.simulate import expand_params, seed_keys, simulate_core
+
+DOC = {
+    "scenario": {"preset": "paper", "horizon": 0.1, "integrator": "euler"},
+    "objective": {"agents": [1], "lambda": 0.0, "seeds": [0]},
+    "tune": {"c1": {"lower": 14.5, "upper": 40.0}, "rho_bar": {"lower": 0.01, "upper": 1.0}},
+    "optimizer": {"name": "adam", "learning_rate": 0.05, "steps": 5},
+    "temperature": {"start": 0.1, "end": 0.05},
+    "gradient": {"window": 0},
+    "evaluate": {"seeds": [7]},
+}
+
+
+def _keys(seeds):
+    return seed_keys(seeds)
+
+
+# --- the relaxed model --------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("integrator", ["euler", pytest.param("rk4", marks=pytest.mark.slow)])
+def test_relaxed_gradient_matches_central_differences(integrator):
+    """Exact (untruncated) reverse-mode gradient of the relaxed objective vs central
+    differences of the same relaxed model, in float64 (one compiled value-and-gradient)."""
+    with jax.enable_x64(True):
+        scn = paper_scenario(horizon=0.05, integrator=integrator)
+        base = scn.default_params()
+        names = ("c1", "nu2")
+
+        def J(logx):
+            batched = {n: jnp.exp(logx[i])[None] for i, n in enumerate(names)}
+            leaves = expand_params(scn, base, 1, jnp.float64, batched)
+            leaves["temperature"] = jnp.full((1, 4), 0.5, jnp.float64)
+            m = tune.relaxed_metrics(scn, leaves, _keys([0]), window=0)
+            return m["mae"][0, 0] + 0.1 * m["triggers"][0, 0] / scn.n_steps
+
+        f = jax.jit(jax.value_and_grad(J))
+        x0 = jnp.log(jnp.asarray([15.0, 15.0]))
+        grad = np.asarray(f(x0)[1])
+        eps = 1e-6  # float64: truncation error ~eps², far below rtol; roundoff ~1e-10
+        fd = [float(f(x0.at[i].add(eps))[0] - f(x0.at[i].add(-eps))[0]) / (2 * eps)
+              for i in range(2)]
+        np.testing.assert_allclose(grad, fd, rtol=1e-4, atol=1e-9)
+        assert np.all(np.abs(grad) > 1e-4)  # the test is not vacuous
+
+
+def test_relaxed_tends_to_hard_as_temperature_goes_to_zero():
+    """Start-up phase (0.05 s): the relaxed metrics converge to the hard ones as T -> 0.
+    (Over longer horizons single decisions in chattering phases flip, so the gap stops
+    shrinking at ~0.2% in MAE and ~1% in updates; see docs/tuning.md.)"""
+    scn = paper_scenario(horizon=0.05, integrator="euler")
+    base = scn.default_params()
+    hard = simulate_batch(scn, params=base, seeds=[0]).metrics
+
+    @jax.jit
+    def relaxed(T):
+        leaves = expand_params(scn, base, 1, jnp.float32)
+        leaves["temperature"] = jnp.full((1, 4), T, jnp.float32)
+        return simulate_core(scn, leaves, _keys([0]), relaxed=True)[0]
+
+    mae_err, trig_err = [], []
+    for T in (1.0, 0.1, 0.01, 0.001):
+        m = relaxed(T)
+        mae_err.append(float(np.max(np.abs(np.asarray(m["mae"][0]) - hard["mae"][0])
+                                    / hard["mae"][0])))
+        trig_err.append(float(np.max(np.abs(np.asarray(m["triggers"][0])
+                                            - hard["triggers"][0]))))
+    # Not monotone step by step (a soft decision can land near the hard one by chance at
+    # large T), but the limit is the hard model: the same updates and MAE to float32 noise.
+    assert mae_err[0] > 1e-4 and trig_err[0] > 0.1, (mae_err, trig_err)  # T = 1 is soft
+    assert mae_err[-1] < mae_err[0] / 20 and mae_err[-1] < 1e-4, mae_err
+    assert trig_err[-1] < 0.5, trig_err
+
+
+def test_truncated_loop_matches_simulate_core():
+    """tune.relaxed_metrics mirrors simulate_core's loop (blocks, noise): same forward values
+    with and without the gradient cut (a guard against the two loops drifting apart)."""
+    scn = paper_scenario(horizon=0.05, noise_block=20, integrator="euler")
+    leaves = expand_params(scn, scn.default_params(), 2, jnp.float32)
+    leaves["temperature"] = jnp.full((2, 4), 0.1, jnp.float32)
+    exact = simulate_core(scn, leaves, _keys([0, 1]), relaxed=True)[0]
+    cut = jax.jit(lambda lv: tune.relaxed_metrics(scn, lv, _keys([0, 1]), window=10))(leaves)
+    for name in ("mae", "mae_true", "triggers"):
+        np.testing.assert_allclose(exact[name], cut[name], rtol=1e-5)
+
+
+# --- the optimisation loop ----------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def short_run():
+    doc = copy.deepcopy(DOC)
+    doc["objective"]["lambda"] = [0.0, 0.5]
+    spec = tune.parse_spec(doc)
+    return spec, tune.optimise(spec, progress=False)
+
+
+def test_short_tuning_lowers_J(short_run):
+    """Both lambda rows (one batch) lower their own J; J = mae + lambda * triggers / N_s."""
+    spec, run = short_run
+    assert run.stopped is None
+    for i, lam in enumerate(spec.lambdas):
+        rows = [row for row in run.history if row["lambda"] == lam]
+        J = np.asarray([row["J"] for row in rows])
+        assert len(J) == spec.steps and np.all(np.isfinite(J))
+        assert J[-1] < J[0] and run.best_J[i] < J[0]
+        expect = [r["mae"] + lam * r["triggers"] / spec.scenario.n_steps for r in rows]
+        np.testing.assert_allclose(J, expect, rtol=1e-5)
+    assert run.gradient["seconds_per_eval"] > 0 and run.gradient["peak_rss_bytes"] > 0
+
+
+def test_bound_is_respected_in_log_space(short_run):
+    """Over the start-up c1 wants to shrink, but its lower bound is 14.5 (start 15)."""
+    spec, run = short_run
+    for lam in spec.lambdas:
+        c1 = np.asarray([row["c1"] for row in run.history if row["lambda"] == lam])
+        assert np.all((c1 >= 14.5 * (1 - 1e-6)) & (c1 <= 40.0))
+        assert np.isclose(c1[-1], 14.5, rtol=1e-5)  # pushed against the bound and held there
+    assert all(0.01 * (1 - 1e-6) <= row["rho_bar"] <= 1.0 for row in run.history)
+    for best in run.best:
+        assert 14.5 * (1 - 1e-6) <= best["c1"] <= 40.0
+
+
+def test_log_space_mapping():
+    spec = tune.parse_spec(DOC)
+    c1, rho = spec.tuned
+    assert c1.log and rho.log
+    assert np.allclose(c1.bounds_u(), np.log([14.5, 40.0]))
+    lin = copy.deepcopy(DOC)
+    lin["tune"]["c1"]["log"] = False
+    assert tune.parse_spec(lin).tuned[0].bounds_u() == (14.5, 40.0)
+    real = copy.deepcopy(DOC)
+    real["tune"] = {"actuator_bias": {"lower": -1.0, "upper": 1.0}}
+    assert not tune.parse_spec(real).tuned[0].log  # a real-valued parameter stays linear
+
+
+def test_lambda_list_and_temperature_schedule():
+    doc = copy.deepcopy(DOC)
+    doc["objective"]["lambda"] = [0.0, 0.1, 1.0]
+    doc["optimizer"]["steps"] = 3
+    spec = tune.parse_spec(doc)
+    assert spec.lambda_list and spec.lambdas == (0.0, 0.1, 1.0)
+    assert np.allclose(spec.temperatures(), [0.1, 0.1 * 0.5**0.5, 0.05])
+    doc["temperature"]["schedule"] = "linear"
+    assert np.allclose(tune.parse_spec(doc).temperatures(), [0.1, 0.075, 0.05])
+    doc["objective"]["lambda"] = 0.1
+    assert not tune.parse_spec(doc).lambda_list
+
+
+# --- the tuning file ----------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("change, message", [
+    (lambda d: d.update(extra={}), "unknown key"),
+    (lambda d: d["objective"].update(lamda=1.0), "unknown key"),
+    (lambda d: d["tune"].update(c9={"lower": 1.0, "upper": 2.0}), "unknown parameter"),
+    (lambda d: d["tune"].update(cc1={"lower": 1.0, "upper": 2.0}), "Did you mean"),
+    (lambda d: d["tune"]["c1"].update(lower=50.0), "must be smaller"),
+    (lambda d: d["tune"]["c1"].update(lower=-1.0, log=False), "allowed values"),
+    (lambda d: d["tune"]["c1"].update(start=10.0), "outside"),
+    (lambda d: d["tune"]["c1"].pop("upper"), "needs both"),
+    (lambda d: d["tune"]["c1"].update(step=1), "unknown key"),
+    (lambda d: d["tune"].update(actuator_bias={"lower": -1.0, "upper": 1.0, "log": True}),
+     "lower > 0"),
+    (lambda d: d["tune"].update(sensor_bias={"lower": -1.0, "upper": 1.0}), "differs per agent"),
+    (lambda d: d["optimizer"].update(name="adamm"), "not an optax optimiser"),
+    (lambda d: d["optimizer"].update(options={"bogus": 1}), "[optimizer] adam"),
+    (lambda d: d["optimizer"].update(steps=0), "steps"),
+    (lambda d: d["objective"].update(agents=[5]), "agent numbers"),
+    (lambda d: d["objective"].update(**{"lambda": -1.0}), "lambda"),
+    (lambda d: d["evaluate"].update(seeds=[0]), "held-out"),
+    (lambda d: d["temperature"].update(schedule="cosine"), "schedule"),
+    (lambda d: d["temperature"].update(start=0.0), "> 0"),
+    (lambda d: d["scenario"].update(horizont=1.0), "unknown key"),
+    (lambda d: d.pop("tune"), "missing table"),
+])
+def test_invalid_tuning_files(change, message):
+    doc = copy.deepcopy(DOC)
+    change(doc)
+    with pytest.raises(ValueError, match=message.replace("[", r"\[").replace("]", r"\]")):
+        tune.parse_spec(doc)
+
+
+def test_shipped_file_and_overrides(tmp_path):
+    spec = tune.load_spec("sweeps/tune_paper.toml")
+    assert spec.scenario.horizon == 30.0 and spec.eval_scenario.horizon == 30.0
+    assert set(spec.seeds).isdisjoint(spec.eval_seeds)
+    quick = tune.load_spec("sweeps/tune_paper.toml", horizon=0.2, eval_horizon=0.3, steps=2)
+    assert (quick.scenario.horizon, quick.eval_scenario.horizon, quick.steps) == (0.2, 0.3, 2)
+    with pytest.raises(tune.TuneError, match="does not exist"):
+        tune.load_spec(tmp_path / "missing.toml")
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[objective\n")
+    with pytest.raises(tune.TuneError, match="not valid TOML"):
+        tune.load_spec(bad)
+
+
+# --- fronts -------------------------------------------------------------------------------------
+
+
+def test_hypervolume_and_front(tmp_path):
+    assert tune.hypervolume([(1.0, 1.0)], (2.0, 2.0)) == pytest.approx(1.0)
+    assert tune.hypervolume([(1.0, 1.0), (0.5, 1.5), (1.5, 1.8)], (2.0, 2.0)) == \
+        pytest.approx(1.0 + 0.5 * 0.5)
+    assert tune.hypervolume([(3.0, 0.5)], (2.0, 2.0)) == 0.0
+    points, message = tune.read_front(tmp_path)
+    assert points is None and "no front.csv" in message
+    text = "c1,triggers_1,mae_true_1,mae_1\n1,10,0.5,0.2\n2,5,0.4,0.3\n"
+    (tmp_path / "front.csv").write_text(text)
+    points, message = tune.read_front(tmp_path)
+    assert points == [(10.0, 0.2), (5.0, 0.3)] and "mae_1" in message
+
+
+@pytest.mark.slow
+def test_cli_writes_outputs(tmp_path):
+    from masctl.cli import main
+
+    path = tmp_path / "t.toml"
+    path.write_text(_toml(DOC))
+    assert main(["tune", str(path), "--out", str(tmp_path / "out"), "--steps", "2",
+                 "--quiet"]) == 0
+    doc = json.loads((tmp_path / "out" / "tuned.json").read_text())
+    assert set(doc) >= {"start", "tuned", "gradient", "hypervolume"}
+    assert set(doc["tuned"]["parameters"]) == {"c1", "rho_bar"}
+    assert len(doc["start"]["metrics"]["mae"]["mean"]) == 4
+    assert (tmp_path / "out" / "history.csv").read_text().count("\n") == 3
+    assert (tmp_path / "out" / "tuning.png").stat().st_size > 0
+
+
+def _toml(doc) -> str:
+    lines = []
+    for table, value in doc.items():
+        if table == "tune":
+            for name, sub in value.items():
+                lines.append(f"[tune.{name}]")
+                lines += [f"{k} = {json.dumps(v)}" for k, v in sub.items()]
+            continue
+        lines.append(f"[{table}]")
+        lines += [f"{k} = {json.dumps(v)}" for k, v in value.items()]
+    return "\n".join(lines) + "\n"
