@@ -79,7 +79,7 @@ def step_cost(horizon: float, batch: int, x64: bool = False) -> dict:
 
     import masctl
     from masctl import runner
-    from masctl.simulate import expand_params
+    from masctl.simulation import expand_params
 
     if x64:
         jax.config.update("jax_enable_x64", True)

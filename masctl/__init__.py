@@ -19,7 +19,7 @@ from masctl.params import (  # noqa: E402
 )
 from masctl.runner import BatchResult, RunResult, run, simulate, simulate_batch  # noqa: E402
 from masctl.scenario import Faults, Scenario, ScenarioError, paper_scenario, preset  # noqa: E402
-from masctl.simulate import RECORDABLE  # noqa: E402
+from masctl.simulation import RECORDABLE  # noqa: E402
 from masctl.topology import (  # noqa: E402
     TopologyError,
     TopologyMode,

@@ -1,7 +1,7 @@
 """Public entry points: one run (`run`, pure and vmappable), a host-side run (`simulate`) and a
 batch of parameter sets sharded over every local device (`simulate_batch`).
 
-Keys: a run's noise key is ``jax.random.key(seed)`` (`masctl.simulate.seed_keys`). Runs that
+Keys: a run's noise key is ``jax.random.key(seed)`` (`masctl.simulation.seed_keys`). Runs that
 share a seed share their noise (common random numbers), so two parameter sets are compared on
 the same disturbance; the key never depends on where a run sits in a batch, chunk or device.
 """
@@ -20,7 +20,7 @@ from jax.sharding import Mesh, PartitionSpec
 
 from masctl.params import ParameterError, check_value, in_domain, spec_of, with_overrides
 from masctl.scenario import Scenario
-from masctl.simulate import RECORDABLE, expand_params, seed_keys, simulate_core
+from masctl.simulation import RECORDABLE, expand_params, seed_keys, simulate_core
 
 #: Runs per device are padded to a multiple of this, so every run sits in a full SIMD vector
 #: and gets bit-identical arithmetic whatever the batch size or its position in the batch.

@@ -33,7 +33,7 @@ import numpy as np
 
 from masctl.params import ParameterError, check_value, spec_of
 from masctl.scenario import Scenario, scenario_from_mapping
-from masctl.simulate import expand_params, seed_keys, simulate_core
+from masctl.simulation import expand_params, seed_keys, simulate_core
 
 
 class TuneError(ParameterError):

@@ -7,7 +7,7 @@ import pytest
 from reference import reference_run
 
 import masctl
-from masctl.simulate import draw_noise
+from masctl.simulation import draw_noise
 from masctl.topology import TopologyMode, switching_tables
 
 RECORD = ("tau1", "v", "w", "Delta", "triggered", "iota", "D_hat")

@@ -14,7 +14,7 @@ import pytest
 from masctl import tune
 from masctl.runner import simulate_batch
 from masctl.scenario import paper_scenario
-from masctl.simulate import expand_params, seed_keys, simulate_core
+from masctl.simulation import expand_params, seed_keys, simulate_core
 
 DOC = {
     "scenario": {"preset": "paper", "horizon": 0.1, "integrator": "euler"},

@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import functools
 import math
-import os
 from collections.abc import Mapping, Sequence
 from typing import NamedTuple
 
@@ -94,18 +93,12 @@ def _rk4(scenario, p, x, sig0, v, t, noise):
     here, that is 2.3x faster than a `fori_loop` over stages 2-4 (whose carry copies dominate)."""
     dt = scenario.dt
     k1 = dynamics.derivative(scenario, p, x, sig0, v, t, noise)
-    if os.environ.get("BARRIER3"):
-        k1 = lax.optimization_barrier(k1)
     total, k_prev = k1, k1
     for offset, weight in ((0.5, 2.0), (0.5, 2.0), (1.0, 1.0)):
         x_stage = dynamics.tree_axpy(offset * dt, k_prev, x)
-        if os.environ.get("BARRIER2"):
-            x_stage = lax.optimization_barrier(x_stage)
         t_stage = t + offset * dt
         sig = dynamics.evaluate(scenario, p, x_stage, t_stage)
         k_prev = dynamics.derivative(scenario, p, x_stage, sig, v, t_stage, noise)
-        if os.environ.get("BARRIER"):
-            k_prev = lax.optimization_barrier(k_prev)
         total = dynamics.tree_axpy(weight, k_prev, total)
     return dynamics.tree_axpy(dt / 6.0, total, x)
 

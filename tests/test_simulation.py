@@ -7,7 +7,7 @@ import pytest
 
 import masctl
 from masctl import dynamics
-from masctl.simulate import _rk4, expand_params, gather_params, initial_state
+from masctl.simulation import _rk4, expand_params, gather_params, initial_state
 
 SHORT = masctl.paper_scenario(horizon=0.12)
 METRICS = ("mae", "mae_true", "triggers", "min_inter_event", "mean_inter_event")
@@ -50,7 +50,7 @@ def test_fixed_seed_reproduces_and_other_seeds_differ():
 
 
 def test_noise_depends_on_seed_and_step_only():
-    from masctl.simulate import _noise_block, seed_keys
+    from masctl.simulation import _noise_block, seed_keys
 
     keys = seed_keys([100, 100, 7, 100])
     a = np.asarray(_noise_block(SHORT, keys, 0, 40, jnp.float32))
