@@ -305,16 +305,19 @@ def plot_front(points: Points, front: np.ndarray, path: str | Path, *, agent=1,
     ax.plot(points.x[front], points.y[front], "-o", color="C0", ms=4, lw=1.5,
             label="Pareto front")
     colors = {"FT": "C1", "RT": "C2", "ST": "C3"}
+    # FT, RT and ST often sit close together: one label direction each, so labels never stack.
+    offsets = {"FT": (-30, 8), "RT": (8, 8), "ST": (8, -14)}
     for mech, pid in points.labels.items():
         i = int(np.flatnonzero(points.point == pid)[0])
         ax.plot(points.x[i], points.y[i], "s", color=colors[mech], ms=8,
                 label=f"{mech}, paper gains (simulated)")
-        ax.annotate(mech, (points.x[i], points.y[i]), xytext=(6, 6),
+        ax.annotate(mech, (points.x[i], points.y[i]), xytext=offsets[mech],
                     textcoords="offset points")
     for mech, (px, py) in (paper or {}).items():
         ax.plot(px, py, "o", mfc="none", mec=colors[mech], ms=10, mew=1.5,
                 label=f"{mech}, reported in paper")
-        ax.annotate(f"{mech} (paper)", (px, py), xytext=(6, -12), textcoords="offset points")
+        ax.annotate(f"{mech} (paper)", (px, py), xytext=offsets[mech], textcoords="offset points",
+                    fontsize=8)
     ax.set_xlabel(f"control updates of {who}{over} (count)")
     ax.set_ylabel(_y_label(y, agent))
     stat = "worst case" if worst_case else "mean"

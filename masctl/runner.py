@@ -27,6 +27,12 @@ from masctl.simulation import RECORDABLE, expand_params, seed_keys, simulate_cor
 LANES = 16
 
 
+#: Runs per compiled call: the sweep over 4096 runs measured 48.9 runs/s in calls of 256 and
+#: 42.6 in calls of 1024 (2 cores; smaller working sets stay in cache). Results do not depend
+#: on it (see LANES).
+MAX_BATCH = 256
+
+
 def _dtype(x64: bool):
     if x64 and not jax.config.jax_enable_x64:
         jax.config.update("jax_enable_x64", True)
@@ -102,7 +108,7 @@ def validate_batched(scenario: Scenario, batched: Mapping[str, Any]) -> tuple[di
 def simulate_batch(scenario: Scenario, batched: Mapping[str, Any] | None = None, *,
                    params: Mapping[str, Any] | None = None, seeds: Any = 0,
                    x64: bool = False, record: Sequence[str] = (), every: int = 1,
-                   devices: int | None = None) -> BatchResult:
+                   devices: int | None = None, max_batch: int = MAX_BATCH) -> BatchResult:
     """Simulate many parameter sets at once, sharded over the local devices.
 
     Arguments:
@@ -113,6 +119,7 @@ def simulate_batch(scenario: Scenario, batched: Mapping[str, Any] | None = None,
         x64: simulate in float64 (enables JAX's x64 mode).
         record: names from `RECORDABLE` to record per step; ``every`` decimates them.
         devices: how many local devices to shard over (default: all that divide evenly).
+        max_batch: runs per compiled call; a larger batch runs as a sequence of such calls.
     """
     base = scenario.default_params() if params is None else dict(params)
     batched, size = validate_batched(scenario, batched or {})
@@ -130,17 +137,24 @@ def simulate_batch(scenario: Scenario, batched: Mapping[str, Any] | None = None,
     n_dev = devices or len(jax.local_devices())
     n_dev = max(1, min(n_dev, size))
     lanes = n_dev * LANES
-    padded = -(-size // lanes) * lanes
+    call = -(-min(size, max(max_batch, 1)) // lanes) * lanes  # runs per compiled call
+    padded = -(-size // call) * call
     pad = padded - size
     dtype = _dtype(x64)
     batched_padded = {k: np.concatenate([v, np.repeat(v[-1:], pad, axis=0)]) for k, v in
                       batched.items()}
-    leaves = expand_params(scenario, base, padded, dtype, batched_padded)
     seeds_padded = np.concatenate([seeds_arr, np.repeat(seeds_arr[-1:], pad)])
-    key_data = seed_keys(seeds_padded)
-    result, trajectory = _compiled(scenario, leaves, key_data, tuple(record), every, n_dev)
-    result = {k: np.asarray(v)[:size] for k, v in result.items()}
-    trajectory = {k: np.asarray(v)[:, :size] for k, v in trajectory.items()}
+    parts = []
+    for start in range(0, padded, call):  # same shape every call: one compilation
+        rows = slice(start, start + call)
+        leaves = expand_params(scenario, base, call, dtype,
+                               {k: v[rows] for k, v in batched_padded.items()})
+        parts.append(_compiled(scenario, leaves, seed_keys(seeds_padded[rows]), tuple(record),
+                               every, n_dev))
+    result = {k: np.concatenate([np.asarray(p[0][k]) for p in parts])[:size]
+              for k in parts[0][0]}
+    trajectory = {k: np.concatenate([np.asarray(p[1][k]) for p in parts], axis=1)[:, :size]
+                  for k in parts[0][1]}
     time = (np.arange(0, scenario.n_steps, every) * scenario.dt) if record else None
     return BatchResult(result, trajectory, time)
 

@@ -68,6 +68,12 @@ def test_results_do_not_depend_on_batch_size_or_devices():
     part = masctl.simulate_batch(SHORT, {"c1": np.linspace(12, 18, 5)[1:3]}, seeds=seeds[1:3],
                                  devices=1)
     same = masctl.simulate_batch(SHORT, {"c1": [15.0] * 4}, seeds=[1, 1, 1, 1])
+    c1 = np.linspace(12, 18, 20)
+    one_call = masctl.simulate_batch(SHORT, {"c1": c1}, seeds=np.arange(20), devices=1)
+    two_calls = masctl.simulate_batch(SHORT, {"c1": c1}, seeds=np.arange(20), devices=1,
+                                      max_batch=16)
+    for name in METRICS:
+        np.testing.assert_array_equal(two_calls.metrics[name], one_call.metrics[name])
     for name in METRICS:
         assert (same.metrics[name] == same.metrics[name][0]).all()
     for name in METRICS:
