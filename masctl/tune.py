@@ -8,7 +8,7 @@ summed objective is each row's own gradient and one compiled call tunes the whol
 
 Gradients: the loop chatters (the trigger fires every few steps), so the exact derivative of the
 30 s relaxed objective explodes (its magnitude grows with the horizon; finite differences agree
-with it only at steps < 1e-5, see docs/tuning.md). ``gradient.window = W > 0`` truncates
+with it only at steps < 1e-5, README "Gradient tuning"). ``gradient.window = W > 0`` truncates
 backpropagation: the state's gradient is cut every W steps, so each step's error and trigger are
 differentiated through at most W steps of the past. The forward pass still runs the whole
 horizon, and ``jax.checkpoint`` per block keeps memory flat. ``window = 0`` is the exact

@@ -63,7 +63,7 @@ def test_relaxed_gradient_matches_central_differences(integrator):
 def test_relaxed_tends_to_hard_as_temperature_goes_to_zero():
     """Start-up phase (0.05 s): the relaxed metrics converge to the hard ones as T -> 0.
     (Over longer horizons single decisions in chattering phases flip, so the gap stops
-    shrinking at ~0.2% in MAE and ~1% in updates; see docs/tuning.md.)"""
+    shrinking at ~0.2% in MAE and ~1% in updates; see README.md, "Gradient tuning".)"""
     scn = paper_scenario(horizon=0.05, integrator="euler")
     base = scn.default_params()
     hard = simulate_batch(scn, params=base, seeds=[0]).metrics

@@ -1,5 +1,6 @@
 """Sweeps: TOML sweep files (`spec`), chunked sharded execution (`execute`) and the crash-safe
-results directory (`store`). See docs/sweeps.md for the file schema and the results columns."""
+results directory (`store`). The README ("Sweeps") has the file schema and the results
+columns."""
 
 from masctl.sweep.execute import (
     DEFAULT_CHUNK_SIZE,

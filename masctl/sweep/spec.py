@@ -1,7 +1,7 @@
 """Sweep files (TOML): parsing, validation before anything runs, and design expansion.
 
 A sweep file has the tables ``[scenario]``, ``[parameters]``, ``[grid]``, ``[random]`` and
-``[run]`` (docs/sweeps.md). Every problem is a `SweepError` naming the file, the key and what is
+``[run]`` (README, "Sweeps"). Every problem is a `SweepError` naming the file, the key and what is
 allowed. The design is the Cartesian product of the grid axes (file order, the last axis
 varying fastest) crossed with the random samples (inner), so point ``p = g * samples + r``; each
 point is replicated over ``seeds`` noise seeds, run ``r = p * seeds + k`` with seed
