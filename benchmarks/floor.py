@@ -87,16 +87,21 @@ def step_cost(horizon: float, batch: int, x64: bool = False) -> dict:
     scenario = masctl.paper_scenario(horizon=horizon)
     leaves = expand_params(scenario, scenario.default_params(), batch, dtype)
     keys = jax.vmap(lambda s: jax.random.key_data(jax.random.key(s)))(
-        jnp.arange(batch, dtype=jnp.uint32))
+        jnp.arange(batch, dtype=jnp.uint32)
+    )
     closed = runner._compiled.trace(scenario, leaves, keys, (), 1, 1).jaxpr
     raw_f, raw_t = _xla_cost(closed)
     flops, trans = true_cost(closed)
     run_steps = scenario.n_steps * batch
-    return {"flops_per_run_step": flops / run_steps,
-            "transcendentals_per_run_step": trans / run_steps,
-            "raw_xla_flops_per_run_step": raw_f / run_steps,
-            "raw_xla_transcendentals_per_run_step": raw_t / run_steps,
-            "analysis_batch": batch, "analysis_horizon": horizon, "steps": scenario.n_steps}
+    return {
+        "flops_per_run_step": flops / run_steps,
+        "transcendentals_per_run_step": trans / run_steps,
+        "raw_xla_flops_per_run_step": raw_f / run_steps,
+        "raw_xla_transcendentals_per_run_step": raw_t / run_steps,
+        "analysis_batch": batch,
+        "analysis_horizon": horizon,
+        "steps": scenario.n_steps,
+    }
 
 
 # --------------------------------------------------------------------------- peak
@@ -121,8 +126,11 @@ def matmul_peak(n: int, repeats: int = 3) -> dict:
 
     matmul = jax.jit(jnp.matmul)
     ja, jb = jnp.asarray(a), jnp.asarray(b)
-    return {"numpy_flops": best(lambda: a @ b),
-            "jax_flops": best(lambda: matmul(ja, jb).block_until_ready()), "n": n}
+    return {
+        "numpy_flops": best(lambda: a @ b),
+        "jax_flops": best(lambda: matmul(ja, jb).block_until_ready()),
+        "n": n,
+    }
 
 
 def nominal_peak() -> dict:
@@ -147,20 +155,31 @@ def nominal_peak() -> dict:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         description="Flops per run-step (loop-aware XLA cost analysis), achieved flop rate at "
-                    "the measured runs/s, and the machine's peak.")
+        "the measured runs/s, and the machine's peak."
+    )
     parser.add_argument("--batch", type=int, default=2048, help="batch of the rate (2048)")
-    parser.add_argument("--horizon", type=float, default=30.0,
-                        help="horizon of the rate measurement (default 30 s)")
+    parser.add_argument(
+        "--horizon", type=float, default=30.0, help="horizon of the rate measurement (default 30 s)"
+    )
     parser.add_argument("--repeats", type=int, default=3)
-    parser.add_argument("--analysis-batch", type=int, default=64,
-                        help="batch of the program given to the cost analysis (default 64)")
+    parser.add_argument(
+        "--analysis-batch",
+        type=int,
+        default=64,
+        help="batch of the program given to the cost analysis (default 64)",
+    )
     parser.add_argument("--matmul", type=int, default=2048, help="matmul size for the peak")
     parser.add_argument("--x64", action="store_true", help="float64 (peak stays float32)")
-    parser.add_argument("--flops-per-transcendental", type=float, default=20.0,
-                        help="flop equivalent of one exp/tanh/sin for the effective count "
-                             "(polynomial evaluation; default 20)")
-    parser.add_argument("--quick", action="store_true",
-                        help="smoke test: batch 64, T = 0.5 s, matmul 512, 1 repeat")
+    parser.add_argument(
+        "--flops-per-transcendental",
+        type=float,
+        default=20.0,
+        help="flop equivalent of one exp/tanh/sin for the effective count "
+        "(polynomial evaluation; default 20)",
+    )
+    parser.add_argument(
+        "--quick", action="store_true", help="smoke test: batch 64, T = 0.5 s, matmul 512, 1 repeat"
+    )
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     args = parser.parse_args(argv)
     if args.quick:
@@ -175,16 +194,27 @@ def main(argv: list[str] | None = None) -> int:
     achieved = cost["flops_per_run_step"] * run_steps_per_s
     measured_peak = max(peak["numpy_flops"], peak["jax_flops"])
     ceiling = measured_peak / (cost["flops_per_run_step"] * cost["steps"])
-    effective = (cost["flops_per_run_step"]
-                 + args.flops_per_transcendental * cost["transcendentals_per_run_step"])
-    out = {**cost, "effective_flops_per_run_step": effective,
-           "runs_per_second": speed["runs_per_second"], "batch": args.batch,
-           "horizon": args.horizon, "dtype": speed["dtype"], "achieved_flops": achieved,
-           "transcendentals_per_s": cost["transcendentals_per_run_step"] * run_steps_per_s,
-           **peak, "fraction_of_matmul_peak": achieved / measured_peak,
-           "fraction_of_nominal_peak": (achieved / peak["nominal_flops"]
-                                        if peak["nominal_flops"] else None),
-           "runs_per_second_at_matmul_peak": ceiling, "machine": machine_description()}
+    effective = (
+        cost["flops_per_run_step"]
+        + args.flops_per_transcendental * cost["transcendentals_per_run_step"]
+    )
+    out = {
+        **cost,
+        "effective_flops_per_run_step": effective,
+        "runs_per_second": speed["runs_per_second"],
+        "batch": args.batch,
+        "horizon": args.horizon,
+        "dtype": speed["dtype"],
+        "achieved_flops": achieved,
+        "transcendentals_per_s": cost["transcendentals_per_run_step"] * run_steps_per_s,
+        **peak,
+        "fraction_of_matmul_peak": achieved / measured_peak,
+        "fraction_of_nominal_peak": (
+            achieved / peak["nominal_flops"] if peak["nominal_flops"] else None
+        ),
+        "runs_per_second_at_matmul_peak": ceiling,
+        "machine": machine_description(),
+    }
     if args.json:
         print(json.dumps(out))
         return 0
@@ -194,20 +224,31 @@ def main(argv: list[str] | None = None) -> int:
     rows = [
         ("flops / run-step (loop-aware XLA cost analysis)", f"{cost['flops_per_run_step']:,.0f}"),
         ("transcendentals / run-step", f"{cost['transcendentals_per_run_step']:,.0f}"),
-        (f"effective flops / run-step ({args.flops_per_transcendental:g} per transcendental)",
-         f"{effective:,.0f}"),
-        ("raw XLA cost_analysis / run-step (loops once)",
-         f"{cost['raw_xla_flops_per_run_step']:,.1f} flops, "
-         f"{cost['raw_xla_transcendentals_per_run_step']:,.1f} transc."),
-        (f"measured runs/s (batch {args.batch}, T = {args.horizon:g} s)",
-         f"{speed['runs_per_second']:,.1f}"),
+        (
+            f"effective flops / run-step ({args.flops_per_transcendental:g} per transcendental)",
+            f"{effective:,.0f}",
+        ),
+        (
+            "raw XLA cost_analysis / run-step (loops once)",
+            f"{cost['raw_xla_flops_per_run_step']:,.1f} flops, "
+            f"{cost['raw_xla_transcendentals_per_run_step']:,.1f} transc.",
+        ),
+        (
+            f"measured runs/s (batch {args.batch}, T = {args.horizon:g} s)",
+            f"{speed['runs_per_second']:,.1f}",
+        ),
         ("achieved flop rate", f"{achieved / 1e9:,.2f} GFLOP/s"),
         ("achieved transcendental rate", f"{out['transcendentals_per_s'] / 1e9:,.3f} G/s"),
-        (f"peak: NumPy float32 matmul n = {args.matmul}", f"{peak['numpy_flops'] / 1e9:,.1f} "
-                                                          "GFLOP/s"),
+        (
+            f"peak: NumPy float32 matmul n = {args.matmul}",
+            f"{peak['numpy_flops'] / 1e9:,.1f} GFLOP/s",
+        ),
         (f"peak: JAX float32 matmul n = {args.matmul}", f"{peak['jax_flops'] / 1e9:,.1f} GFLOP/s"),
-        (f"peak: nominal ({peak['cores']} cores x {peak['mhz'] or 0:.0f} MHz x "
-         f"{peak['lanes_f32']} lanes x 4)", f"{peak['nominal_flops'] / 1e9:,.1f} GFLOP/s"),
+        (
+            f"peak: nominal ({peak['cores']} cores x {peak['mhz'] or 0:.0f} MHz x "
+            f"{peak['lanes_f32']} lanes x 4)",
+            f"{peak['nominal_flops'] / 1e9:,.1f} GFLOP/s",
+        ),
         ("achieved / matmul peak", f"{out['fraction_of_matmul_peak']:.2%}"),
         ("achieved / nominal peak", f"{out['fraction_of_nominal_peak'] or 0:.2%}"),
         ("runs/s at matmul peak, same flops", f"{ceiling:,.0f}"),

@@ -51,12 +51,33 @@ TARGETS = GAINS  # κ_i = a_i κ_{p(i)} with κ_1 = a_1 = 1
 
 #: The paper's parameters (SPEC §5) under masctl's canonical names; per-agent ones are (M,).
 PAPER_PARAMS: dict[str, object] = {
-    "c1": 15.0, "c2": 20.0, "nu1": 15.0, "nu2": 15.0, "filter_a1": 100.0, "filter_a2": 1.0,
-    "rho_bar": 0.05, "h1": 5.0, "h2": 8.0, "h_phi": 12.0, "h_r": 4.0, "gamma_theta1": 0.15,
-    "gamma_theta2": 0.08, "gamma_phi": 0.15, "gamma_r": 0.008, "varpi1": 0.08, "varpi2": 0.15,
-    "H": 0.6, "g": 0.005, "Delta0": 0.5, "Gamma_bar": (0.34, 1.0, 1.0, 1.0), "eta_bar": 0.5,
-    "observer": 1.0, "sensor_gain": (0.34, 1.0, 1.0, 1.0), "sensor_bias": (0.28, 0.0, 0.0, 0.0),
-    "actuator_efficiency": (0.5,) * 4, "actuator_bias": (0.5,) * 4,
+    "c1": 15.0,
+    "c2": 20.0,
+    "nu1": 15.0,
+    "nu2": 15.0,
+    "filter_a1": 100.0,
+    "filter_a2": 1.0,
+    "rho_bar": 0.05,
+    "h1": 5.0,
+    "h2": 8.0,
+    "h_phi": 12.0,
+    "h_r": 4.0,
+    "gamma_theta1": 0.15,
+    "gamma_theta2": 0.08,
+    "gamma_phi": 0.15,
+    "gamma_r": 0.008,
+    "varpi1": 0.08,
+    "varpi2": 0.15,
+    "H": 0.6,
+    "g": 0.005,
+    "Delta0": 0.5,
+    "Gamma_bar": (0.34, 1.0, 1.0, 1.0),
+    "eta_bar": 0.5,
+    "observer": 1.0,
+    "sensor_gain": (0.34, 1.0, 1.0, 1.0),
+    "sensor_bias": (0.28, 0.0, 0.0, 0.0),
+    "actuator_efficiency": (0.5,) * 4,
+    "actuator_bias": (0.5,) * 4,
 }
 
 METRICS = ("mae", "mae_true", "triggers", "min_inter_event", "mean_inter_event")
@@ -74,8 +95,9 @@ class _Params:
         if batch is None:
             batch = max(sizes) if sizes else 1
         if not sizes <= {batch}:
-            raise ValueError(f"batched parameters have batch sizes {sorted(sizes)}, "
-                             f"expected {batch}")
+            raise ValueError(
+                f"batched parameters have batch sizes {sorted(sizes)}, expected {batch}"
+            )
         self.batch = batch
         for name, default in PAPER_PARAMS.items():
             if name in batch_params:  # user values: scalar, (B,) per run or (B, M)
@@ -118,12 +140,25 @@ def _controller(P: _Params, st, t: float):
     z1 = tau1 - delta[..., 0]
     z2 = tau2 - delta[..., 1]
     gb = P.Gamma_bar
-    alpha1 = (-gb * F1 - 0.5 * gb * gb * z1 - gb * D1 + rho0_rate - P.c1 * tau1
-              - 0.5 * z1 * phi_hat) / gb
-    alpha2 = (-F2 - z2 - D2 + P.filter_a1 * rho_p - P.c2 * tau2 - gb * tau1
-              - 0.5 * z2 * r_hat)
-    return dict(pi1=pi1, pi2=pi2, phi1=phi1, phi2=phi2, F1=F1, F2=F2, tau1=tau1, z1=z1, z2=z2,
-                alpha1=alpha1, alpha2=alpha2, yd=yd, target=TARGETS[mode])
+    alpha1 = (
+        -gb * F1 - 0.5 * gb * gb * z1 - gb * D1 + rho0_rate - P.c1 * tau1 - 0.5 * z1 * phi_hat
+    ) / gb
+    alpha2 = -F2 - z2 - D2 + P.filter_a1 * rho_p - P.c2 * tau2 - gb * tau1 - 0.5 * z2 * r_hat
+    return dict(
+        pi1=pi1,
+        pi2=pi2,
+        phi1=phi1,
+        phi2=phi2,
+        F1=F1,
+        F2=F2,
+        tau1=tau1,
+        z1=z1,
+        z2=z2,
+        alpha1=alpha1,
+        alpha2=alpha2,
+        yd=yd,
+        target=TARGETS[mode],
+    )
 
 
 def _control_law(P: _Params, c, v):
@@ -132,8 +167,9 @@ def _control_law(P: _Params, c, v):
     delta_bar = np.where(relative, P.Delta0, 0.0)
     varpi_bar = np.where(relative, P.varpi1, P.varpi2)
     a, z = c["alpha2"], c["z2"]
-    return -((delta_bar + 1.0) / P.eta_bar) * (a * np.tanh(z * a / P.rho_bar)
-                                               + varpi_bar * np.tanh(z * varpi_bar / P.rho_bar))
+    return -((delta_bar + 1.0) / P.eta_bar) * (
+        a * np.tanh(z * a / P.rho_bar) + varpi_bar * np.tanh(z * varpi_bar / P.rho_bar)
+    )
 
 
 def _derivative(P: _Params, st, t: float, v, xi, c=None):
@@ -144,16 +180,30 @@ def _derivative(P: _Params, st, t: float, v, xi, c=None):
     e = c["alpha1"] - rho
     d_rho = a1 * rho_p
     d_rho_p = -2.0 * P.filter_a2 * a1 * rho_p + a1 * e
-    d_delta = np.stack([-P.c1 * delta[..., 0] + gb * delta[..., 1] - gb * e,
-                        -P.c2 * delta[..., 1] - delta[..., 0]], axis=-1)
-    d_theta = np.stack([
-        (P.gamma_theta1 * gb * c["z1"])[..., None] * c["phi1"] - P.h1[..., None] * theta[:, :, 0],
-        (P.gamma_theta2 * c["z2"])[..., None] * c["phi2"] - P.h2[..., None] * theta[:, :, 1],
-    ], axis=2)
+    d_delta = np.stack(
+        [
+            -P.c1 * delta[..., 0] + gb * delta[..., 1] - gb * e,
+            -P.c2 * delta[..., 1] - delta[..., 0],
+        ],
+        axis=-1,
+    )
+    d_theta = np.stack(
+        [
+            (P.gamma_theta1 * gb * c["z1"])[..., None] * c["phi1"]
+            - P.h1[..., None] * theta[:, :, 0],
+            (P.gamma_theta2 * c["z2"])[..., None] * c["phi2"] - P.h2[..., None] * theta[:, :, 1],
+        ],
+        axis=2,
+    )
     d_phi_hat = 0.5 * P.gamma_phi * c["z1"] ** 2 - P.h_phi * phi_hat
     d_r_hat = 0.5 * P.gamma_r * c["z2"] ** 2 - P.h_r * r_hat
-    d_q_hat = np.stack([-P.nu1 * (c["pi2"] + c["F1"] + P.nu1 * c["pi1"] + q_hat[..., 0]),
-                        -P.nu2 * (v + c["F2"] + P.nu2 * c["pi2"] + q_hat[..., 1])], axis=-1)
+    d_q_hat = np.stack(
+        [
+            -P.nu1 * (c["pi2"] + c["F1"] + P.nu1 * c["pi1"] + q_hat[..., 0]),
+            -P.nu2 * (v + c["F2"] + P.nu2 * c["pi2"] + q_hat[..., 1]),
+        ],
+        axis=-1,
+    )
     actuator_on = t > ACTUATOR_ONSET
     eta = np.where(actuator_on, P.actuator_efficiency, 1.0)
     varpi = np.where(actuator_on, P.actuator_bias * math.sin(t), 0.0)
@@ -169,9 +219,16 @@ def _axpy(a, dx, x):
     return tuple(xi + a * di for xi, di in zip(x, dx))
 
 
-def simulate_numpy(batch_params: Mapping[str, object] | None = None, horizon: float = 1.0,
-                   dt: float = 1e-3, noise: bool = False, *, batch: int | None = None,
-                   seed: int = 0, integrator: str = "rk4") -> dict[str, np.ndarray]:
+def simulate_numpy(
+    batch_params: Mapping[str, object] | None = None,
+    horizon: float = 1.0,
+    dt: float = 1e-3,
+    noise: bool = False,
+    *,
+    batch: int | None = None,
+    seed: int = 0,
+    integrator: str = "rk4",
+) -> dict[str, np.ndarray]:
     """Simulate a batch of parameter sets of the paper scenario with NumPy.
 
     Arguments:
@@ -192,9 +249,16 @@ def simulate_numpy(batch_params: Mapping[str, object] | None = None, horizon: fl
     B, M, n, N = P.batch, M_AGENTS, N_STATES, CENTERS.size
     n_steps = int(round(horizon / dt))
     rng = np.random.default_rng(seed)
-    st = (np.broadcast_to(np.asarray(INITIAL_STATE), (B, M, n)).copy(), np.zeros((B, M, n)),
-          np.full((B, M, n, N), THETA0), np.full((B, M), PHI_HAT0), np.full((B, M), R_HAT0),
-          np.zeros((B, M, n)), np.zeros((B, M)), np.zeros((B, M)))
+    st = (
+        np.broadcast_to(np.asarray(INITIAL_STATE), (B, M, n)).copy(),
+        np.zeros((B, M, n)),
+        np.full((B, M, n, N), THETA0),
+        np.full((B, M), PHI_HAT0),
+        np.full((B, M), R_HAT0),
+        np.zeros((B, M, n)),
+        np.zeros((B, M)),
+        np.zeros((B, M)),
+    )
     st = st[:6] + (_controller(P, st, 0.0)["alpha1"], st[7])  # ρ(0) = α(0)
     v = _control_law(P, _controller(P, st, 0.0), np.zeros((B, M)))  # v(0) = w(0) with v = 0
     Delta = P.Delta0.copy()
@@ -239,8 +303,10 @@ def simulate_numpy(batch_params: Mapping[str, object] | None = None, horizon: fl
                 k2 = _derivative(P, _axpy(0.5 * dt, k1, st), t + 0.5 * dt, v, xi)
                 k3 = _derivative(P, _axpy(0.5 * dt, k2, st), t + 0.5 * dt, v, xi)
                 k4 = _derivative(P, _axpy(dt, k3, st), t + dt, v, xi)
-                st = tuple(x + (dt / 6.0) * (a + 2.0 * b + 2.0 * c_ + d)
-                           for x, a, b, c_, d in zip(st, k1, k2, k3, k4))
+                st = tuple(
+                    x + (dt / 6.0) * (a + 2.0 * b + 2.0 * c_ + d)
+                    for x, a, b, c_, d in zip(st, k1, k2, k3, k4)
+                )
             Delta = Delta * np.exp(-P.g * (w - v) ** 2 * dt)  # σ after the decision
 
     has_gap = gaps > 0
@@ -257,9 +323,14 @@ def simulate_numpy(batch_params: Mapping[str, object] | None = None, horizon: fl
 
 
 # --------------------------------------------------------------------------- per-run loop
-def simulate_python_loop(params: Mapping[str, object] | None = None, horizon: float = 1.0,
-                         dt: float = 1e-3, noise: bool = False, *, seed: int = 0
-                         ) -> dict[str, np.ndarray]:
+def simulate_python_loop(
+    params: Mapping[str, object] | None = None,
+    horizon: float = 1.0,
+    dt: float = 1e-3,
+    noise: bool = False,
+    *,
+    seed: int = 0,
+) -> dict[str, np.ndarray]:
     """One run of the paper scenario, scalar Python per agent and state (``math`` on floats).
 
     ``params``: canonical names -> scalars or ``(M,)`` per-agent values. Returns metrics
@@ -272,8 +343,10 @@ def simulate_python_loop(params: Mapping[str, object] | None = None, horizon: fl
     unknown = sorted(set(p) - set(PAPER_PARAMS))
     if unknown:
         raise ValueError(f"unknown parameter(s) {unknown}")
-    P = {k: ([float(x) for x in np.broadcast_to(np.asarray(val, dtype=float), (M,))])
-         for k, val in p.items()}  # every parameter as a per-agent list
+    P = {
+        k: ([float(x) for x in np.broadcast_to(np.asarray(val, dtype=float), (M,))])
+        for k, val in p.items()
+    }  # every parameter as a per-agent list
     inv_z2 = 1.0 / ZETA**2
     rng = np.random.default_rng(seed)
 
@@ -290,8 +363,8 @@ def simulate_python_loop(params: Mapping[str, object] | None = None, horizon: fl
             else:
                 pi1 = iota1
             pi2 = iota2
-            phi1 = [math.exp(-(pi1 - cj) ** 2 * inv_z2) for cj in centers]
-            phi2 = [phi1[j] * math.exp(-(pi2 - cj) ** 2 * inv_z2) for j, cj in enumerate(centers)]
+            phi1 = [math.exp(-((pi1 - cj) ** 2) * inv_z2) for cj in centers]
+            phi2 = [phi1[j] * math.exp(-((pi2 - cj) ** 2) * inv_z2) for j, cj in enumerate(centers)]
             F1 = sum(w * f for w, f in zip(x["theta"][i][0], phi1))
             F2 = sum(w * f for w, f in zip(x["theta"][i][1], phi2))
             obs = P["observer"][i]
@@ -312,13 +385,40 @@ def simulate_python_loop(params: Mapping[str, object] | None = None, horizon: fl
             tau2 = pi2 - x["rho"][i]
             z1 = tau1 - x["delta"][i][0]
             z2 = tau2 - x["delta"][i][1]
-            alpha1 = (-gb * F1 - 0.5 * gb * gb * z1 - gb * D1 + rho0_rate - P["c1"][i] * tau1
-                      - 0.5 * z1 * x["phi_hat"][i]) / gb
-            alpha2 = (-F2 - z2 - D2 + P["filter_a1"][i] * x["rho_p"][i] - P["c2"][i] * tau2
-                      - gb * tau1 - 0.5 * z2 * x["r_hat"][i])
-            out.append(dict(pi1=pi1, pi2=pi2, phi1=phi1, phi2=phi2, F1=F1, F2=F2, tau1=tau1,
-                            z1=z1, z2=z2, alpha1=alpha1, alpha2=alpha2, yd=yd,
-                            target=TARGETS[mode][i]))
+            alpha1 = (
+                -gb * F1
+                - 0.5 * gb * gb * z1
+                - gb * D1
+                + rho0_rate
+                - P["c1"][i] * tau1
+                - 0.5 * z1 * x["phi_hat"][i]
+            ) / gb
+            alpha2 = (
+                -F2
+                - z2
+                - D2
+                + P["filter_a1"][i] * x["rho_p"][i]
+                - P["c2"][i] * tau2
+                - gb * tau1
+                - 0.5 * z2 * x["r_hat"][i]
+            )
+            out.append(
+                dict(
+                    pi1=pi1,
+                    pi2=pi2,
+                    phi1=phi1,
+                    phi2=phi2,
+                    F1=F1,
+                    F2=F2,
+                    tau1=tau1,
+                    z1=z1,
+                    z2=z2,
+                    alpha1=alpha1,
+                    alpha2=alpha2,
+                    yd=yd,
+                    target=TARGETS[mode][i],
+                )
+            )
         return out
 
     def control_law(c, v, i):
@@ -328,7 +428,8 @@ def simulate_python_loop(params: Mapping[str, object] | None = None, horizon: fl
             delta_bar, varpi_bar = 0.0, P["varpi2"][i]
         a, z, rb = c["alpha2"], c["z2"], P["rho_bar"][i]
         return -((delta_bar + 1.0) / P["eta_bar"][i]) * (
-            a * math.tanh(z * a / rb) + varpi_bar * math.tanh(z * varpi_bar / rb))
+            a * math.tanh(z * a / rb) + varpi_bar * math.tanh(z * varpi_bar / rb)
+        )
 
     def derivative(x, t, v, xi, ctrl=None):
         ctrl = controller(x, t) if ctrl is None else ctrl
@@ -344,14 +445,19 @@ def simulate_python_loop(params: Mapping[str, object] | None = None, horizon: fl
             g1 = P["gamma_theta1"][i] * gb * c["z1"]
             g2 = P["gamma_theta2"][i] * c["z2"]
             th = x["theta"][i]
-            d["theta"][i] = [[g1 * c["phi1"][j] - P["h1"][i] * th[0][j] for j in range(N)],
-                             [g2 * c["phi2"][j] - P["h2"][i] * th[1][j] for j in range(N)]]
-            d["phi_hat"][i] = 0.5 * P["gamma_phi"][i] * c["z1"] ** 2 - P["h_phi"][i] * \
-                x["phi_hat"][i]
+            d["theta"][i] = [
+                [g1 * c["phi1"][j] - P["h1"][i] * th[0][j] for j in range(N)],
+                [g2 * c["phi2"][j] - P["h2"][i] * th[1][j] for j in range(N)],
+            ]
+            d["phi_hat"][i] = (
+                0.5 * P["gamma_phi"][i] * c["z1"] ** 2 - P["h_phi"][i] * x["phi_hat"][i]
+            )
             d["r_hat"][i] = 0.5 * P["gamma_r"][i] * c["z2"] ** 2 - P["h_r"][i] * x["r_hat"][i]
             q = x["q"][i]
-            d["q"][i] = [-nu1 * (c["pi2"] + c["F1"] + nu1 * c["pi1"] + q[0]),
-                         -nu2 * (v[i] + c["F2"] + nu2 * c["pi2"] + q[1])]
+            d["q"][i] = [
+                -nu1 * (c["pi2"] + c["F1"] + nu1 * c["pi1"] + q[0]),
+                -nu2 * (v[i] + c["F2"] + nu2 * c["pi2"] + q[1]),
+            ]
             if t > ACTUATOR_ONSET[i]:
                 u = P["actuator_efficiency"][i] * v[i] + P["actuator_bias"][i] * math.sin(t)
             else:
@@ -367,12 +473,19 @@ def simulate_python_loop(params: Mapping[str, object] | None = None, horizon: fl
             if isinstance(xv, list):
                 return [combine(xe, de) for xe, de in zip(xv, dv)]
             return xv + a * dv
+
         return {key: combine(x[key], dx[key]) for key in x}
 
-    x = {"iota": [list(row) for row in INITIAL_STATE], "q": [[0.0, 0.0] for _ in range(M)],
-         "theta": [[[THETA0] * N, [THETA0] * N] for _ in range(M)],
-         "phi_hat": [PHI_HAT0] * M, "r_hat": [R_HAT0] * M, "delta": [[0.0, 0.0] for _ in range(M)],
-         "rho": [0.0] * M, "rho_p": [0.0] * M}
+    x = {
+        "iota": [list(row) for row in INITIAL_STATE],
+        "q": [[0.0, 0.0] for _ in range(M)],
+        "theta": [[[THETA0] * N, [THETA0] * N] for _ in range(M)],
+        "phi_hat": [PHI_HAT0] * M,
+        "r_hat": [R_HAT0] * M,
+        "delta": [[0.0, 0.0] for _ in range(M)],
+        "rho": [0.0] * M,
+        "rho_p": [0.0] * M,
+    }
     x["rho"] = [c["alpha1"] for c in controller(x, 0.0)]
     ctrl0 = controller(x, 0.0)
     v = [control_law(ctrl0[i], 0.0, i) for i in range(M)]
@@ -422,8 +535,11 @@ def simulate_python_loop(params: Mapping[str, object] | None = None, horizon: fl
         for i in range(M):
             Delta[i] *= math.exp(-P["g"][i] * sigmas[i] ** 2 * dt)
 
-    out = {"mae": np.asarray(abs_tau) / n_steps, "mae_true": np.asarray(abs_true) / n_steps,
-           "triggers": np.asarray(triggers, dtype=float)}
+    out = {
+        "mae": np.asarray(abs_tau) / n_steps,
+        "mae_true": np.asarray(abs_true) / n_steps,
+        "triggers": np.asarray(triggers, dtype=float),
+    }
     gaps = [np.diff(np.asarray(ev)) * dt for ev in events]
     out["min_inter_event"] = np.asarray([g.min() if g.size else np.nan for g in gaps])
     out["mean_inter_event"] = np.asarray([g.mean() if g.size else np.nan for g in gaps])
@@ -446,18 +562,29 @@ def _timed(fn, repeats: int) -> float:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         description="Time the NumPy baseline (batched and per-run Python loop) against masctl "
-                    "in the same process, on the paper scenario, equal batch sizes and horizon.")
-    parser.add_argument("--batches", default="1,64,512",
-                        help="comma-separated batch sizes (default 1,64,512)")
-    parser.add_argument("--horizon", type=float, default=1.0,
-                        help="simulated seconds per run for every implementation (default 1)")
-    parser.add_argument("--repeats", type=int, default=3,
-                        help="masctl timing repeats (median; NumPy runs once) (default 3)")
+        "in the same process, on the paper scenario, equal batch sizes and horizon."
+    )
+    parser.add_argument(
+        "--batches", default="1,64,512", help="comma-separated batch sizes (default 1,64,512)"
+    )
+    parser.add_argument(
+        "--horizon",
+        type=float,
+        default=1.0,
+        help="simulated seconds per run for every implementation (default 1)",
+    )
+    parser.add_argument(
+        "--repeats",
+        type=int,
+        default=3,
+        help="masctl timing repeats (median; NumPy runs once) (default 3)",
+    )
     parser.add_argument("--no-noise", action="store_true", help="noise off in both")
     parser.add_argument("--no-loop", action="store_true", help="skip the per-run Python loop")
     parser.add_argument("--x64", action="store_true", help="masctl in float64 (NumPy always is)")
-    parser.add_argument("--quick", action="store_true",
-                        help="smoke test: batches 1,8, horizon 0.05 s, 1 repeat")
+    parser.add_argument(
+        "--quick", action="store_true", help="smoke test: batches 1,8, horizon 0.05 s, 1 repeat"
+    )
     parser.add_argument("--json", action="store_true", help="print the rows as one JSON object")
     args = parser.parse_args(argv)
     if args.quick:
@@ -468,8 +595,9 @@ def main(argv: list[str] | None = None) -> int:
     from masctl.bench import sweep_params  # the same distinct parameter sets as masctl bench
 
     noise = not args.no_noise
-    scenario = masctl.paper_scenario(horizon=args.horizon,
-                                     **({} if noise else {"noise_amplitude": 0.0}))
+    scenario = masctl.paper_scenario(
+        horizon=args.horizon, **({} if noise else {"noise_amplitude": 0.0})
+    )
     rows = []
     for batch in batches:
         params = sweep_params(batch)
@@ -485,10 +613,17 @@ def main(argv: list[str] | None = None) -> int:
         start = time.perf_counter()
         simulate_numpy(params, args.horizon, noise=noise)
         t_numpy = time.perf_counter() - start
-        rows.append({"batch": batch, "numpy_s": t_numpy, "masctl_s": t_masctl,
-                     "masctl_compile_s": max(first - t_masctl, 0.0),
-                     "numpy_runs_per_s": batch / t_numpy, "masctl_runs_per_s": batch / t_masctl,
-                     "speedup": t_numpy / t_masctl})
+        rows.append(
+            {
+                "batch": batch,
+                "numpy_s": t_numpy,
+                "masctl_s": t_masctl,
+                "masctl_compile_s": max(first - t_masctl, 0.0),
+                "numpy_runs_per_s": batch / t_numpy,
+                "masctl_runs_per_s": batch / t_masctl,
+                "speedup": t_numpy / t_masctl,
+            }
+        )
         print(f"  batch {batch}: numpy {t_numpy:.3f} s, masctl {t_masctl:.4f} s", file=sys.stderr)
     loop = None
     if not args.no_loop:
@@ -496,30 +631,54 @@ def main(argv: list[str] | None = None) -> int:
         simulate_python_loop(None, args.horizon, noise=noise)
         t_loop = time.perf_counter() - start
         t_one = next((r["masctl_s"] for r in rows if r["batch"] == 1), None)
-        loop = {"batch": 1, "python_loop_s": t_loop, "runs_per_s": 1.0 / t_loop,
-                "masctl_speedup": (t_loop / t_one) if t_one else None}
+        loop = {
+            "batch": 1,
+            "python_loop_s": t_loop,
+            "runs_per_s": 1.0 / t_loop,
+            "masctl_speedup": (t_loop / t_one) if t_one else None,
+        }
 
     dtype = "float64" if args.x64 else "float32"
     if args.json:
-        print(json.dumps({"horizon": args.horizon, "noise": noise, "masctl_dtype": dtype,
-                          "rows": rows, "python_loop": loop}))
+        print(
+            json.dumps(
+                {
+                    "horizon": args.horizon,
+                    "noise": noise,
+                    "masctl_dtype": dtype,
+                    "rows": rows,
+                    "python_loop": loop,
+                }
+            )
+        )
         return 0
-    print(f"paper scenario, T = {args.horizon:g} s, dt = 1e-3, RK4, noise "
-          f"{'on' if noise else 'off'}; NumPy float64, masctl {dtype} (median of "
-          f"{args.repeats}, compile excluded)")
-    header = (f"{'batch':>6} {'numpy [s]':>10} {'masctl [s]':>11} {'numpy runs/s':>13} "
-              f"{'masctl runs/s':>14} {'speed-up':>9} {'compile [s]':>12}")
+    print(
+        f"paper scenario, T = {args.horizon:g} s, dt = 1e-3, RK4, noise "
+        f"{'on' if noise else 'off'}; NumPy float64, masctl {dtype} (median of "
+        f"{args.repeats}, compile excluded)"
+    )
+    header = (
+        f"{'batch':>6} {'numpy [s]':>10} {'masctl [s]':>11} {'numpy runs/s':>13} "
+        f"{'masctl runs/s':>14} {'speed-up':>9} {'compile [s]':>12}"
+    )
     print(header)
     print("-" * len(header))
     for r in rows:
-        print(f"{r['batch']:>6} {r['numpy_s']:>10.3f} {r['masctl_s']:>11.4f} "
-              f"{r['numpy_runs_per_s']:>13.2f} {r['masctl_runs_per_s']:>14.1f} "
-              f"{r['speedup']:>8.1f}x {r['masctl_compile_s']:>12.2f}")
+        print(
+            f"{r['batch']:>6} {r['numpy_s']:>10.3f} {r['masctl_s']:>11.4f} "
+            f"{r['numpy_runs_per_s']:>13.2f} {r['masctl_runs_per_s']:>14.1f} "
+            f"{r['speedup']:>8.1f}x {r['masctl_compile_s']:>12.2f}"
+        )
     if loop:
-        ratio = f", masctl batch 1 is {loop['masctl_speedup']:.1f}x faster" \
-            if loop["masctl_speedup"] else ""
-        print(f"per-run Python loop (batch 1): {loop['python_loop_s']:.3f} s, "
-              f"{loop['runs_per_s']:.3f} runs/s{ratio}")
+        ratio = (
+            f", masctl batch 1 is {loop['masctl_speedup']:.1f}x faster"
+            if loop["masctl_speedup"]
+            else ""
+        )
+        print(
+            f"per-run Python loop (batch 1): {loop['python_loop_s']:.3f} s, "
+            f"{loop['runs_per_s']:.3f} runs/s{ratio}"
+        )
     return 0
 
 

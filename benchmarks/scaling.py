@@ -35,20 +35,27 @@ def random_scenario(n_agents: int, seed: int = 0, signs_only: bool = True):
         mode = masctl.TopologyMode.from_arrays(0.0, np.sign(a), np.sign(lw))
     rng = np.random.default_rng(seed)
     initial = tuple((float(x1), float(x2)) for x1, x2 in rng.uniform(0.1, 0.3, (n_agents, 2)))
-    return masctl.Scenario(topology=(mode,), initial_state=initial,
-                           faults=masctl.Faults.none(n_agents), name=f"random-{n_agents}"
-                           ).validated()
+    return masctl.Scenario(
+        topology=(mode,),
+        initial_state=initial,
+        faults=masctl.Faults.none(n_agents),
+        name=f"random-{n_agents}",
+    ).validated()
 
 
 def _row_line(r: dict, label: str, value) -> str:
-    return (f"{value:>{len(label)}} {r['agents']:>6} {r['horizon']:>8g} "
-            f"{r['runs_per_second']:>10.1f} {r['agent_steps_per_second']:>14.3e} "
-            f"{r['seconds_per_call']:>9.3f} {r['compile_seconds']:>11.2f} {r['diverged']:>8}")
+    return (
+        f"{value:>{len(label)}} {r['agents']:>6} {r['horizon']:>8g} "
+        f"{r['runs_per_second']:>10.1f} {r['agent_steps_per_second']:>14.3e} "
+        f"{r['seconds_per_call']:>9.3f} {r['compile_seconds']:>11.2f} {r['diverged']:>8}"
+    )
 
 
 def _header(label: str) -> str:
-    return (f"{label} {'agents':>6} {'T [s]':>8} {'runs/s':>10} {'agent-steps/s':>14} "
-            f"{'s/batch':>9} {'compile s':>11} {'diverged':>8}")
+    return (
+        f"{label} {'agents':>6} {'T [s]':>8} {'runs/s':>10} {'agent-steps/s':>14} "
+        f"{'s/batch':>9} {'compile s':>11} {'diverged':>8}"
+    )
 
 
 def _table(title: str, label: str, rows: list[tuple], extra=None) -> None:
@@ -72,8 +79,10 @@ def vs_batch(batches, horizon, repeats):
         try:
             r = measure_throughput(batch, horizon, repeats=repeats)
         except (MemoryError, RuntimeError) as err:  # XLA reports allocation failures as such
-            print(f"  batch {batch}: stopped ({type(err).__name__}: {str(err)[:120]})",
-                  file=sys.stderr)
+            print(
+                f"  batch {batch}: stopped ({type(err).__name__}: {str(err)[:120]})",
+                file=sys.stderr,
+            )
             break
         rows.append((batch, r))
         print(f"  batch {batch}: {r['runs_per_second']:.1f} runs/s", file=sys.stderr)
@@ -95,8 +104,17 @@ def vs_agents(agents, batch, horizon, repeats):
 
 
 def _horizon_child(horizon: float, batch: int, repeats: int) -> dict:
-    cmd = [sys.executable, __file__, "--worker", "--horizon", str(horizon), "--batch",
-           str(batch), "--repeats", str(repeats)]
+    cmd = [
+        sys.executable,
+        __file__,
+        "--worker",
+        "--horizon",
+        str(horizon),
+        "--batch",
+        str(batch),
+        "--repeats",
+        str(repeats),
+    ]
     out = subprocess.run(cmd, check=True, stdout=subprocess.PIPE, text=True).stdout
     return json.loads(out.strip().splitlines()[-1])
 
@@ -106,26 +124,45 @@ def vs_horizon(horizons, batch, repeats):
     for horizon in horizons:
         r = _horizon_child(horizon, batch, repeats)
         rows.append((horizon, r))
-        print(f"  T = {horizon:g} s: {r['runs_per_second']:.1f} runs/s, peak RSS "
-              f"{r['peak_rss_mib']:.0f} MiB", file=sys.stderr)
+        print(
+            f"  T = {horizon:g} s: {r['runs_per_second']:.1f} runs/s, peak RSS "
+            f"{r['peak_rss_mib']:.0f} MiB",
+            file=sys.stderr,
+        )
     return rows
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
-        description="Runs/s and agent-steps/s vs batch, agents and horizon; peak RSS vs horizon.")
-    parser.add_argument("--only", choices=("batch", "agents", "horizon"), action="append",
-                        help="run only this table (repeatable; default all three)")
+        description="Runs/s and agent-steps/s vs batch, agents and horizon; peak RSS vs horizon."
+    )
+    parser.add_argument(
+        "--only",
+        choices=("batch", "agents", "horizon"),
+        action="append",
+        help="run only this table (repeatable; default all three)",
+    )
     parser.add_argument("--batches", default="1,16,64,256,1024,2048,4096,8192")
     parser.add_argument("--agents", default="4,16,64,256")
     parser.add_argument("--horizons", default="1,2,4,8,16,30")
-    parser.add_argument("--horizon", type=float, default=5.0,
-                        help="horizon of the batch and agents tables (default 5 s)")
-    parser.add_argument("--batch", type=int, default=256,
-                        help="batch of the agents and horizon tables (default 256)")
+    parser.add_argument(
+        "--horizon",
+        type=float,
+        default=5.0,
+        help="horizon of the batch and agents tables (default 5 s)",
+    )
+    parser.add_argument(
+        "--batch",
+        type=int,
+        default=256,
+        help="batch of the agents and horizon tables (default 256)",
+    )
     parser.add_argument("--repeats", type=int, default=3)
-    parser.add_argument("--quick", action="store_true",
-                        help="smoke test: tiny batches, agents 4,16, horizons 0.2,0.8")
+    parser.add_argument(
+        "--quick",
+        action="store_true",
+        help="smoke test: tiny batches, agents 4,16, horizons 0.2,0.8",
+    )
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     parser.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
@@ -157,21 +194,34 @@ def main(argv: list[str] | None = None) -> int:
 
     machine = machine_description()
     if args.json:
-        print(json.dumps({"machine": machine,
-                          **{k: [dict(r, value=v) for v, r in rows]
-                             for k, rows in results.items()}}))
+        print(
+            json.dumps(
+                {
+                    "machine": machine,
+                    **{k: [dict(r, value=v) for v, r in rows] for k, rows in results.items()},
+                }
+            )
+        )
         return 0
-    print(f"machine: {machine['cpu']}, {machine['cores']} cores, jax {machine['jax']}, "
-          f"{machine['devices']} device(s); float32, RK4, dt = 1e-3, compile excluded\n")
+    print(
+        f"machine: {machine['cpu']}, {machine['cores']} cores, jax {machine['jax']}, "
+        f"{machine['devices']} device(s); float32, RK4, dt = 1e-3, compile excluded\n"
+    )
     if "batch" in results:
         _table(f"vs batch (paper scenario, T = {args.horizon:g} s)", " batch", results["batch"])
     if "agents" in results:
-        _table(f"vs agents (random signed trees, batch {args.batch}, T = {args.horizon:g} s)",
-               "     M", results["agents"])
+        _table(
+            f"vs agents (random signed trees, batch {args.batch}, T = {args.horizon:g} s)",
+            "     M",
+            results["agents"],
+        )
     if "horizon" in results:
-        _table(f"vs horizon (paper scenario, batch {args.batch}, one fresh process each)",
-               "T [s]", results["horizon"],
-               extra=("peak RSS MiB", lambda r: f"{r['peak_rss_mib']:.0f}"))
+        _table(
+            f"vs horizon (paper scenario, batch {args.batch}, one fresh process each)",
+            "T [s]",
+            results["horizon"],
+            extra=("peak RSS MiB", lambda r: f"{r['peak_rss_mib']:.0f}"),
+        )
     return 0
 
 

@@ -20,8 +20,9 @@ import sys
 BATCHES = "1,64,512,2048"
 
 
-def measure(batches: list[int], horizon: float, x64: bool, repeats: int,
-            integrator: str) -> list[dict]:
+def measure(
+    batches: list[int], horizon: float, x64: bool, repeats: int, integrator: str
+) -> list[dict]:
     from masctl.bench import measure_throughput
 
     rows = []
@@ -35,41 +36,66 @@ def measure(batches: list[int], horizon: float, x64: bool, repeats: int,
 
 def _child(batches: list[int], horizon: float, repeats: int, integrator: str) -> list[dict]:
     """float64 rows measured in a fresh interpreter."""
-    cmd = [sys.executable, __file__, "--worker", "--x64", "--batches",
-           ",".join(map(str, batches)), "--horizon", str(horizon), "--repeats", str(repeats),
-           "--integrator", integrator]
+    cmd = [
+        sys.executable,
+        __file__,
+        "--worker",
+        "--x64",
+        "--batches",
+        ",".join(map(str, batches)),
+        "--horizon",
+        str(horizon),
+        "--repeats",
+        str(repeats),
+        "--integrator",
+        integrator,
+    ]
     out = subprocess.run(cmd, check=True, stdout=subprocess.PIPE, text=True).stdout
     return json.loads(out.strip().splitlines()[-1])
 
 
 def print_table(rows: list[dict], machine: dict) -> None:
-    print(f"machine: {machine['cpu']}, {machine['cores']} cores, jax {machine['jax']}, "
-          f"{machine['devices']} device(s)")
+    print(
+        f"machine: {machine['cpu']}, {machine['cores']} cores, jax {machine['jax']}, "
+        f"{machine['devices']} device(s)"
+    )
     first = rows[0]
-    print(f"paper scenario, T = {first['horizon']:g} s ({first['steps']} steps), dt = 1e-3, "
-          f"{first['integrator']}; runs/s = median of steady calls, compile excluded")
-    header = (f"{'dtype':>8} {'batch':>6} {'runs/s':>10} {'s/batch':>9} {'agent-steps/s':>14} "
-              f"{'compile [s]':>12}")
+    print(
+        f"paper scenario, T = {first['horizon']:g} s ({first['steps']} steps), dt = 1e-3, "
+        f"{first['integrator']}; runs/s = median of steady calls, compile excluded"
+    )
+    header = (
+        f"{'dtype':>8} {'batch':>6} {'runs/s':>10} {'s/batch':>9} {'agent-steps/s':>14} "
+        f"{'compile [s]':>12}"
+    )
     print(header)
     print("-" * len(header))
     for r in rows:
-        print(f"{r['dtype']:>8} {r['batch']:>6} {r['runs_per_second']:>10.1f} "
-              f"{r['seconds_per_call']:>9.3f} {r['agent_steps_per_second']:>14.3e} "
-              f"{r['compile_seconds']:>12.2f}")
+        print(
+            f"{r['dtype']:>8} {r['batch']:>6} {r['runs_per_second']:>10.1f} "
+            f"{r['seconds_per_call']:>9.3f} {r['agent_steps_per_second']:>14.3e} "
+            f"{r['compile_seconds']:>12.2f}"
+        )
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
-        description="Runs per second of the paper scenario vs batch size, float32 and float64.")
+        description="Runs per second of the paper scenario vs batch size, float32 and float64."
+    )
     parser.add_argument("--batches", default=BATCHES, help=f"batch sizes (default {BATCHES})")
-    parser.add_argument("--horizon", type=float, default=30.0,
-                        help="simulated seconds per run (default 30)")
+    parser.add_argument(
+        "--horizon", type=float, default=30.0, help="simulated seconds per run (default 30)"
+    )
     parser.add_argument("--repeats", type=int, default=3, help="timed calls (median), default 3")
     parser.add_argument("--integrator", choices=("rk4", "euler"), default="rk4")
-    parser.add_argument("--dtypes", default="float32,float64",
-                        help="which precisions to run (default float32,float64)")
-    parser.add_argument("--quick", action="store_true",
-                        help="smoke test: batches 1,64, horizon 0.5 s, 1 repeat")
+    parser.add_argument(
+        "--dtypes",
+        default="float32,float64",
+        help="which precisions to run (default float32,float64)",
+    )
+    parser.add_argument(
+        "--quick", action="store_true", help="smoke test: batches 1,64, horizon 0.5 s, 1 repeat"
+    )
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     parser.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     parser.add_argument("--x64", action="store_true", help=argparse.SUPPRESS)

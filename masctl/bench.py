@@ -21,15 +21,26 @@ from masctl.scenario import Scenario, paper_scenario
 def sweep_params(batch: int) -> dict[str, np.ndarray]:
     """``batch`` distinct parameter sets: gains spread around the paper's values (all stable)."""
     u = np.linspace(-1.0, 1.0, batch) if batch > 1 else np.zeros(1)
-    return {"c1": 15.0 + 3.0 * u, "c2": 20.0 - 4.0 * u, "nu1": 15.0 + 3.0 * u[::-1],
-            "varpi1": 0.08 + 0.02 * u}
+    return {
+        "c1": 15.0 + 3.0 * u,
+        "c2": 20.0 - 4.0 * u,
+        "nu1": 15.0 + 3.0 * u[::-1],
+        "varpi1": 0.08 + 0.02 * u,
+    }
 
 
-def measure_throughput(batch: int, horizon: float = 30.0, x64: bool = False, repeats: int = 3,
-                       *, scenario: Scenario | None = None, integrator: str | None = None,
-                       params: Mapping[str, Any] | None = None,
-                       batched: Mapping[str, Any] | None = None,
-                       devices: int | None = None) -> dict[str, Any]:
+def measure_throughput(
+    batch: int,
+    horizon: float = 30.0,
+    x64: bool = False,
+    repeats: int = 3,
+    *,
+    scenario: Scenario | None = None,
+    integrator: str | None = None,
+    params: Mapping[str, Any] | None = None,
+    batched: Mapping[str, Any] | None = None,
+    devices: int | None = None,
+) -> dict[str, Any]:
     """Runs per second of a batch of ``batch`` runs of ``horizon`` seconds.
 
     Arguments:
@@ -61,8 +72,9 @@ def measure_throughput(batch: int, horizon: float = 30.0, x64: bool = False, rep
     seeds = np.arange(batch)
 
     def call():
-        return simulate_batch(scenario, batched, params=params, seeds=seeds, x64=x64,
-                              devices=devices)
+        return simulate_batch(
+            scenario, batched, params=params, seeds=seeds, x64=x64, devices=devices
+        )
 
     start = time.perf_counter()
     call()
@@ -107,6 +119,11 @@ def machine_description() -> dict[str, Any]:
     except OSError:
         pass
     devices = jax.local_devices()
-    return {"cpu": model, "cores": os.cpu_count(), "python": platform.python_version(),
-            "jax": jax.__version__, "devices": f"{len(devices)} x {devices[0].platform}",
-            "xla_flags": os.environ.get("XLA_FLAGS", "")}
+    return {
+        "cpu": model,
+        "cores": os.cpu_count(),
+        "python": platform.python_version(),
+        "jax": jax.__version__,
+        "devices": f"{len(devices)} x {devices[0].platform}",
+        "xla_flags": os.environ.get("XLA_FLAGS", ""),
+    }

@@ -14,7 +14,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="masctl",
         description="Batched simulator of event-triggered, fault-tolerant bipartite consensus "
-                    "(see README.md). Run 'masctl COMMAND --help' for each command.")
+        "(see README.md). Run 'masctl COMMAND --help' for each command.",
+    )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for name in COMMANDS:
         try:

@@ -62,12 +62,14 @@ def topology_at(scenario: Scenario, t, dtype) -> Topology:
     gains = np.asarray(tables.gains)[..., None]
     targets = np.asarray(tables.targets)[..., None]
     if len(scenario.topology) == 1:
-        return Topology(np.asarray(tables.parents[0]), jnp.asarray(gains[0], dtype),
-                        jnp.asarray(targets[0], dtype))
+        return Topology(
+            np.asarray(tables.parents[0]),
+            jnp.asarray(gains[0], dtype),
+            jnp.asarray(targets[0], dtype),
+        )
     mode = jnp.sum(t >= jnp.asarray(tables.starts, dtype)) - 1
     same_parents = bool((tables.parents == tables.parents[0]).all())
-    parents = (np.asarray(tables.parents[0]) if same_parents
-               else jnp.asarray(tables.parents)[mode])
+    parents = np.asarray(tables.parents[0]) if same_parents else jnp.asarray(tables.parents)[mode]
     return Topology(parents, jnp.asarray(gains, dtype)[mode], jnp.asarray(targets, dtype)[mode])
 
 
@@ -93,8 +95,7 @@ def evaluate(scenario: Scenario, p: dict, x: ContinuousState, t) -> Signals:
 
     tau, z = backstepping.tracking_errors(pi, rho0, list(x.rho), list(x.delta))
     reference_rates = [rho0_rate] + filter.rates(list(x.rho_prime), p["filter_a1"])
-    alpha = backstepping.virtual_controls(p, F, D_hat, z, tau, reference_rates, x.phi_hat,
-                                          x.r_hat)
+    alpha = backstepping.virtual_controls(p, F, D_hat, z, tau, reference_rates, x.phi_hat, x.r_hat)
     return Signals(faults, pi, phi, F, D_hat, tau, z, alpha, topo.targets, y_d)
 
 
@@ -103,8 +104,9 @@ def control_input(p: dict, sig: Signals, v):
     return backstepping.control_law(p, sig.alpha[-1], sig.z[-1], v)
 
 
-def derivative(scenario: Scenario, p: dict, x: ContinuousState, sig: Signals, v, t,
-               noise) -> ContinuousState:
+def derivative(
+    scenario: Scenario, p: dict, x: ContinuousState, sig: Signals, v, t, noise
+) -> ContinuousState:
     """d/dt of every continuous state with the held command ``v`` and this step's noise."""
     n = x.iota.shape[0]
     rho, rho_prime = list(x.rho), list(x.rho_prime)
@@ -112,20 +114,29 @@ def derivative(scenario: Scenario, p: dict, x: ContinuousState, sig: Signals, v,
     d_rho, d_rho_prime = filter.derivative(rho_prime, e, p["filter_a1"], p["filter_a2"])
     d_delta = backstepping.compensation_derivative(p, list(x.delta), e)
     d_theta, d_phi_hat, d_r_hat = backstepping.adaptive_derivatives(
-        p, list(x.theta), sig.phi, sig.z, x.phi_hat, x.r_hat)
+        p, list(x.theta), sig.phi, sig.z, x.phi_hat, x.r_hat
+    )
     d_q_hat = observer.derivative(list(x.q_hat), sig.pi, sig.F, p["nu"], v)
 
     iota = list(x.iota)
     f = plant.nonlinearity(iota)
     d = plant.disturbance(scenario, t, noise, x.iota.dtype)
     d_iota = plant.plant_derivative(iota, plant.applied_input(v, sig.faults), f, d)
-    return ContinuousState(jnp.stack(d_iota), jnp.stack(d_q_hat), jnp.stack(d_theta),
-                           d_phi_hat, d_r_hat, jnp.stack(d_delta), jnp.stack(d_rho),
-                           jnp.stack(d_rho_prime))
+    return ContinuousState(
+        jnp.stack(d_iota),
+        jnp.stack(d_q_hat),
+        jnp.stack(d_theta),
+        d_phi_hat,
+        d_r_hat,
+        jnp.stack(d_delta),
+        jnp.stack(d_rho),
+        jnp.stack(d_rho_prime),
+    )
 
 
-def lumped_disturbance(scenario: Scenario, p: dict, x: ContinuousState, sig: Signals, v, t,
-                       noise) -> jnp.ndarray:
+def lumped_disturbance(
+    scenario: Scenario, p: dict, x: ContinuousState, sig: Signals, v, t, noise
+) -> jnp.ndarray:
     """What the observer estimates: D_k = dπ_k/dt - π_{k+1} - F_k (π_{n+1} := v), ``(n, M, B)``.
 
     For recording only (Fig. 6); with a sensor fault dπ₁/dt = Γ dι₁/dt + dϕ/dt.

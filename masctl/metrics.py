@@ -33,15 +33,20 @@ def initial(shape, dtype) -> Accumulators:
     """Accumulators after the initial transmission v(0) = w(0) (one update at step 0)."""
     M, B = shape
     zeros_i = jnp.zeros(shape, jnp.int32)
-    return Accumulators(jnp.zeros(shape, dtype), jnp.zeros(shape, dtype),
-                        jnp.ones(shape, dtype), zeros_i, jnp.full(shape, _NO_GAP, jnp.int32),
-                        zeros_i, jnp.zeros((B,), bool))
+    return Accumulators(
+        jnp.zeros(shape, dtype),
+        jnp.zeros(shape, dtype),
+        jnp.ones(shape, dtype),
+        zeros_i,
+        jnp.full(shape, _NO_GAP, jnp.int32),
+        zeros_i,
+        jnp.zeros((B,), bool),
+    )
 
 
 def clear_sums(acc: Accumulators) -> Accumulators:
     """The same accumulators with zeroed error sums (block-wise summation for accuracy)."""
-    return acc._replace(abs_tau=jnp.zeros_like(acc.abs_tau),
-                        abs_true=jnp.zeros_like(acc.abs_true))
+    return acc._replace(abs_tau=jnp.zeros_like(acc.abs_tau), abs_true=jnp.zeros_like(acc.abs_true))
 
 
 def accumulate(acc: Accumulators, abs_tau, abs_true, fired, step, valid, bad) -> Accumulators:
@@ -63,8 +68,9 @@ def accumulate(acc: Accumulators, abs_tau, abs_true, fired, step, valid, bad) ->
 
 def merge_sums(total: Accumulators, block: Accumulators) -> Accumulators:
     """Fold a block's error sums into the running totals (the rest is carried as is)."""
-    return block._replace(abs_tau=total.abs_tau + block.abs_tau,
-                          abs_true=total.abs_true + block.abs_true)
+    return block._replace(
+        abs_tau=total.abs_tau + block.abs_tau, abs_true=total.abs_true + block.abs_true
+    )
 
 
 def finalize(acc: Accumulators, n_steps: int, dt: float) -> dict:
@@ -79,7 +85,8 @@ def finalize(acc: Accumulators, n_steps: int, dt: float) -> dict:
         "triggers": acc.triggers,
         "min_inter_event": jnp.where(has_gap, acc.min_gap.astype(dtype) * dt, nan),
         "mean_inter_event": jnp.where(
-            has_gap, acc.last_event.astype(dtype) * dt / jnp.maximum(acc.gaps, 1), nan),
+            has_gap, acc.last_event.astype(dtype) * dt / jnp.maximum(acc.gaps, 1), nan
+        ),
     }
     bad = acc.diverged[None, :]
     out = {name: jnp.where(bad, nan, value) for name, value in out.items()}

@@ -100,7 +100,7 @@ DOMAIN_TEXT = {
 
 def parameter_names(n_states: int) -> tuple[str, ...]:
     """Canonical flat names for a scenario with ``n_states`` states (``c1 .. cn`` etc.)."""
-    names = []
+    names: list[str] = []
     for spec in PARAMETERS:
         if spec.per_state:
             names.extend(f"{spec.name}{k}" for k in range(1, n_states + 1))
@@ -120,9 +120,7 @@ def spec_of(name: str, n_states: int) -> ParamSpec:
     valid = parameter_names(n_states)
     close = difflib.get_close_matches(name, valid, n=1)
     hint = f" Did you mean {close[0]!r}?" if close else ""
-    raise ParameterError(
-        f"unknown parameter {name!r}.{hint} Valid names: {', '.join(valid)}"
-    )
+    raise ParameterError(f"unknown parameter {name!r}.{hint} Valid names: {', '.join(valid)}")
 
 
 def _default_value(spec: ParamSpec, name: str, n_agents: int) -> np.ndarray:

@@ -31,8 +31,9 @@ def pareto_front(x, y) -> np.ndarray:
     """
     x, y = np.asarray(x, np.float64), np.asarray(y, np.float64)
     if x.shape != y.shape or x.ndim != 1:
-        raise ValueError(f"pareto_front: x and y must be 1-D of equal length, got {x.shape}, "
-                         f"{y.shape}")
+        raise ValueError(
+            f"pareto_front: x and y must be 1-D of equal length, got {x.shape}, {y.shape}"
+        )
     if np.isnan(x).any() or np.isnan(y).any():
         raise ValueError("pareto_front: NaN coordinates (drop diverged runs first)")
     order = np.lexsort((y, x))
@@ -112,8 +113,13 @@ def _agent_values(table: dict, metric: str, agent, n_agents: int) -> np.ndarray:
     return cols[:, int(agent) - 1]
 
 
-def aggregate(table: dict[str, np.ndarray], agent: int | str = 1, x: str = "triggers",
-              y: str = "mae", worst_case: bool = False) -> Points:
+def aggregate(
+    table: dict[str, np.ndarray],
+    agent: int | str = 1,
+    x: str = "triggers",
+    y: str = "mae",
+    worst_case: bool = False,
+) -> Points:
     """Per-point x and y over seeds: the mean of the runs that did not diverge (or, with
     ``worst_case``, the maximum over seeds, and any diverged run drops its point).
 
@@ -121,8 +127,9 @@ def aggregate(table: dict[str, np.ndarray], agent: int | str = 1, x: str = "trig
     """
     if x not in X_METRICS or y not in Y_METRICS:
         raise ValueError(f"x must be one of {X_METRICS}, y one of {Y_METRICS}")
-    n_agents = sum(1 for name in table if name.startswith("mae_") and
-                   not name.startswith("mae_true"))
+    n_agents = sum(
+        1 for name in table if name.startswith("mae_") and not name.startswith("mae_true")
+    )
     if agent != "all" and not 1 <= int(agent) <= n_agents:
         raise ValueError(f"agent {agent}: allowed 1..{n_agents} or 'all'")
     xs = _agent_values(table, x, agent, n_agents)
@@ -149,10 +156,21 @@ def aggregate(table: dict[str, np.ndarray], agent: int | str = 1, x: str = "trig
     first[inverse[::-1]] = np.arange(len(point))[::-1]  # first row of each point
     skip = {"run", "point", "seed", "diverged"}
     metric_prefixes = ("mae_", "mae_true_", "triggers_", "min_inter_event_", "mean_inter_event_")
-    columns = {name: col[first][keep] for name, col in table.items()
-               if name not in skip and not name.startswith(metric_prefixes)}
-    return Points(ids[keep], ax[keep], ay[keep], (n_good if not worst_case else n_all)[keep],
-                  columns, int(bad.sum()), int((~keep).sum()), n_agents)
+    columns = {
+        name: col[first][keep]
+        for name, col in table.items()
+        if name not in skip and not name.startswith(metric_prefixes)
+    }
+    return Points(
+        ids[keep],
+        ax[keep],
+        ay[keep],
+        (n_good if not worst_case else n_all)[keep],
+        columns,
+        int(bad.sum()),
+        int((~keep).sum()),
+        n_agents,
+    )
 
 
 def paper_labels(spec, points: np.ndarray) -> dict[str, int]:
@@ -165,9 +183,10 @@ def paper_labels(spec, points: np.ndarray) -> dict[str, int]:
         return {}
     defaults = scenario.default_params()
     design = spec.design(points)
-    params = {name: np.broadcast_to(np.asarray(value, np.float64),
-                                    (len(points),) + np.shape(value))
-              for name, value in spec.base_params.items()}
+    params = {
+        name: np.broadcast_to(np.asarray(value, np.float64), (len(points),) + np.shape(value))
+        for name, value in spec.base_params.items()
+    }
     params.update(design.batched)
     M = scenario.n_agents
     match = np.ones(len(points), dtype=bool)
@@ -202,9 +221,16 @@ class ParetoReport:
     notes: list[str]
 
 
-def run_pareto(out_dir: str | Path, agent: int | str = 1, x: str = "triggers", y: str = "mae",
-               worst_case: bool = False, out: str | Path | None = None,
-               ref: tuple[float, float] | None = None, plot: bool = True) -> ParetoReport:
+def run_pareto(
+    out_dir: str | Path,
+    agent: int | str = 1,
+    x: str = "triggers",
+    y: str = "mae",
+    worst_case: bool = False,
+    out: str | Path | None = None,
+    ref: tuple[float, float] | None = None,
+    plot: bool = True,
+) -> ParetoReport:
     """Aggregate ``DIR/results.csv``, write ``DIR/front.csv`` and the figure (default
     ``DIR/front.png``), and return the front with its hypervolume against ``ref`` (default:
     `default_reference`)."""
@@ -213,8 +239,10 @@ def run_pareto(out_dir: str | Path, agent: int | str = 1, x: str = "triggers", y
     out_dir = Path(out_dir)
     table = load_results(out_dir)
     points = aggregate(table, agent, x, y, worst_case)
-    notes = [f"{points.dropped_runs} diverged run(s) dropped"
-             + (f" ({points.dropped_points} point(s) lost)" if points.dropped_points else "")]
+    notes = [
+        f"{points.dropped_runs} diverged run(s) dropped"
+        + (f" ({points.dropped_points} point(s) lost)" if points.dropped_points else "")
+    ]
     spec = None
     if (out_dir / "sweep.toml").exists():
         spec = load_sweep(out_dir / "sweep.toml")
@@ -231,11 +259,22 @@ def run_pareto(out_dir: str | Path, agent: int | str = 1, x: str = "triggers", y
         horizon = spec.scenario.horizon if spec is not None else None
         show_paper = agent in (1, "1") and y == "mae" and horizon == PAPER_HORIZON
         if not show_paper:
-            notes.append("paper's Table 2 values not drawn (they are agent 1's MAE over "
-                         f"T = {PAPER_HORIZON:g} s)")
+            notes.append(
+                "paper's Table 2 values not drawn (they are agent 1's MAE over "
+                f"T = {PAPER_HORIZON:g} s)"
+            )
         figure = Path(out) if out else out_dir / "front.png"
-        plot_front(points, front, figure, agent=agent, x=x, y=y, horizon=horizon,
-                   paper=PAPER_TABLE2 if show_paper else None, worst_case=worst_case)
+        plot_front(
+            points,
+            front,
+            figure,
+            agent=agent,
+            x=x,
+            y=y,
+            horizon=horizon,
+            paper=PAPER_TABLE2 if show_paper else None,
+            worst_case=worst_case,
+        )
     return ParetoReport(points, front, reference, hv, front_csv, figure, notes)
 
 
@@ -258,17 +297,30 @@ def format_front(report: ParetoReport, x: str = "triggers", y: str = "mae") -> s
     p = report.points
     names = list(p.columns)
     head = ["point", *names, x, y, "runs"]
-    rows = [[str(int(p.point[i])), *(_short(p.columns[n][i]) for n in names),
-             f"{p.x[i]:.6g}", f"{p.y[i]:.6g}", str(int(p.runs[i]))] for i in report.front]
-    widths = [max(len(h), *(len(r[j]) for r in rows)) if rows else len(h)
-              for j, h in enumerate(head)]
-    lines = ["  ".join(h.rjust(w) for h, w in zip(head, widths)),
-             "  ".join("-" * w for w in widths)]
+    rows = [
+        [
+            str(int(p.point[i])),
+            *(_short(p.columns[n][i]) for n in names),
+            f"{p.x[i]:.6g}",
+            f"{p.y[i]:.6g}",
+            str(int(p.runs[i])),
+        ]
+        for i in report.front
+    ]
+    widths = [
+        max(len(h), *(len(r[j]) for r in rows)) if rows else len(h) for j, h in enumerate(head)
+    ]
+    lines = [
+        "  ".join(h.rjust(w) for h, w in zip(head, widths)),
+        "  ".join("-" * w for w in widths),
+    ]
     lines += ["  ".join(c.rjust(w) for c, w in zip(r, widths)) for r in rows]
     rx, ry = report.reference
-    lines.append(f"{len(report.front)} of {len(p.x)} points on the front; hypervolume "
-                 f"{report.hypervolume:.6g} against the reference point ({x}, {y}) = "
-                 f"({rx:.6g}, {ry:.6g})")
+    lines.append(
+        f"{len(report.front)} of {len(p.x)} points on the front; hypervolume "
+        f"{report.hypervolume:.6g} against the reference point ({x}, {y}) = "
+        f"({rx:.6g}, {ry:.6g})"
+    )
     return "\n".join(lines)
 
 
@@ -280,16 +332,24 @@ def _short(value) -> str:
 
 def _y_label(y: str, agent) -> str:
     i = "i" if agent == "all" else str(agent)
-    err = (rf"$|\tau_{{{i},1}}|$" if y == "mae"
-           else rf"$|\iota_{{{i},1}} - \kappa_{{{i}}} y_d|$")
+    err = rf"$|\tau_{{{i},1}}|$" if y == "mae" else rf"$|\iota_{{{i},1}} - \kappa_{{{i}}} y_d|$"
     who = "mean over agents" if agent == "all" else f"agent {agent}"
     name = "MAE" if y == "mae" else "true MAE"
     return f"{name} = time mean of {err}, {who} (units of y)"
 
 
-def plot_front(points: Points, front: np.ndarray, path: str | Path, *, agent=1,
-               x: str = "triggers", y: str = "mae", horizon: float | None = None,
-               paper: dict | None = None, worst_case: bool = False) -> Path:
+def plot_front(
+    points: Points,
+    front: np.ndarray,
+    path: str | Path,
+    *,
+    agent=1,
+    x: str = "triggers",
+    y: str = "mae",
+    horizon: float | None = None,
+    paper: dict | None = None,
+    worst_case: bool = False,
+) -> Path:
     """All points (faint), the front (line and markers), the paper's settings as simulated
     (labelled) and, if given, the paper's reported values (hollow markers); PNG."""
     import matplotlib
@@ -300,24 +360,42 @@ def plot_front(points: Points, front: np.ndarray, path: str | Path, *, agent=1,
     who = "all agents (sum)" if agent == "all" else f"agent {agent}"
     over = f" over T = {horizon:g} s" if horizon else ""
     fig, ax = plt.subplots(figsize=(9, 5), dpi=120)
-    ax.scatter(points.x, points.y, s=8, color="0.6", alpha=0.35, label="sweep points",
-               linewidths=0)
-    ax.plot(points.x[front], points.y[front], "-o", color="C0", ms=4, lw=1.5,
-            label="Pareto front")
+    ax.scatter(points.x, points.y, s=8, color="0.6", alpha=0.35, label="sweep points", linewidths=0)
+    ax.plot(points.x[front], points.y[front], "-o", color="C0", ms=4, lw=1.5, label="Pareto front")
     colors = {"FT": "C1", "RT": "C2", "ST": "C3"}
     # FT, RT and ST often sit close together: one label direction each, so labels never stack.
     offsets = {"FT": (-30, 8), "RT": (8, 8), "ST": (8, -14)}
     for mech, pid in points.labels.items():
         i = int(np.flatnonzero(points.point == pid)[0])
-        ax.plot(points.x[i], points.y[i], "s", color=colors[mech], ms=8,
-                label=f"{mech}, paper gains (simulated)")
-        ax.annotate(mech, (points.x[i], points.y[i]), xytext=offsets[mech],
-                    textcoords="offset points")
+        ax.plot(
+            points.x[i],
+            points.y[i],
+            "s",
+            color=colors[mech],
+            ms=8,
+            label=f"{mech}, paper gains (simulated)",
+        )
+        ax.annotate(
+            mech, (points.x[i], points.y[i]), xytext=offsets[mech], textcoords="offset points"
+        )
     for mech, (px, py) in (paper or {}).items():
-        ax.plot(px, py, "o", mfc="none", mec=colors[mech], ms=10, mew=1.5,
-                label=f"{mech}, reported in paper")
-        ax.annotate(f"{mech} (paper)", (px, py), xytext=offsets[mech], textcoords="offset points",
-                    fontsize=8)
+        ax.plot(
+            px,
+            py,
+            "o",
+            mfc="none",
+            mec=colors[mech],
+            ms=10,
+            mew=1.5,
+            label=f"{mech}, reported in paper",
+        )
+        ax.annotate(
+            f"{mech} (paper)",
+            (px, py),
+            xytext=offsets[mech],
+            textcoords="offset points",
+            fontsize=8,
+        )
     ax.set_xlabel(f"control updates of {who}{over} (count)")
     ax.set_ylabel(_y_label(y, agent))
     stat = "worst case" if worst_case else "mean"

@@ -19,8 +19,9 @@ from masctl.scenario import Scenario, Sinusoid
 def sinusoids(terms: Sequence[Sinusoid], t):
     """``Σ A sin(ω t + φ)`` and its time derivative, for a scalar time ``t``."""
     value = sum(term.amplitude * jnp.sin(term.frequency * t + term.phase) for term in terms)
-    rate = sum(term.amplitude * term.frequency * jnp.cos(term.frequency * t + term.phase)
-               for term in terms)
+    rate = sum(
+        term.amplitude * term.frequency * jnp.cos(term.frequency * t + term.phase) for term in terms
+    )
     return value, rate
 
 
@@ -80,8 +81,7 @@ def measurements(iota: Sequence[jnp.ndarray], faults: FaultState) -> list:
 def plant_derivative(iota, applied_input, f, d) -> list:
     """dι_k/dt = ι_{k+1} + f_k + d_k (k < n),  dι_n/dt = u + f_n + d_n (SPEC §1)."""
     n = len(iota)
-    return [iota[k + 1] + f[k] + d[k] for k in range(n - 1)] + [applied_input + f[n - 1]
-                                                              + d[n - 1]]
+    return [iota[k + 1] + f[k] + d[k] for k in range(n - 1)] + [applied_input + f[n - 1] + d[n - 1]]
 
 
 def applied_input(v, faults: FaultState):
@@ -89,5 +89,14 @@ def applied_input(v, faults: FaultState):
     return faults.actuator_efficiency * v + faults.actuator_bias
 
 
-__all__ = ["leader", "faults_at", "nonlinearity", "disturbance", "measurements",
-           "plant_derivative", "applied_input", "sinusoids", "FaultState"]
+__all__ = [
+    "leader",
+    "faults_at",
+    "nonlinearity",
+    "disturbance",
+    "measurements",
+    "plant_derivative",
+    "applied_input",
+    "sinusoids",
+    "FaultState",
+]

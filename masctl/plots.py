@@ -38,8 +38,16 @@ RUN_SIGNALS = ("y", "target", "y_d", "tau1", "w", "v", "triggered")
 STARTUP = 1.0
 
 DPI = 110
-AGENT_COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:purple", "tab:brown", "tab:pink",
-                "tab:olive", "tab:cyan")
+AGENT_COLORS = (
+    "tab:blue",
+    "tab:orange",
+    "tab:green",
+    "tab:purple",
+    "tab:brown",
+    "tab:pink",
+    "tab:olive",
+    "tab:cyan",
+)
 EVENT_STYLES = {
     "actuator": dict(color="tab:red", linestyle=":", linewidth=1.3),
     "sensor": dict(color="tab:purple", linestyle="-.", linewidth=1.3),
@@ -107,9 +115,16 @@ def _robust_ylim(ax, arrays, time, pad: float = 0.12, quantile: float = 0.0) -> 
 
 def _note_clip(ax, peak: float | None) -> None:
     if peak is not None:
-        ax.text(0.99, 0.02, f"y-range clipped (peak |value| = {peak:.3g})",
-                transform=ax.transAxes,
-                ha="right", va="bottom", fontsize=7, color="0.3")
+        ax.text(
+            0.99,
+            0.02,
+            f"y-range clipped (peak |value| = {peak:.3g})",
+            transform=ax.transAxes,
+            ha="right",
+            va="bottom",
+            fontsize=7,
+            color="0.3",
+        )
 
 
 def _finish(fig, path: Path | str) -> Path:
@@ -121,8 +136,7 @@ def _finish(fig, path: Path | str) -> Path:
 
 
 def _grid(n: int, width: float = 12.0, height: float = 2.6, sharex: bool = True):
-    fig, axes = plt.subplots(n, 1, figsize=(width, 1.2 + height * n), sharex=sharex,
-                             squeeze=False)
+    fig, axes = plt.subplots(n, 1, figsize=(width, 1.2 + height * n), sharex=sharex, squeeze=False)
     return fig, axes[:, 0]
 
 
@@ -135,8 +149,14 @@ def _legend_outside(fig, scenario, t_end: float, extra: Sequence = ()) -> None:
         if t <= t_end:
             handles.append(Line2D([], [], label=label, **EVENT_STYLES[kind]))
     if handles:
-        fig.legend(handles=handles, loc="upper center", ncol=min(4, len(handles)), fontsize=8,
-                   bbox_to_anchor=(0.5, 0.965), frameon=False)
+        fig.legend(
+            handles=handles,
+            loc="upper center",
+            ncol=min(4, len(handles)),
+            fontsize=8,
+            bbox_to_anchor=(0.5, 0.965),
+            frameon=False,
+        )
 
 
 def _title_layout(fig, title: str, legend_rows: int = 1) -> None:
@@ -148,8 +168,9 @@ def _title_layout(fig, title: str, legend_rows: int = 1) -> None:
 # building blocks
 
 
-def plot_outputs(time, y, target, scenario, path, title: str | None = None,
-                 y_d=None, y_measured=None) -> Path:
+def plot_outputs(
+    time, y, target, scenario, path, title: str | None = None, y_d=None, y_measured=None
+) -> Path:
     """Fig. 4: every follower's output ι_{i,1} against ±y_d; with ``y_measured``, also the
     measured output of every agent whose sensor fails (what its controller tracks)."""
     time, y, target = np.asarray(time), np.asarray(y), np.asarray(target)
@@ -159,16 +180,27 @@ def plot_outputs(time, y, target, scenario, path, title: str | None = None,
         ax.plot(time, y_d, color="black", linewidth=1.6, label="leader $y_d$")
         ax.plot(time, -y_d, color="black", linewidth=1.6, linestyle="--", label="$-y_d$")
     for i in range(y.shape[1]):
-        ax.plot(time, y[:, i], color=agent_color(i), linewidth=1.0,
-                label=f"follower {i + 1}: $y_{i + 1} = \\iota_{{{i + 1},1}}$")
+        ax.plot(
+            time,
+            y[:, i],
+            color=agent_color(i),
+            linewidth=1.0,
+            label=f"follower {i + 1}: $y_{i + 1} = \\iota_{{{i + 1},1}}$",
+        )
     arrays = [y, target]
     if y_measured is not None:
         y_measured = np.asarray(y_measured)
         for i, onset in enumerate(scenario.faults.sensor_onset):
             if math.isfinite(onset) and onset <= time[-1]:
-                ax.plot(time, y_measured[:, i], color=agent_color(i), linewidth=0.9,
-                        linestyle=(0, (2, 1.5)), alpha=0.8,
-                        label=f"follower {i + 1}: measured $y^f_{i + 1}$ (faulty sensor)")
+                ax.plot(
+                    time,
+                    y_measured[:, i],
+                    color=agent_color(i),
+                    linewidth=0.9,
+                    linestyle=(0, (2, 1.5)),
+                    alpha=0.8,
+                    label=f"follower {i + 1}: measured $y^f_{i + 1}$ (faulty sensor)",
+                )
                 arrays.append(y_measured[:, i])
     mark_events(ax, scenario, time[-1], labels=False)
     ax.set_xlabel("time t [s]")
@@ -190,8 +222,13 @@ def plot_tracking_errors(time, tau1, scenario, path, title: str | None = None) -
     M = tau1.shape[1]
     fig, axes = _grid(M, height=2.0)
     for i, ax in enumerate(axes):
-        ax.plot(time, tau1[:, i], color=agent_color(i), linewidth=0.9,
-                label=f"$\\tau_{{{i + 1},1}}$ (follower {i + 1})")
+        ax.plot(
+            time,
+            tau1[:, i],
+            color=agent_color(i),
+            linewidth=0.9,
+            label=f"$\\tau_{{{i + 1},1}}$ (follower {i + 1})",
+        )
         ax.axhline(0.0, color="black", linewidth=0.6)
         mark_events(ax, scenario, time[-1], labels=False)
         ax.set_ylabel(f"$\\tau_{{{i + 1},1}}$ [-]")
@@ -216,26 +253,37 @@ def plot_observer(time, D_hat, D_true, scenario, path, title: str | None = None)
     for i in range(M):
         for k in range(n):
             ax = axes[i, k]
-            ax.plot(time, D_true[:, k, i], color="0.55", linewidth=0.6,
-                    label="true lumped disturbance $D_{i,k}$")
-            ax.plot(time, D_hat[:, k, i], color=agent_color(i), linewidth=1.0,
-                    label="observer estimate $\\hat D_{i,k}$")
+            ax.plot(
+                time,
+                D_true[:, k, i],
+                color="0.55",
+                linewidth=0.6,
+                label="true lumped disturbance $D_{i,k}$",
+            )
+            ax.plot(
+                time,
+                D_hat[:, k, i],
+                color=agent_color(i),
+                linewidth=1.0,
+                label="observer estimate $\\hat D_{i,k}$",
+            )
             mark_events(ax, scenario, time[-1], labels=False)
             ax.set_ylabel(f"$D_{{{i + 1},{k + 1}}}$ [-]")
-            _note_clip(ax, _robust_ylim(ax, [D_hat[:, k, i], D_true[:, k, i]], time,
-                                        quantile=0.5))
+            _note_clip(ax, _robust_ylim(ax, [D_hat[:, k, i], D_true[:, k, i]], time, quantile=0.5))
             ax.grid(alpha=0.3)
             if i == 0:
                 ax.set_title(f"state k = {k + 1}", fontsize=10)
-            ax.text(0.01, 0.95, f"follower {i + 1}", transform=ax.transAxes, fontsize=8,
-                    va="top")
+            ax.text(0.01, 0.95, f"follower {i + 1}", transform=ax.transAxes, fontsize=8, va="top")
     for k in range(n):
         axes[-1, k].set_xlabel("time t [s]")
         axes[-1, k].set_xlim(time[0], time[-1])
     handles, _ = axes[0, 0].get_legend_handles_labels()
     _legend_outside(fig, scenario, time[-1], extra=handles)
-    _title_layout(fig, title or "Disturbance observer: estimate $\\hat D$ vs true lumped "
-                                "disturbance $D$", legend_rows=2)
+    _title_layout(
+        fig,
+        title or "Disturbance observer: estimate $\\hat D$ vs true lumped disturbance $D$",
+        legend_rows=2,
+    )
     return _finish(fig, path)
 
 
@@ -246,13 +294,26 @@ def plot_control(time, w, v, scenario, path, agent: int, title: str | None = Non
     fault transients); bottom: the same with the y-range cut to the 0.5-99.5 percentiles.
     """
     time, w, v = np.asarray(time), np.asarray(w), np.asarray(v)
-    fig, axes = plt.subplots(2, 1, figsize=(12, 7.2), sharex=True,
-                             gridspec_kw={"height_ratios": [1, 1.6]})
+    fig, axes = plt.subplots(
+        2, 1, figsize=(12, 7.2), sharex=True, gridspec_kw={"height_ratios": [1, 1.6]}
+    )
     for r, ax in enumerate(axes):
-        ax.plot(time, w, color=agent_color(agent), linewidth=0.9,
-                label=f"continuous law $w_{agent + 1}$")
-        ax.step(time, v, where="post", color="black", linewidth=0.8, alpha=0.75,
-                label=f"held input $v_{agent + 1}$ (event-triggered)")
+        ax.plot(
+            time,
+            w,
+            color=agent_color(agent),
+            linewidth=0.9,
+            label=f"continuous law $w_{agent + 1}$",
+        )
+        ax.step(
+            time,
+            v,
+            where="post",
+            color="black",
+            linewidth=0.8,
+            alpha=0.75,
+            label=f"held input $v_{agent + 1}$ (event-triggered)",
+        )
         mark_events(ax, scenario, time[-1], labels=False)
         ax.set_ylabel("control input [-]")
         ax.grid(alpha=0.3)
@@ -265,8 +326,9 @@ def plot_control(time, w, v, scenario, path, agent: int, title: str | None = Non
     axes[-1].set_xlim(time[0], time[-1])
     handles, _ = axes[0].get_legend_handles_labels()
     _legend_outside(fig, scenario, time[-1], extra=handles)
-    _title_layout(fig, title or f"Follower {agent + 1}: $w_{agent + 1}$ and $v_{agent + 1}$",
-                  legend_rows=2)
+    _title_layout(
+        fig, title or f"Follower {agent + 1}: $w_{agent + 1}$ and $v_{agent + 1}$", legend_rows=2
+    )
     return _finish(fig, path)
 
 
@@ -283,9 +345,16 @@ def inter_event_times(triggered, dt: float, every: int = 1) -> tuple[np.ndarray,
     return times[1:], np.diff(times)
 
 
-def plot_inter_event(triggered, dt: float, scenario, path, agent: int,
-                     title: str | None = None, updates: int | None = None,
-                     color: str | None = None) -> Path:
+def plot_inter_event(
+    triggered,
+    dt: float,
+    scenario,
+    path,
+    agent: int,
+    title: str | None = None,
+    updates: int | None = None,
+    color: str | None = None,
+) -> Path:
     """Figs. 11-16: inter-event times of one agent (stem at each update instant, height = gap
     since the previous update), as in the paper. ``triggered``: ``(steps,)`` bool, every = 1."""
     instants, gaps = inter_event_times(triggered, dt)
@@ -293,9 +362,15 @@ def plot_inter_event(triggered, dt: float, scenario, path, agent: int,
     fig, ax = plt.subplots(figsize=(12, 4.4))
     color = color or agent_color(agent)
     if instants.size:
-        ax.vlines(instants, 0.0, gaps, color=color, linewidth=0.8,
-                  label=f"inter-event time ({count} updates, min {gaps.min():.3f} s, "
-                        f"mean {gaps.mean():.3f} s)")
+        ax.vlines(
+            instants,
+            0.0,
+            gaps,
+            color=color,
+            linewidth=0.8,
+            label=f"inter-event time ({count} updates, min {gaps.min():.3f} s, "
+            f"mean {gaps.mean():.3f} s)",
+        )
         ax.plot(instants, gaps, "o", color=color, markersize=1.8)
         ax.set_ylim(0.0, float(gaps.max()) * 1.15)
     else:
@@ -312,9 +387,16 @@ def plot_inter_event(triggered, dt: float, scenario, path, agent: int,
     return _finish(fig, path)
 
 
-def plot_compare(time, curves: Mapping[str, np.ndarray], scenario, path, title: str,
-                 ylabel: str, zoom: tuple[float, float] | None = None,
-                 difference: bool = False) -> Path:
+def plot_compare(
+    time,
+    curves: Mapping[str, np.ndarray],
+    scenario,
+    path,
+    title: str,
+    ylabel: str,
+    zoom: tuple[float, float] | None = None,
+    difference: bool = False,
+) -> Path:
     """Figs. 17-18: one signal under several designs (``{label: (steps,)}``). A lower panel
     shows either a zoom over ``zoom`` (s) or, with ``difference``, every curve minus the
     first one (for curves that lie on top of each other)."""
@@ -333,8 +415,14 @@ def plot_compare(time, curves: Mapping[str, np.ndarray], scenario, path, title: 
                 continue
             y = np.asarray(y) - ref if lower_diff else np.asarray(y)
             name = f"{short[c]} minus {short[0]}" if lower_diff else label
-            ax.plot(time, y, linewidth=1.0, linestyle=styles[c % len(styles)],
-                    color=AGENT_COLORS[c % len(AGENT_COLORS)], label=name)
+            ax.plot(
+                time,
+                y,
+                linewidth=1.0,
+                linestyle=styles[c % len(styles)],
+                color=AGENT_COLORS[c % len(AGENT_COLORS)],
+                label=name,
+            )
         ax.axhline(0.0, color="black", linewidth=0.6)
         mark_events(ax, scenario, time[-1], labels=(r == 0))
         ax.set_xlabel("time t [s]")
@@ -354,8 +442,9 @@ def plot_compare(time, curves: Mapping[str, np.ndarray], scenario, path, title: 
             ax.set_xlim(lo, hi)
             window = (time >= lo) & (time <= hi)
             ax.set_title(f"zoom: {lo:g} s to {hi:g} s", fontsize=9)
-            _robust_ylim(ax, [np.asarray(y)[window] for y in curves.values()], time[window],
-                         pad=0.08)
+            _robust_ylim(
+                ax, [np.asarray(y)[window] for y in curves.values()], time[window], pad=0.08
+            )
         ax.legend(fontsize=8, loc="upper right")
     _title_layout(fig, title)
     return _finish(fig, path)
@@ -401,10 +490,19 @@ def draw_topology(ax, adjacency, leader_weights, title: str = "") -> None:
         rad = 0.0 if tree else (0.35 if same_layer_or_up else 0.18)
         color = "tab:green" if weight > 0 else "tab:red"
         arrow = FancyArrowPatch(
-            (x0, y0), (x1, y1), arrowstyle="-|>", mutation_scale=16 if tree else 11,
-            connectionstyle=f"arc3,rad={rad}", color=color, linewidth=3.0 if tree else 1.2,
-            linestyle="-" if weight > 0 else (0, (5, 3)), alpha=1.0 if tree else 0.45,
-            shrinkA=radius * 95, shrinkB=radius * 95, zorder=2 if tree else 1)
+            (x0, y0),
+            (x1, y1),
+            arrowstyle="-|>",
+            mutation_scale=16 if tree else 11,
+            connectionstyle=f"arc3,rad={rad}",
+            color=color,
+            linewidth=3.0 if tree else 1.2,
+            linestyle="-" if weight > 0 else (0, (5, 3)),
+            alpha=1.0 if tree else 0.45,
+            shrinkA=radius * 95,
+            shrinkB=radius * 95,
+            zorder=2 if tree else 1,
+        )
         ax.add_patch(arrow)
         # label near the middle, pushed sideways for curved edges
         mx, my = (x0 + x1) / 2.0, (y0 + y1) / 2.0
@@ -412,10 +510,19 @@ def draw_topology(ax, adjacency, leader_weights, title: str = "") -> None:
         norm = math.hypot(dx, dy) or 1.0
         off = rad * norm / 2.0 + 0.09
         lx, ly = mx - dy / norm * off, my + dx / norm * off
-        ax.text(lx, ly, f"{weight:+g}", color=color, fontsize=9, ha="center", va="center",
-                fontweight="bold" if tree else "normal", alpha=1.0 if tree else 0.7,
-                bbox=dict(boxstyle="round,pad=0.12", fc="white", ec="none", alpha=0.8),
-                zorder=4)
+        ax.text(
+            lx,
+            ly,
+            f"{weight:+g}",
+            color=color,
+            fontsize=9,
+            ha="center",
+            va="center",
+            fontweight="bold" if tree else "normal",
+            alpha=1.0 if tree else 0.7,
+            bbox=dict(boxstyle="round,pad=0.12", fc="white", ec="none", alpha=0.8),
+            zorder=4,
+        )
     group_color = {1: "#cfe2ff", -1: "#ffd9c2"}
     for node, (x, y) in pos.items():
         if node == LEADER:
@@ -425,9 +532,16 @@ def draw_topology(ax, adjacency, leader_weights, title: str = "") -> None:
         ax.add_patch(plt.Circle((x, y), radius, fc=fc, ec="black", linewidth=1.2, zorder=3))
         ax.text(x, y, text, ha="center", va="center", fontsize=12, zorder=5)
         if node != LEADER:
-            ax.text(x + radius * 1.15, y - radius * 0.9,
-                    f"$a_{{{node + 1}}}$={h.gains[node]:+g}, $\\kappa$={h.targets[node]:+g}",
-                    fontsize=7.5, ha="left", va="top", color="0.2", zorder=5)
+            ax.text(
+                x + radius * 1.15,
+                y - radius * 0.9,
+                f"$a_{{{node + 1}}}$={h.gains[node]:+g}, $\\kappa$={h.targets[node]:+g}",
+                fontsize=7.5,
+                ha="left",
+                va="top",
+                color="0.2",
+                zorder=5,
+            )
     xs = [p[0] for p in pos.values()]
     layers = int(h.layers.max())
     ax.set_xlim(min(xs) - 0.9, max(xs) + 1.3)
@@ -439,8 +553,13 @@ def draw_topology(ax, adjacency, leader_weights, title: str = "") -> None:
     for side in ("top", "right", "bottom"):
         ax.spines[side].set_visible(False)
     x1, x2 = h.groups
-    group_text = ("X1 = {y_d" + "".join(f", x{i + 1}" for i in x1) + "},  X2 = {"
-                  + ", ".join(f"x{i + 1}" for i in x2) + "}")
+    group_text = (
+        "X1 = {y_d"
+        + "".join(f", x{i + 1}" for i in x1)
+        + "},  X2 = {"
+        + ", ".join(f"x{i + 1}" for i in x2)
+        + "}"
+    )
     ax.set_title(f"{title}\n{group_text}" if title else group_text, fontsize=10)
 
 
@@ -450,8 +569,14 @@ def _topology_legend(fig) -> None:
 
     handles = [
         Line2D([], [], color="tab:green", linewidth=2, label="cooperative edge (+)"),
-        Line2D([], [], color="tab:red", linewidth=2, linestyle=(0, (5, 3)),
-               label="antagonistic edge (−)"),
+        Line2D(
+            [],
+            [],
+            color="tab:red",
+            linewidth=2,
+            linestyle=(0, (5, 3)),
+            label="antagonistic edge (−)",
+        ),
         Line2D([], [], color="0.3", linewidth=3.0, label="spanning-tree edge (parent)"),
         Line2D([], [], color="0.3", linewidth=1.0, alpha=0.45, label="other edge"),
         Patch(fc="#cfe2ff", ec="black", label="X1: tracks $y_d$"),
@@ -460,8 +585,11 @@ def _topology_legend(fig) -> None:
     fig.legend(handles=handles, loc="lower center", ncol=3, fontsize=8, frameon=False)
 
 
-def plot_topologies(panels: Sequence[tuple[str, object, object]], path,
-                    title: str = "Hierarchical decomposition of the signed topology") -> Path:
+def plot_topologies(
+    panels: Sequence[tuple[str, object, object]],
+    path,
+    title: str = "Hierarchical decomposition of the signed topology",
+) -> Path:
     """Figs. 1 and 3: one layered-graph panel per ``(panel title, A, l)``, side by side."""
     fig, axes = plt.subplots(1, len(panels), figsize=(5.6 * len(panels), 5.6), squeeze=False)
     for ax, (label, A, lw) in zip(axes[0], panels):
@@ -478,8 +606,7 @@ def topology_panels(scenario) -> list[tuple[str, np.ndarray, np.ndarray]]:
     out = []
     for k, mode in enumerate(modes):
         end = modes[k + 1].start if k + 1 < len(modes) else None
-        span = (f"{mode.start:g} s <= t < {end:g} s" if end is not None
-                else f"t >= {mode.start:g} s")
+        span = f"{mode.start:g} s <= t < {end:g} s" if end is not None else f"t >= {mode.start:g} s"
         A, lw = mode.arrays()
         out.append((f"mode {k + 1}: {span}", A, lw))
     return out
@@ -498,26 +625,52 @@ def run_figures(result, out_dir) -> list[Path]:
     """
     missing = [name for name in RUN_SIGNALS if name not in result.trajectory]
     if missing:
-        raise ValueError(f"run_figures: the run did not record {missing}; simulate with "
-                         f"record=masctl.plots.RUN_SIGNALS")
+        raise ValueError(
+            f"run_figures: the run did not record {missing}; simulate with "
+            f"record=masctl.plots.RUN_SIGNALS"
+        )
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     scn, tr, time = result.scenario, result.trajectory, np.asarray(result.time)
     every = int(round((time[1] - time[0]) / scn.dt)) if time.size > 1 else 1
     tag = f"seed {result.seed}, H = {float(np.max(result.parameters['H'])):g}"
     paths = [
-        plot_outputs(time, tr["y"], tr["target"], scn, out / "outputs.png", y_d=tr["y_d"][:, 0],
-                     title=f"Outputs of all followers against $\\pm y_d$ ({tag})"),
-        plot_tracking_errors(time, tr["tau1"], scn, out / "tracking_errors.png",
-                             title=f"Tracking errors $\\tau_{{i,1}}$ ({tag})"),
+        plot_outputs(
+            time,
+            tr["y"],
+            tr["target"],
+            scn,
+            out / "outputs.png",
+            y_d=tr["y_d"][:, 0],
+            title=f"Outputs of all followers against $\\pm y_d$ ({tag})",
+        ),
+        plot_tracking_errors(
+            time,
+            tr["tau1"],
+            scn,
+            out / "tracking_errors.png",
+            title=f"Tracking errors $\\tau_{{i,1}}$ ({tag})",
+        ),
     ]
     M = scn.n_agents
     fig, axes = _grid(M, height=2.1)
     for i, ax in enumerate(axes):
-        ax.plot(time, tr["w"][:, i], color=agent_color(i), linewidth=0.8,
-                label=f"$w_{i + 1}$ (continuous law)")
-        ax.step(time, tr["v"][:, i], where="post", color="black", linewidth=0.8, alpha=0.8,
-                label=f"$v_{i + 1}$ (held input)")
+        ax.plot(
+            time,
+            tr["w"][:, i],
+            color=agent_color(i),
+            linewidth=0.8,
+            label=f"$w_{i + 1}$ (continuous law)",
+        )
+        ax.step(
+            time,
+            tr["v"][:, i],
+            where="post",
+            color="black",
+            linewidth=0.8,
+            alpha=0.8,
+            label=f"$v_{i + 1}$ (held input)",
+        )
         mark_events(ax, scn, time[-1], labels=False)
         ax.set_ylabel(f"follower {i + 1} [-]")
         _note_clip(ax, _robust_ylim(ax, [tr["w"][:, i], tr["v"][:, i]], time))
@@ -533,8 +686,14 @@ def run_figures(result, out_dir) -> list[Path]:
     for i, ax in enumerate(axes):
         instants, gaps = inter_event_times(tr["triggered"][:, i], scn.dt, every)
         if instants.size:
-            ax.vlines(instants, 0.0, gaps, color=agent_color(i), linewidth=0.8,
-                      label=f"follower {i + 1}: {int(result.metrics['triggers'][i])} updates")
+            ax.vlines(
+                instants,
+                0.0,
+                gaps,
+                color=agent_color(i),
+                linewidth=0.8,
+                label=f"follower {i + 1}: {int(result.metrics['triggers'][i])} updates",
+            )
             ax.set_ylim(0.0, float(gaps.max()) * 1.15)
         mark_events(ax, scn, time[-1], labels=False)
         ax.set_ylabel("gap [s]")

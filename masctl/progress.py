@@ -12,8 +12,9 @@ class Progress:
     Draws on stderr (stdout stays clean for ``--json``), at most ~10 times a second.
     """
 
-    def __init__(self, total: float, unit: str = "runs", label: str = "", enabled: bool = True,
-                 stream=None):
+    def __init__(
+        self, total: float, unit: str = "runs", label: str = "", enabled: bool = True, stream=None
+    ):
         self.total, self.unit, self.label = total, unit, label
         self.enabled = enabled
         self.stream = stream or sys.stderr
@@ -57,7 +58,9 @@ class Progress:
         rate = self.rate
         left = (self.total - self.done) / rate if rate > 0 else float("nan")
         eta = f"{left:6.1f}s left" if left == left else "   ?  left"
-        text = (f"\r{self.label}[{bar}] {self.done:g}/{self.total:g} {self.unit} "
-                f"{rate:8.1f} {self.unit}/s {eta} {self.extra}")
+        text = (
+            f"\r{self.label}[{bar}] {self.done:g}/{self.total:g} {self.unit} "
+            f"{rate:8.1f} {self.unit}/s {eta} {self.extra}"
+        )
         self.stream.write(text)
         self.stream.flush()

@@ -27,8 +27,9 @@ def control_input(p, sig, v):
     delta_bar = relative * p["Delta0"]
     varpi_bar = relative * p["varpi1"] + (1.0 - relative) * p["varpi2"]
     alpha_n, z_n, rho_bar = sig.alpha[-1], sig.z[-1], p["rho_bar"]
-    bracket = (alpha_n * jnp.tanh(z_n * alpha_n / rho_bar)
-               + varpi_bar * jnp.tanh(z_n * varpi_bar / rho_bar))
+    bracket = alpha_n * jnp.tanh(z_n * alpha_n / rho_bar) + varpi_bar * jnp.tanh(
+        z_n * varpi_bar / rho_bar
+    )
     return -((delta_bar + 1.0) / p["eta_bar"]) * bracket
 
 
@@ -36,8 +37,7 @@ def decide(p, state: trigger.TriggerState, w):
     """Soft trigger: returns the blended state, the fractional trigger and the residual σ."""
     relative = _soft_below(jnp.abs(state.v), p["H"], p["temperature"])
     relative = jnp.where(jnp.isinf(p["H"]), 1.0, relative)
-    level = relative * (state.Delta * jnp.abs(state.v) + p["varpi1"]) + (1 - relative) * p[
-        "varpi2"]
+    level = relative * (state.Delta * jnp.abs(state.v) + p["varpi1"]) + (1 - relative) * p["varpi2"]
     sigma = w - state.v
     fired = jax.nn.sigmoid((jnp.abs(sigma) - level) / p["temperature"])
     v = state.v + fired * sigma

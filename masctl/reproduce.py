@@ -71,15 +71,43 @@ class Ratio:
 #: The three headline ratios (SPEC.md §6 reading: Section 4 and Table 2) and the abstract's
 #: wording, which swaps FT and RT (and so contradicts the paper's own table).
 RATIOS = (
-    Ratio("st_vs_rt_updates", "ST vs RT: fewer updates", "updates", "ST", "RT", 39.8,
-          "Section 4 / Table 2"),
+    Ratio(
+        "st_vs_rt_updates",
+        "ST vs RT: fewer updates",
+        "updates",
+        "ST",
+        "RT",
+        39.8,
+        "Section 4 / Table 2",
+    ),
     Ratio("st_vs_ft_mae", "ST vs FT: lower MAE", "mae", "ST", "FT", 5.0, "Section 4 / Table 2"),
-    Ratio("observer_vs_none_mae", "observer vs none (ST): lower MAE", "mae", "ST",
-          "ST-no-observer", 15.2, "Section 4 / abstract"),
-    Ratio("abstract_st_vs_ft_updates", "abstract's wording: ST vs FT, fewer updates", "updates",
-          "ST", "FT", 39.8, "abstract / contributions (names swapped)"),
-    Ratio("abstract_st_vs_rt_mae", "abstract's wording: ST vs RT, lower MAE", "mae", "ST", "RT",
-          5.0, "abstract / contributions (names swapped)"),
+    Ratio(
+        "observer_vs_none_mae",
+        "observer vs none (ST): lower MAE",
+        "mae",
+        "ST",
+        "ST-no-observer",
+        15.2,
+        "Section 4 / abstract",
+    ),
+    Ratio(
+        "abstract_st_vs_ft_updates",
+        "abstract's wording: ST vs FT, fewer updates",
+        "updates",
+        "ST",
+        "FT",
+        39.8,
+        "abstract / contributions (names swapped)",
+    ),
+    Ratio(
+        "abstract_st_vs_rt_mae",
+        "abstract's wording: ST vs RT, lower MAE",
+        "mae",
+        "ST",
+        "RT",
+        5.0,
+        "abstract / contributions (names swapped)",
+    ),
 )
 
 #: Output files besides the figures.
@@ -108,14 +136,25 @@ FIGURES = (
 )
 
 #: Signals recorded (every step) for the seed-0 trajectories.
-TRAJECTORY_SIGNALS = ("y", "y_measured", "target", "y_d", "tau1", "w", "v", "triggered",
-                      "D_hat", "D_true")
+TRAJECTORY_SIGNALS = (
+    "y",
+    "y_measured",
+    "target",
+    "y_d",
+    "tau1",
+    "w",
+    "v",
+    "triggered",
+    "D_hat",
+    "D_true",
+)
 
 METRICS = ("updates", "mae", "mae_true", "min_inter_event", "mean_inter_event")
 
 
-def reproduce(out_dir, seeds: int = 8, horizon: float | None = None, progress: bool = True,
-              x64: bool = False) -> dict[str, Any]:
+def reproduce(
+    out_dir, seeds: int = 8, horizon: float | None = None, progress: bool = True, x64: bool = False
+) -> dict[str, Any]:
     """Reproduce the paper's Table 2 and Figures 1, 3-18 into ``out_dir``; return a summary.
 
     Arguments:
@@ -152,15 +191,27 @@ def reproduce(out_dir, seeds: int = 8, horizon: float | None = None, progress: b
     with Progress(total, "runs", label="simulate ", enabled=progress) as bar:
         for design in DESIGNS:
             bar.update(0, extra=design.name)
-            res = simulate_batch(scenario, {"H": np.full(seeds, design.H),
-                                            "observer": np.full(seeds, design.observer)},
-                                 params=base, seeds=seed_list, x64=x64)
+            res = simulate_batch(
+                scenario,
+                {"H": np.full(seeds, design.H), "observer": np.full(seeds, design.observer)},
+                params=base,
+                seeds=seed_list,
+                x64=x64,
+            )
             metrics[design.name] = _metrics_of(res.metrics)
             bar.update(seeds, extra=design.name)
         bar.update(0, extra="trajectories (seed 0)")
-        traj = simulate_batch(scenario, {"H": np.array([d.H for d in DESIGNS]),
-                                         "observer": np.array([d.observer for d in DESIGNS])},
-                              params=base, seeds=0, x64=x64, record=TRAJECTORY_SIGNALS)
+        traj = simulate_batch(
+            scenario,
+            {
+                "H": np.array([d.H for d in DESIGNS]),
+                "observer": np.array([d.observer for d in DESIGNS]),
+            },
+            params=base,
+            seeds=0,
+            x64=x64,
+            record=TRAJECTORY_SIGNALS,
+        )
         bar.update(len(DESIGNS), extra="done")
     check = _trajectory_check(metrics, _metrics_of(traj.metrics))
 
@@ -170,8 +221,10 @@ def reproduce(out_dir, seeds: int = 8, horizon: float | None = None, progress: b
         write_csv(out / "table2.csv", rows),
         write_csv(out / "table2_ratios.csv", ratios),
         _write_text(out / "table2.md", markdown(rows, ratios, scenario, seeds)),
-        _write_text(out / "metrics.json", json.dumps(_metrics_json(metrics, scenario, seeds),
-                                                     indent=1) + "\n"),
+        _write_text(
+            out / "metrics.json",
+            json.dumps(_metrics_json(metrics, scenario, seeds), indent=1) + "\n",
+        ),
     ]
     with Progress(len(FIGURES), "figures", label="plot     ", enabled=progress) as bar:
         for path in figures(out, scenario, traj, metrics, bar.update):
@@ -194,9 +247,16 @@ def reproduce(out_dir, seeds: int = 8, horizon: float | None = None, progress: b
 
 
 def _metrics_of(batch_metrics: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-    out = {name: np.asarray(batch_metrics[src], dtype=np.float64) for name, src in
-           (("updates", "triggers"), ("mae", "mae"), ("mae_true", "mae_true"),
-            ("min_inter_event", "min_inter_event"), ("mean_inter_event", "mean_inter_event"))}
+    out = {
+        name: np.asarray(batch_metrics[src], dtype=np.float64)
+        for name, src in (
+            ("updates", "triggers"),
+            ("mae", "mae"),
+            ("mae_true", "mae_true"),
+            ("min_inter_event", "min_inter_event"),
+            ("mean_inter_event", "mean_inter_event"),
+        )
+    }
     out["diverged"] = np.asarray(batch_metrics["diverged"], dtype=bool)
     return out
 
@@ -235,8 +295,12 @@ def table_rows(metrics: dict[str, dict[str, np.ndarray]], seeds: int) -> list[di
         ok = ~m["diverged"]
         n_agents = m["mae"].shape[1]
         for i in range(n_agents):
-            row: dict[str, Any] = {"design": design.name, "follower": i + 1, "seeds": seeds,
-                                   "diverged_runs": int((~ok).sum())}
+            row: dict[str, Any] = {
+                "design": design.name,
+                "follower": i + 1,
+                "seeds": seeds,
+                "diverged_runs": int((~ok).sum()),
+            }
             for name in METRICS:
                 mean, std = _stats(m[name][:, i], ok)
                 row[f"{name}_mean"], row[f"{name}_std"] = mean, std
@@ -261,22 +325,28 @@ def ratio_rows(metrics: dict[str, dict[str, np.ndarray]]) -> list[dict[str, Any]
         ok = ~(new["diverged"] | ref["diverged"])
         a, b = new[r.metric][ok, 0], ref[r.metric][ok, 0]
         p_new, p_ref = PAPER_TABLE2[r.new][r.metric], PAPER_TABLE2[r.ref][r.metric]
-        from_table = (float(_improvement(np.float64(p_new), np.float64(p_ref)))
-                      if p_new is not None and p_ref is not None else None)
+        from_table = (
+            float(_improvement(np.float64(p_new), np.float64(p_ref)))
+            if p_new is not None and p_ref is not None
+            else None
+        )
         ours = float(_improvement(a.mean(), b.mean())) if a.size else math.nan
         per_seed = _improvement(a, b)
-        rows.append({
-            "ratio": r.key,
-            "claim": r.claim,
-            "source": r.source,
-            "paper_stated_pct": r.paper_stated,
-            "from_paper_table2_pct": from_table,
-            "ours_pct": ours,
-            "ours_per_seed_mean_pct": float(per_seed.mean()) if a.size else math.nan,
-            "ours_per_seed_std_pct": (float(per_seed.std(ddof=1)) if a.size > 1 else 0.0),
-            "same_direction_as_paper": (bool(np.sign(ours) == np.sign(r.paper_stated))
-                                        if math.isfinite(ours) else None),
-        })
+        rows.append(
+            {
+                "ratio": r.key,
+                "claim": r.claim,
+                "source": r.source,
+                "paper_stated_pct": r.paper_stated,
+                "from_paper_table2_pct": from_table,
+                "ours_pct": ours,
+                "ours_per_seed_mean_pct": float(per_seed.mean()) if a.size else math.nan,
+                "ours_per_seed_std_pct": (float(per_seed.std(ddof=1)) if a.size > 1 else 0.0),
+                "same_direction_as_paper": (
+                    bool(np.sign(ours) == np.sign(r.paper_stated)) if math.isfinite(ours) else None
+                ),
+            }
+        )
     return rows
 
 
@@ -324,54 +394,118 @@ def _md_table(header: list[str], body: list[list[str]]) -> str:
 def markdown(rows, ratios, scenario, seeds: int) -> str:
     """``table2.md``: follower 1 beside the paper, every follower, the headline ratios."""
     label = {d.name: d.label for d in DESIGNS}
-    setup = (f"{seeds} noise seed{'s' if seeds > 1 else ''} per design (0..{seeds - 1}), "
-             f"T = {scenario.horizon:g} s, dt = {scenario.dt:g} s, {scenario.integrator}, "
-             f"noise amplitude {scenario.noise_amplitude:g}; mean ± sample std over seeds; "
-             f"Δ = (ours − paper) / paper.")
+    setup = (
+        f"{seeds} noise seed{'s' if seeds > 1 else ''} per design (0..{seeds - 1}), "
+        f"T = {scenario.horizon:g} s, dt = {scenario.dt:g} s, {scenario.integrator}, "
+        f"noise amplitude {scenario.noise_amplitude:g}; mean ± sample std over seeds; "
+        f"Δ = (ours − paper) / paper."
+    )
     first = [r for r in rows if r["follower"] == 1]
     body = []
     for r in first:
         paper_u = "—" if r["paper_updates"] is None else str(r["paper_updates"])
-        body.append([label[r["design"]], _pm(r["updates_mean"], r["updates_std"], 1), paper_u,
-                     _pct(r["updates_rel_diff_pct"]), _pm(r["mae_mean"], r["mae_std"], 6),
-                     str(r["paper_mae"]), _pct(r["mae_rel_diff_pct"]),
-                     _pm(r["mae_true_mean"], r["mae_true_std"], 6)])
+        body.append(
+            [
+                label[r["design"]],
+                _pm(r["updates_mean"], r["updates_std"], 1),
+                paper_u,
+                _pct(r["updates_rel_diff_pct"]),
+                _pm(r["mae_mean"], r["mae_std"], 6),
+                str(r["paper_mae"]),
+                _pct(r["mae_rel_diff_pct"]),
+                _pm(r["mae_true_mean"], r["mae_true_std"], 6),
+            ]
+        )
     diverged = sum(r["diverged_runs"] for r in first)
     parts = [
         "# Table 2: follower 1, ours beside the paper",
         "",
         setup,
         "",
-        _md_table(["design", "updates (ours)", "updates (paper)", "Δ updates", "MAE (ours)",
-                   "MAE (paper)", "Δ MAE", "mae_true (ours; not in the paper)"], body),
+        _md_table(
+            [
+                "design",
+                "updates (ours)",
+                "updates (paper)",
+                "Δ updates",
+                "MAE (ours)",
+                "MAE (paper)",
+                "Δ MAE",
+                "mae_true (ours; not in the paper)",
+            ],
+            body,
+        ),
         "",
-        f"Diverged runs: {diverged} (excluded from the statistics)." if diverged else
-        "No run diverged.",
+        f"Diverged runs: {diverged} (excluded from the statistics)."
+        if diverged
+        else "No run diverged.",
         "",
         "## Every follower",
         "",
     ]
     body = []
     for r in rows:
-        body.append([label[r["design"]], str(r["follower"]),
-                     _pm(r["updates_mean"], r["updates_std"], 1),
-                     _pm(r["mae_mean"], r["mae_std"], 6),
-                     _pm(r["mae_true_mean"], r["mae_true_std"], 6),
-                     _pm(r["min_inter_event_mean"], r["min_inter_event_std"], 4),
-                     _pm(r["mean_inter_event_mean"], r["mean_inter_event_std"], 4)])
-    parts += [_md_table(["design", "follower", "updates", "MAE", "mae_true",
-                         "min inter-event [s]", "mean inter-event [s]"], body), ""]
-    parts += ["## Headline ratios (follower 1)", "",
-              "Improvement = 100 (reference − ST) / reference. \"ours\" uses the seed means; "
-              "\"per seed\" is the mean ± std of the paired per-seed ratios.", ""]
+        body.append(
+            [
+                label[r["design"]],
+                str(r["follower"]),
+                _pm(r["updates_mean"], r["updates_std"], 1),
+                _pm(r["mae_mean"], r["mae_std"], 6),
+                _pm(r["mae_true_mean"], r["mae_true_std"], 6),
+                _pm(r["min_inter_event_mean"], r["min_inter_event_std"], 4),
+                _pm(r["mean_inter_event_mean"], r["mean_inter_event_std"], 4),
+            ]
+        )
+    parts += [
+        _md_table(
+            [
+                "design",
+                "follower",
+                "updates",
+                "MAE",
+                "mae_true",
+                "min inter-event [s]",
+                "mean inter-event [s]",
+            ],
+            body,
+        ),
+        "",
+    ]
+    parts += [
+        "## Headline ratios (follower 1)",
+        "",
+        'Improvement = 100 (reference − ST) / reference. "ours" uses the seed means; '
+        '"per seed" is the mean ± std of the paired per-seed ratios.',
+        "",
+    ]
     body = []
     for r in ratios:
-        body.append([r["claim"], r["source"], f"{r['paper_stated_pct']}%",
-                     _pct(r["from_paper_table2_pct"]), _pct(r["ours_pct"]),
-                     _pm(r["ours_per_seed_mean_pct"], r["ours_per_seed_std_pct"], 1) + "%",
-                     {True: "yes", False: "no", None: "n/a"}[r["same_direction_as_paper"]]])
-    parts += [_md_table(["claim", "where", "paper states", "from paper's Table 2",
-                         "ours (seed means)", "ours (per seed)", "same sign"], body), ""]
+        body.append(
+            [
+                r["claim"],
+                r["source"],
+                f"{r['paper_stated_pct']}%",
+                _pct(r["from_paper_table2_pct"]),
+                _pct(r["ours_pct"]),
+                _pm(r["ours_per_seed_mean_pct"], r["ours_per_seed_std_pct"], 1) + "%",
+                {True: "yes", False: "no", None: "n/a"}[r["same_direction_as_paper"]],
+            ]
+        )
+    parts += [
+        _md_table(
+            [
+                "claim",
+                "where",
+                "paper states",
+                "from paper's Table 2",
+                "ours (seed means)",
+                "ours (per seed)",
+                "same sign",
+            ],
+            body,
+        ),
+        "",
+    ]
     return "\n".join(parts)
 
 
@@ -382,11 +516,19 @@ def _metrics_json(metrics, scenario, seeds: int) -> dict:
     return {
         "scenario": scenario.describe(),
         "seeds": list(range(seeds)),
-        "designs": {d.name: {"H": None if math.isinf(d.H) else d.H, "observer": d.observer,
-                             "label": d.label} for d in DESIGNS},
+        "designs": {
+            d.name: {
+                "H": None if math.isinf(d.H) else d.H,
+                "observer": d.observer,
+                "label": d.label,
+            }
+            for d in DESIGNS
+        },
         "paper_table2": PAPER_TABLE2,
-        "metrics": {name: {k: (clean(v) if k != "diverged" else v.tolist())
-                           for k, v in m.items()} for name, m in metrics.items()},
+        "metrics": {
+            name: {k: (clean(v) if k != "diverged" else v.tolist()) for k, v in m.items()}
+            for name, m in metrics.items()
+        },
         "note": "metrics[design][metric][seed][agent]; agents 1-based in order",
     }
 
@@ -421,51 +563,123 @@ def figures(out: Path, scenario, traj, metrics, tick=lambda n=1: None) -> list[P
         tick(1)
 
     A, lw = figure1_example()
-    add(plots.plot_topologies([("paper Figure 1 example", A, lw)], out / FIGURES[0],
-                              title="Fig. 1: hierarchical decomposition (the paper's example)"))
-    add(plots.plot_topologies(plots.topology_panels(scenario), out / FIGURES[1],
-                              title="Fig. 3: paper scenario before and after the topology "
-                                    "switch"))
+    add(
+        plots.plot_topologies(
+            [("paper Figure 1 example", A, lw)],
+            out / FIGURES[0],
+            title="Fig. 1: hierarchical decomposition (the paper's example)",
+        )
+    )
+    add(
+        plots.plot_topologies(
+            plots.topology_panels(scenario),
+            out / FIGURES[1],
+            title="Fig. 3: paper scenario before and after the topology switch",
+        )
+    )
     tag = "ST, seed 0"
-    add(plots.plot_outputs(time, sig("y", "ST"), sig("target", "ST"), scenario, out / FIGURES[2],
-                           y_d=sig("y_d", "ST")[:, 0], y_measured=sig("y_measured", "ST"),
-                           title=f"Fig. 4: outputs of all followers against $\\pm y_d$ ({tag})"))
-    add(plots.plot_tracking_errors(time, sig("tau1", "ST"), scenario, out / FIGURES[3],
-                                   title=f"Fig. 5: tracking errors $\\tau_{{i,1}}$ ({tag})"))
-    add(plots.plot_observer(time, sig("D_hat", "ST"), sig("D_true", "ST"), scenario,
-                            out / FIGURES[4],
-                            title=f"Fig. 6: observer estimate $\\hat D_{{i,k}}$ vs true lumped "
-                                  f"disturbance $D_{{i,k}}$ ({tag})"))
+    add(
+        plots.plot_outputs(
+            time,
+            sig("y", "ST"),
+            sig("target", "ST"),
+            scenario,
+            out / FIGURES[2],
+            y_d=sig("y_d", "ST")[:, 0],
+            y_measured=sig("y_measured", "ST"),
+            title=f"Fig. 4: outputs of all followers against $\\pm y_d$ ({tag})",
+        )
+    )
+    add(
+        plots.plot_tracking_errors(
+            time,
+            sig("tau1", "ST"),
+            scenario,
+            out / FIGURES[3],
+            title=f"Fig. 5: tracking errors $\\tau_{{i,1}}$ ({tag})",
+        )
+    )
+    add(
+        plots.plot_observer(
+            time,
+            sig("D_hat", "ST"),
+            sig("D_true", "ST"),
+            scenario,
+            out / FIGURES[4],
+            title=f"Fig. 6: observer estimate $\\hat D_{{i,k}}$ vs true lumped "
+            f"disturbance $D_{{i,k}}$ ({tag})",
+        )
+    )
     for i in range(M):
-        add(plots.plot_control(time, sig("w", "ST")[:, i], sig("v", "ST")[:, i], scenario,
-                               out / FIGURES[5 + i], agent=i,
-                               title=f"Fig. {7 + i}: follower {i + 1}, continuous law "
-                                     f"$w_{i + 1}$ and held input $v_{i + 1}$ ({tag})"))
+        add(
+            plots.plot_control(
+                time,
+                sig("w", "ST")[:, i],
+                sig("v", "ST")[:, i],
+                scenario,
+                out / FIGURES[5 + i],
+                agent=i,
+                title=f"Fig. {7 + i}: follower {i + 1}, continuous law "
+                f"$w_{i + 1}$ and held input $v_{i + 1}$ ({tag})",
+            )
+        )
     for i in range(M):
-        add(plots.plot_inter_event(sig("triggered", "ST")[:, i], dt, scenario,
-                                   out / FIGURES[9 + i], agent=i, updates=upd("ST", i),
-                                   title=f"Fig. {11 + i}: follower {i + 1}, inter-event times "
-                                         f"under ST ({upd('ST', i)} updates, seed 0)"))
+        add(
+            plots.plot_inter_event(
+                sig("triggered", "ST")[:, i],
+                dt,
+                scenario,
+                out / FIGURES[9 + i],
+                agent=i,
+                updates=upd("ST", i),
+                title=f"Fig. {11 + i}: follower {i + 1}, inter-event times "
+                f"under ST ({upd('ST', i)} updates, seed 0)",
+            )
+        )
     for k, design in enumerate(("RT", "FT")):
-        add(plots.plot_inter_event(sig("triggered", design)[:, 0], dt, scenario,
-                                   out / FIGURES[13 + k], agent=0, updates=upd(design, 0),
-                                   color=plots.AGENT_COLORS[1 + k],
-                                   title=f"Fig. {15 + k}: follower 1, inter-event times under "
-                                         f"{design} ({upd(design, 0)} updates, seed 0)"))
+        add(
+            plots.plot_inter_event(
+                sig("triggered", design)[:, 0],
+                dt,
+                scenario,
+                out / FIGURES[13 + k],
+                agent=0,
+                updates=upd(design, 0),
+                color=plots.AGENT_COLORS[1 + k],
+                title=f"Fig. {15 + k}: follower 1, inter-event times under "
+                f"{design} ({upd(design, 0)} updates, seed 0)",
+            )
+        )
     zoom = (24.0, 27.0) if T >= 27.0 else None
 
     def mae(design):
         return float(metrics[design]["mae"][0, 0])
 
     curves = {f"{d} (MAE {mae(d):.6f})": sig("tau1", d)[:, 0] for d in ("ST", "FT", "RT")}
-    add(plots.plot_compare(time, curves, scenario, out / FIGURES[15],
-                           title="Fig. 17: $\\tau_{1,1}$ under the three trigger mechanisms "
-                                 "(seed 0)", ylabel="$\\tau_{1,1}$ [-]", difference=True))
-    curves = {f"with observer (MAE {mae('ST'):.6f})": sig("tau1", "ST")[:, 0],
-              f"without observer (MAE {mae('ST-no-observer'):.6f})":
-                  sig("tau1", "ST-no-observer")[:, 0]}
-    add(plots.plot_compare(time, curves, scenario, out / FIGURES[16],
-                           title="Fig. 18: $\\tau_{1,1}$ with and without the disturbance "
-                                 "observer (ST, seed 0)", ylabel="$\\tau_{1,1}$ [-]",
-                           zoom=zoom))
+    add(
+        plots.plot_compare(
+            time,
+            curves,
+            scenario,
+            out / FIGURES[15],
+            title="Fig. 17: $\\tau_{1,1}$ under the three trigger mechanisms (seed 0)",
+            ylabel="$\\tau_{1,1}$ [-]",
+            difference=True,
+        )
+    )
+    curves = {
+        f"with observer (MAE {mae('ST'):.6f})": sig("tau1", "ST")[:, 0],
+        f"without observer (MAE {mae('ST-no-observer'):.6f})": sig("tau1", "ST-no-observer")[:, 0],
+    }
+    add(
+        plots.plot_compare(
+            time,
+            curves,
+            scenario,
+            out / FIGURES[16],
+            title="Fig. 18: $\\tau_{1,1}$ with and without the disturbance observer (ST, seed 0)",
+            ylabel="$\\tau_{1,1}$ [-]",
+            zoom=zoom,
+        )
+    )
     return paths

@@ -34,13 +34,14 @@ MAX_BATCH = 256
 
 
 def _dtype(x64: bool):
-    if x64 and not jax.config.jax_enable_x64:
+    if x64 and not jax.config.read("jax_enable_x64"):
         jax.config.update("jax_enable_x64", True)
     return jnp.float64 if x64 else jnp.float32
 
 
-def run(scenario: Scenario, params: Mapping[str, Any], key, record: Sequence[str] = (),
-        every: int = 1):
+def run(
+    scenario: Scenario, params: Mapping[str, Any], key, record: Sequence[str] = (), every: int = 1
+):
     """One closed-loop run as a pure JAX function: metrics ``(M,)`` and recorded signals.
 
     ``params`` has every canonical name (scalars or ``(M,)``); ``key`` is a PRNG key
@@ -51,10 +52,10 @@ def run(scenario: Scenario, params: Mapping[str, Any], key, record: Sequence[str
     dtype = jnp.asarray(params["c1"]).dtype
     dtype = dtype if jnp.issubdtype(dtype, jnp.floating) else jnp.float32
     leaves = expand_params(scenario, params, 1, dtype)
-    result, trajectory = simulate_core(scenario, leaves, jax.random.key_data(key)[None],
-                                       tuple(record), every)
-    return ({k: v[0] for k, v in result.items()},
-            {k: v[:, 0] for k, v in trajectory.items()})
+    result, trajectory = simulate_core(
+        scenario, leaves, jax.random.key_data(key)[None], tuple(record), every
+    )
+    return ({k: v[0] for k, v in result.items()}, {k: v[:, 0] for k, v in trajectory.items()})
 
 
 @functools.partial(jax.jit, static_argnames=("scenario", "record", "every", "n_devices"))
@@ -63,10 +64,13 @@ def _compiled(scenario, leaves, key_data, record, every, n_devices):
     if n_devices == 1:
         return core(leaves, key_data)
     mesh = Mesh(np.asarray(jax.local_devices()[:n_devices]), ("batch",))
-    sharded = jax.shard_map(core, mesh=mesh, in_specs=(PartitionSpec("batch"),
-                                                       PartitionSpec("batch")),
-                            out_specs=(PartitionSpec("batch"), PartitionSpec(None, "batch")),
-                            check_vma=False)
+    sharded = jax.shard_map(
+        core,
+        mesh=mesh,
+        in_specs=(PartitionSpec("batch"), PartitionSpec("batch")),
+        out_specs=(PartitionSpec("batch"), PartitionSpec(None, "batch")),
+        check_vma=False,
+    )
     return sharded(leaves, key_data)
 
 
@@ -91,11 +95,13 @@ def validate_batched(scenario: Scenario, batched: Mapping[str, Any]) -> tuple[di
     for name, value in batched.items():
         arr = np.asarray(value, dtype=np.float64)
         if arr.ndim not in (1, 2) or (arr.ndim == 2 and arr.shape[1] != M):
-            raise ParameterError(f"batched parameter {name!r}: shape {arr.shape}; allowed: "
-                                 f"(batch,) or (batch, {M})")
+            raise ParameterError(
+                f"batched parameter {name!r}: shape {arr.shape}; allowed: (batch,) or (batch, {M})"
+            )
         if size is not None and arr.shape[0] != size:
-            raise ParameterError(f"batched parameter {name!r}: batch size {arr.shape[0]} != "
-                                 f"{size} of the others")
+            raise ParameterError(
+                f"batched parameter {name!r}: batch size {arr.shape[0]} != {size} of the others"
+            )
         size = arr.shape[0]
         spec = spec_of(name, n)
         if not in_domain(arr, spec.domain):  # one vectorised check; name the first bad run
@@ -105,10 +111,18 @@ def validate_batched(scenario: Scenario, batched: Mapping[str, Any]) -> tuple[di
     return out, size or 0
 
 
-def simulate_batch(scenario: Scenario, batched: Mapping[str, Any] | None = None, *,
-                   params: Mapping[str, Any] | None = None, seeds: Any = 0,
-                   x64: bool = False, record: Sequence[str] = (), every: int = 1,
-                   devices: int | None = None, max_batch: int = MAX_BATCH) -> BatchResult:
+def simulate_batch(
+    scenario: Scenario,
+    batched: Mapping[str, Any] | None = None,
+    *,
+    params: Mapping[str, Any] | None = None,
+    seeds: Any = 0,
+    x64: bool = False,
+    record: Sequence[str] = (),
+    every: int = 1,
+    devices: int | None = None,
+    max_batch: int = MAX_BATCH,
+) -> BatchResult:
     """Simulate many parameter sets at once, sharded over the local devices.
 
     Arguments:
@@ -141,20 +155,24 @@ def simulate_batch(scenario: Scenario, batched: Mapping[str, Any] | None = None,
     padded = -(-size // call) * call
     pad = padded - size
     dtype = _dtype(x64)
-    batched_padded = {k: np.concatenate([v, np.repeat(v[-1:], pad, axis=0)]) for k, v in
-                      batched.items()}
+    batched_padded = {
+        k: np.concatenate([v, np.repeat(v[-1:], pad, axis=0)]) for k, v in batched.items()
+    }
     seeds_padded = np.concatenate([seeds_arr, np.repeat(seeds_arr[-1:], pad)])
     parts = []
     for start in range(0, padded, call):  # same shape every call: one compilation
         rows = slice(start, start + call)
-        leaves = expand_params(scenario, base, call, dtype,
-                               {k: v[rows] for k, v in batched_padded.items()})
-        parts.append(_compiled(scenario, leaves, seed_keys(seeds_padded[rows]), tuple(record),
-                               every, n_dev))
-    result = {k: np.concatenate([np.asarray(p[0][k]) for p in parts])[:size]
-              for k in parts[0][0]}
-    trajectory = {k: np.concatenate([np.asarray(p[1][k]) for p in parts], axis=1)[:, :size]
-                  for k in parts[0][1]}
+        leaves = expand_params(
+            scenario, base, call, dtype, {k: v[rows] for k, v in batched_padded.items()}
+        )
+        parts.append(
+            _compiled(scenario, leaves, seed_keys(seeds_padded[rows]), tuple(record), every, n_dev)
+        )
+    result = {k: np.concatenate([np.asarray(p[0][k]) for p in parts])[:size] for k in parts[0][0]}
+    trajectory = {
+        k: np.concatenate([np.asarray(p[1][k]) for p in parts], axis=1)[:, :size]
+        for k in parts[0][1]
+    }
     time = (np.arange(0, scenario.n_steps, every) * scenario.dt) if record else None
     return BatchResult(result, trajectory, time)
 
@@ -183,18 +201,25 @@ class RunResult:
         return rows
 
 
-def simulate(scenario: Scenario, params: Mapping[str, Any] | None = None, *, seed: int = 0,
-             overrides: Mapping[str, Any] | None = None, x64: bool = False,
-             record: Sequence[str] = (), every: int = 1) -> RunResult:
+def simulate(
+    scenario: Scenario,
+    params: Mapping[str, Any] | None = None,
+    *,
+    seed: int = 0,
+    overrides: Mapping[str, Any] | None = None,
+    x64: bool = False,
+    record: Sequence[str] = (),
+    every: int = 1,
+) -> RunResult:
     """Simulate one run of ``scenario`` (defaults: its paper parameters) and return its metrics.
 
     ``overrides`` maps canonical names to values or ``--set``-style strings, validated first.
     """
     base = scenario.default_params() if params is None else dict(params)
     base = with_overrides(base, overrides or {}, scenario.n_agents, scenario.n_states)
-    out = simulate_batch(scenario, {}, params=base, seeds=seed, x64=x64, record=record,
-                         every=every, devices=1)
+    out = simulate_batch(
+        scenario, {}, params=base, seeds=seed, x64=x64, record=record, every=every, devices=1
+    )
     metrics = {k: v[0] for k, v in out.metrics.items()}
     trajectory = {k: v[:, 0] for k, v in out.trajectory.items()}
-    return RunResult(scenario, base, metrics, bool(metrics["diverged"]), seed, trajectory,
-                     out.time)
+    return RunResult(scenario, base, metrics, bool(metrics["diverged"]), seed, trajectory, out.time)

@@ -67,8 +67,9 @@ class Faults:
     def none(cls, n_agents: int) -> Faults:
         """No faults at all."""
         inf = (math.inf,) * n_agents
-        return cls(inf, inf, (1.0,) * n_agents, (0.0,) * n_agents, (1.0,) * n_agents,
-                   (0.0,) * n_agents)
+        return cls(
+            inf, inf, (1.0,) * n_agents, (0.0,) * n_agents, (1.0,) * n_agents, (0.0,) * n_agents
+        )
 
     @classmethod
     def paper(cls, n_agents: int = 4) -> Faults:
@@ -135,30 +136,40 @@ class Scenario:
         """Check every field; raise `ScenarioError` naming the field, value and what is allowed."""
         M, n = self.n_agents, self.n_states
         if n < 2 or any(len(row) != n for row in self.initial_state):
-            raise ScenarioError(f"initial_state: every agent needs the same n >= 2 states, got "
-                                f"{self.initial_state}")
+            raise ScenarioError(
+                f"initial_state: every agent needs the same n >= 2 states, got {self.initial_state}"
+            )
         for label, value in (("horizon", self.horizon), ("dt", self.dt)):
             if not (math.isfinite(value) and value > 0):
                 raise ScenarioError(f"{label} = {value}: allowed values are finite numbers > 0")
         if self.dt > self.horizon:
             raise ScenarioError(f"dt = {self.dt} is larger than the horizon {self.horizon}")
         if abs(self.n_steps * self.dt - self.horizon) > 1e-9 * max(1.0, self.horizon):
-            raise ScenarioError(f"horizon = {self.horizon} is not a whole number of steps of "
-                                f"dt = {self.dt}")
+            raise ScenarioError(
+                f"horizon = {self.horizon} is not a whole number of steps of dt = {self.dt}"
+            )
         if self.integrator not in ("rk4", "euler"):
-            raise ScenarioError(f"integrator = {self.integrator!r}: allowed values are 'rk4', "
-                                f"'euler'")
+            raise ScenarioError(
+                f"integrator = {self.integrator!r}: allowed values are 'rk4', 'euler'"
+            )
         if not (self.noise_amplitude >= 0 and math.isfinite(self.noise_amplitude)):
-            raise ScenarioError(f"noise_amplitude = {self.noise_amplitude}: allowed values are "
-                                f"finite numbers >= 0")
+            raise ScenarioError(
+                f"noise_amplitude = {self.noise_amplitude}: allowed values are finite numbers >= 0"
+            )
         if len(self.disturbance) < 1:
             raise ScenarioError("disturbance: give at least one state's terms")
         if not self.rbf_centers or not (self.rbf_width > 0):
             raise ScenarioError("rbf_centers must be non-empty and rbf_width > 0")
         if self.noise_block < 1:
             raise ScenarioError(f"noise_block = {self.noise_block}: allowed: an integer >= 1")
-        for label in ("sensor_onset", "actuator_onset", "sensor_gain", "sensor_bias",
-                      "actuator_efficiency", "actuator_bias"):
+        for label in (
+            "sensor_onset",
+            "actuator_onset",
+            "sensor_gain",
+            "sensor_bias",
+            "actuator_efficiency",
+            "actuator_bias",
+        ):
             if len(getattr(self.faults, label)) != M:
                 raise ScenarioError(f"faults.{label}: needs {M} values (one per agent)")
         try:
@@ -166,8 +177,9 @@ class Scenario:
         except ValueError as err:
             raise ScenarioError(f"topology: {err}") from None
         if tables.parents.shape[1] != M:
-            raise ScenarioError(f"topology has {tables.parents.shape[1]} agents but "
-                                f"initial_state has {M}")
+            raise ScenarioError(
+                f"topology has {tables.parents.shape[1]} agents but initial_state has {M}"
+            )
         return self
 
     def disturbance_terms(self, k: int) -> tuple[Sinusoid, ...]:
@@ -210,8 +222,12 @@ PAPER_INITIAL_STATE = ((0.2, 0.2), (0.15, 0.2), (0.1, 0.3), (0.15, 0.3))
 
 def paper_scenario(**overrides: Any) -> Scenario:
     """The paper's Section 4 example: 4 agents, 2 states, faults at 10 s / 15 s, switch at 19 s."""
-    base = Scenario(topology=paper_modes(), initial_state=PAPER_INITIAL_STATE,
-                    faults=Faults.paper(4), name="paper")
+    base = Scenario(
+        topology=paper_modes(),
+        initial_state=PAPER_INITIAL_STATE,
+        faults=Faults.paper(4),
+        name="paper",
+    )
     return base.replace(**overrides)
 
 
@@ -230,13 +246,18 @@ def scenario_from_mapping(table: Mapping[str, Any]) -> Scenario:
     table = dict(table)
     name = table.pop("preset", "paper")
     noise = table.pop("noise", None)
-    allowed = {f.name for f in dataclasses.fields(Scenario)} - {"topology", "faults",
-                                                                 "initial_state", "name"}
+    allowed = {f.name for f in dataclasses.fields(Scenario)} - {
+        "topology",
+        "faults",
+        "initial_state",
+        "name",
+    }
     for key in table:
         if key not in allowed:
             close = sorted(allowed)
-            raise ScenarioError(f"[scenario] unknown key {key!r}; allowed: preset, noise, "
-                                f"{', '.join(close)}")
+            raise ScenarioError(
+                f"[scenario] unknown key {key!r}; allowed: preset, noise, {', '.join(close)}"
+            )
     if noise is not None:
         if not isinstance(noise, bool):
             raise ScenarioError(f"[scenario] noise = {noise!r}: allowed values are true, false")
@@ -244,8 +265,9 @@ def scenario_from_mapping(table: Mapping[str, Any]) -> Scenario:
             table["noise_amplitude"] = 0.0
     for key in ("leader", "disturbance", "rbf_centers"):
         if key in table:
-            raise ScenarioError(f"[scenario] {key}: set it from Python (masctl.Scenario), "
-                                f"not from a sweep file")
+            raise ScenarioError(
+                f"[scenario] {key}: set it from Python (masctl.Scenario), not from a sweep file"
+            )
     try:
         return preset(name, **table)
     except TypeError as err:

@@ -29,8 +29,22 @@ from masctl.params import PARAMETERS, parameter_names
 from masctl.scenario import Scenario
 
 #: Signals a trajectory run can record (each per step start, after the trigger decision).
-RECORDABLE = ("y", "y_measured", "target", "y_d", "tau1", "z", "w", "v", "Delta", "triggered",
-              "D_hat", "D_true", "iota", "alpha")
+RECORDABLE = (
+    "y",
+    "y_measured",
+    "target",
+    "y_d",
+    "tau1",
+    "z",
+    "w",
+    "v",
+    "Delta",
+    "triggered",
+    "D_hat",
+    "D_true",
+    "iota",
+    "alpha",
+)
 
 
 class Carry(NamedTuple):
@@ -113,8 +127,15 @@ def _largest_magnitude(x: ContinuousState, trig: trigger.TriggerState):
     return functools.reduce(jnp.maximum, per_leaf)
 
 
-def step(scenario: Scenario, p: dict, carry: Carry, s, noise, record: Sequence[str] = (),
-         relaxed: bool = False):
+def step(
+    scenario: Scenario,
+    p: dict,
+    carry: Carry,
+    s,
+    noise,
+    record: Sequence[str] = (),
+    relaxed: bool = False,
+):
     """One step s (SPEC §5): controller at t_s, trigger and v update, metrics, advance, Δ.
 
     ``relaxed`` swaps in the smooth trigger of `masctl.relaxed` (for gradients only).
@@ -176,8 +197,9 @@ def _noise_block(scenario: Scenario, key_data, first_step, steps: int, dtype):
     step = (first_step + jnp.arange(steps, dtype=jnp.int32)).astype(jnp.uint32)
     pair = jnp.arange((words + 1) // 2, dtype=jnp.uint32)
     k0, k1 = key_data[:, 0][None, None, :], key_data[:, 1][None, None, :]
-    hi, lo = threefry2x32_p.bind(*jnp.broadcast_arrays(k0, k1, step[:, None, None],
-                                                      pair[None, :, None]))
+    hi, lo = threefry2x32_p.bind(
+        *jnp.broadcast_arrays(k0, k1, step[:, None, None], pair[None, :, None])
+    )
     bits = jnp.concatenate([hi, lo], axis=1)[:, :words]
     mantissa = (bits >> 9).astype(dtype) * (2.0**-23)  # [0, 1) on a 2^-23 grid
     u = 2.0 * mantissa - (1.0 - 2.0**-23)  # symmetric in (-1, 1)
@@ -185,9 +207,16 @@ def _noise_block(scenario: Scenario, key_data, first_step, steps: int, dtype):
     return normal.reshape(steps, n, M, batch)
 
 
-def simulate_core(scenario: Scenario, leaves: Mapping[str, jnp.ndarray], key_data,
-                  record: Sequence[str] = (), every: int = 1, relaxed: bool = False,
-                  remat: bool = False, grad_window: int = 0):
+def simulate_core(
+    scenario: Scenario,
+    leaves: Mapping[str, jnp.ndarray],
+    key_data,
+    record: Sequence[str] = (),
+    every: int = 1,
+    relaxed: bool = False,
+    remat: bool = False,
+    grad_window: int = 0,
+):
     """Simulate a batch; ``leaves`` are ``(B, M)`` arrays, ``key_data`` the ``(B, ...)`` raw
     PRNG key data. Returns metrics ``(B, M)`` (``diverged`` ``(B,)``) and the recorded signals
     with time first and batch second.
@@ -218,10 +247,11 @@ def simulate_core(scenario: Scenario, leaves: Mapping[str, jnp.ndarray], key_dat
 
     block_fn = jax.checkpoint(block) if remat else block
     carry, out = lax.scan(block_fn, Carry(x, trig, acc), jnp.arange(n_blocks, dtype=jnp.int32))
-    result = {name: value.T for name, value in
-              metrics.finalize(carry.acc, scenario.n_steps, scenario.dt).items()}
-    trajectory = {name: _time_batch(value, scenario.n_steps, every) for name, value in
-                  out.items()}
+    result = {
+        name: value.T
+        for name, value in metrics.finalize(carry.acc, scenario.n_steps, scenario.dt).items()
+    }
+    trajectory = {name: _time_batch(value, scenario.n_steps, every) for name, value in out.items()}
     return result, trajectory
 
 
@@ -229,8 +259,9 @@ def _scan_step(scenario, p, record, relaxed, grad_window, carry, inputs):
     s, noise = inputs
     if grad_window > 0:
         cut = s % grad_window == 0
-        x, trig = jax.tree_util.tree_map(lambda a: jnp.where(cut, lax.stop_gradient(a), a),
-                                         (carry.x, carry.trig))
+        x, trig = jax.tree_util.tree_map(
+            lambda a: jnp.where(cut, lax.stop_gradient(a), a), (carry.x, carry.trig)
+        )
         carry = carry._replace(x=x, trig=trig)
     return step(scenario, p, carry, s, noise, record, relaxed)
 
@@ -241,8 +272,13 @@ def _time_batch(value, n_steps, every):
     return jnp.moveaxis(flat, -1, 1)
 
 
-def expand_params(scenario: Scenario, params: Mapping[str, object], batch: int, dtype,
-                  batched: Mapping[str, object] | None = None) -> dict:
+def expand_params(
+    scenario: Scenario,
+    params: Mapping[str, object],
+    batch: int,
+    dtype,
+    batched: Mapping[str, object] | None = None,
+) -> dict:
     """Broadcast every leaf to ``(batch, M)``: shared leaves are scalars or ``(M,)``, leaves in
     ``batched`` have a leading batch axis: ``(batch,)`` or ``(batch, M)``."""
     M = scenario.n_agents

@@ -10,7 +10,7 @@ error messages, as in the paper.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -55,7 +55,7 @@ def _frozen(x: np.ndarray) -> np.ndarray:
     return x
 
 
-def _agents(indices: Sequence[int]) -> str:
+def _agents(indices: Iterable[int]) -> str:
     """'agent 3' or 'agents 3, 4' (1-based, as in the paper)."""
     names = ", ".join(str(int(i) + 1) for i in indices)
     return f"agent {names}" if len(indices) == 1 else f"agents {names}"

@@ -126,8 +126,10 @@ _TUNE_KEYS = {"lower", "upper", "start", "log"}
 def _unknown(keys, allowed, where):
     bad = sorted(set(keys) - set(allowed))
     if bad:
-        raise TuneError(f"{where}: unknown key(s) {', '.join(map(repr, bad))}; allowed: "
-                        f"{', '.join(sorted(allowed))}")
+        raise TuneError(
+            f"{where}: unknown key(s) {', '.join(map(repr, bad))}; allowed: "
+            f"{', '.join(sorted(allowed))}"
+        )
 
 
 def _number(value, where, positive=False, integer=False):
@@ -162,8 +164,12 @@ def load_spec(path, **overrides) -> TuneSpec:
     return parse_spec(doc, **overrides)
 
 
-def parse_spec(doc: Mapping[str, Any], horizon: float | None = None,
-               eval_horizon: float | None = None, steps: int | None = None) -> TuneSpec:
+def parse_spec(
+    doc: Mapping[str, Any],
+    horizon: float | None = None,
+    eval_horizon: float | None = None,
+    steps: int | None = None,
+) -> TuneSpec:
     """Validate a tuning document; ``horizon``, ``eval_horizon``, ``steps`` override the file."""
     _unknown(doc, _KEYS, "tuning file")
     for table in ("objective", "tune", "optimizer", "evaluate"):
@@ -207,8 +213,10 @@ def parse_spec(doc: Mapping[str, Any], horizon: float | None = None,
         start = table.get("start", base[name])
         start_arr = np.asarray(start, dtype=np.float64)
         if start_arr.ndim and not np.all(start_arr == start_arr.flat[0]):
-            raise TuneError(f"{where}: its base value {start_arr.tolist()} differs per agent; "
-                            f"tuning optimises one shared value: give start = a number")
+            raise TuneError(
+                f"{where}: its base value {start_arr.tolist()} differs per agent; "
+                f"tuning optimises one shared value: give start = a number"
+            )
         start = _number(float(start_arr.flat[0]), f"{where} start")
         if not lo <= start <= hi:
             raise TuneError(f"{where}: start value {start} is outside [{lo}, {hi}]")
@@ -222,31 +230,39 @@ def parse_spec(doc: Mapping[str, Any], horizon: float | None = None,
     obj = doc["objective"]
     agents = obj.get("agents", [1])
     agents = agents if isinstance(agents, list) else [agents]
-    if not agents or any(not isinstance(a, int) or isinstance(a, bool) or not 1 <= a <= M
-                         for a in agents):
-        raise TuneError(f"[objective] agents = {obj.get('agents')!r}: allowed: agent numbers "
-                        f"1..{M} (a number or a list)")
+    if not agents or any(
+        not isinstance(a, int) or isinstance(a, bool) or not 1 <= a <= M for a in agents
+    ):
+        raise TuneError(
+            f"[objective] agents = {obj.get('agents')!r}: allowed: agent numbers "
+            f"1..{M} (a number or a list)"
+        )
     if "lambda" not in obj:
         raise TuneError("[objective]: missing lambda (a number >= 0 or a list of them)")
     lam = obj["lambda"]
-    lambdas = tuple(_number(v, "[objective] lambda") for v in (lam if isinstance(lam, list)
-                                                               else [lam]))
+    lambdas = tuple(
+        _number(v, "[objective] lambda") for v in (lam if isinstance(lam, list) else [lam])
+    )
     if not lambdas or any(v < 0 for v in lambdas):
-        raise TuneError(f"[objective] lambda = {lam!r}: allowed: a number >= 0 or a non-empty "
-                        f"list of them")
+        raise TuneError(
+            f"[objective] lambda = {lam!r}: allowed: a number >= 0 or a non-empty list of them"
+        )
     seeds = _seed_list(obj.get("seeds", [0]), "[objective] seeds")
     eval_seeds = _seed_list(ev.get("seeds", []), "[evaluate] seeds")
     shared = sorted(set(seeds) & set(eval_seeds))
     if shared:
-        raise TuneError(f"[evaluate] seeds {shared} are also tuning seeds: the evaluation must "
-                        f"use held-out seeds")
+        raise TuneError(
+            f"[evaluate] seeds {shared} are also tuning seeds: the evaluation must "
+            f"use held-out seeds"
+        )
 
     op = doc["optimizer"]
     name = op.get("name", "adam")
     _check_optimizer(name)
     lr = _number(op.get("learning_rate", 0.05), "[optimizer] learning_rate", True)
-    n_steps = _number(op.get("steps", 30) if steps is None else steps, "[optimizer] steps",
-                      True, integer=True)
+    n_steps = _number(
+        op.get("steps", 30) if steps is None else steps, "[optimizer] steps", True, integer=True
+    )
     options = op.get("options", {})
     if not isinstance(options, dict):
         raise TuneError("[optimizer] options: must be a table of keyword arguments")
@@ -268,14 +284,32 @@ def parse_spec(doc: Mapping[str, Any], horizon: float | None = None,
     if not isinstance(x64, bool):
         raise TuneError(f"[gradient] x64 = {x64!r}: allowed: true, false")
 
-    spec = TuneSpec(scenario, eval_scenario, base, tuple(tuned), tuple(a - 1 for a in agents),
-                    lambdas, isinstance(lam, list), seeds, eval_seeds, name, lr, n_steps,
-                    dict(options), clip, t0, t1, schedule, window, x64)
+    tune_spec = TuneSpec(
+        scenario,
+        eval_scenario,
+        base,
+        tuple(tuned),
+        tuple(a - 1 for a in agents),
+        lambdas,
+        isinstance(lam, list),
+        seeds,
+        eval_seeds,
+        name,
+        lr,
+        n_steps,
+        dict(options),
+        clip,
+        t0,
+        t1,
+        schedule,
+        window,
+        x64,
+    )
     try:
-        spec.make_optimizer()
+        tune_spec.make_optimizer()
     except TypeError as err:
         raise TuneError(f"[optimizer] {name}: {err}") from None
-    return spec
+    return tune_spec
 
 
 def _check_optimizer(name) -> None:
@@ -283,8 +317,10 @@ def _check_optimizer(name) -> None:
 
     candidate = getattr(optax, name, None) if isinstance(name, str) else None
     if candidate is None or not callable(candidate) or name.startswith("_"):
-        raise TuneError(f"[optimizer] name = {name!r}: not an optax optimiser (e.g. adam, sgd, "
-                        f"adamw, lion, rmsprop)")
+        raise TuneError(
+            f"[optimizer] name = {name!r}: not an optax optimiser (e.g. adam, sgd, "
+            f"adamw, lion, rmsprop)"
+        )
 
 
 # --- relaxed objective and its gradient ---------------------------------------------------------
@@ -293,8 +329,9 @@ def _check_optimizer(name) -> None:
 def relaxed_metrics(scenario: Scenario, leaves, key_data, window: int = 0) -> dict:
     """Metrics of the relaxed model; ``window > 0`` cuts the state's gradient every ``window``
     steps (truncated backpropagation; the forward values are unchanged)."""
-    return simulate_core(scenario, leaves, key_data, relaxed=True, remat=True,
-                         grad_window=max(window, 0))[0]
+    return simulate_core(
+        scenario, leaves, key_data, relaxed=True, remat=True, grad_window=max(window, 0)
+    )[0]
 
 
 def make_objective(spec: TuneSpec):
@@ -333,10 +370,14 @@ def compiled_gradient(spec: TuneSpec):
     memory = {}
     try:
         analysis = compiled.memory_analysis()
-        memory = {"temp_bytes": int(analysis.temp_size_in_bytes),
-                  "argument_bytes": int(analysis.argument_size_in_bytes),
-                  "output_bytes": int(analysis.output_size_in_bytes)}
-    except (AttributeError, NotImplementedError, TypeError):  # not every backend reports it
+        assert analysis is not None
+        memory = {
+            "temp_bytes": int(analysis.temp_size_in_bytes),
+            "argument_bytes": int(analysis.argument_size_in_bytes),
+            "output_bytes": int(analysis.output_size_in_bytes),
+        }
+    except (AssertionError, AttributeError, NotImplementedError, TypeError):  # not every
+        # backend reports it
         pass
     return compiled, seconds, memory, dtype
 
@@ -364,7 +405,7 @@ def optimise(spec: TuneSpec, progress: bool = True) -> TuneRun:
     optimisation space after every update; non-finite gradients freeze their row."""
     from masctl.progress import Progress
 
-    if spec.x64 and not jax.config.jax_enable_x64:
+    if spec.x64 and not jax.config.read("jax_enable_x64"):
         jax.config.update("jax_enable_x64", True)
     compiled, compile_s, memory, dtype = compiled_gradient(spec)
     L = len(spec.lambdas)
@@ -387,17 +428,27 @@ def optimise(spec: TuneSpec, progress: bool = True) -> TuneRun:
             for i in range(L):
                 if not active[i]:
                     continue
-                history.append({"step": k, "lambda": spec.lambdas[i], "temperature": float(T),
-                                "J": J[i], "mae": mae[i], "triggers": trig[i],
-                                "grad_norm": float(np.linalg.norm(G[i])),
-                                **{name: X[i, j] for j, name in enumerate(spec.names)}})
+                history.append(
+                    {
+                        "step": k,
+                        "lambda": spec.lambdas[i],
+                        "temperature": float(T),
+                        "J": J[i],
+                        "mae": mae[i],
+                        "triggers": trig[i],
+                        "grad_norm": float(np.linalg.norm(G[i])),
+                        **{name: X[i, j] for j, name in enumerate(spec.names)},
+                    }
+                )
                 if np.isfinite(J[i]) and J[i] <= best_J[i]:
                     best_J[i], best_U[i], best_step[i] = float(J[i]), np.asarray(U[i]), k
             bad = active & ~(np.isfinite(G).all(axis=1) & np.isfinite(J))
             if bad.any():
                 rows = ", ".join(f"lambda={spec.lambdas[i]:g}" for i in np.flatnonzero(bad))
-                stopped = (f"non-finite gradient or objective at step {k} ({rows}): stopped "
-                           f"that tuning; keeping the best parameters found so far")
+                stopped = (
+                    f"non-finite gradient or objective at step {k} ({rows}): stopped "
+                    f"that tuning; keeping the best parameters found so far"
+                )
                 active &= ~bad
             shown = float(np.mean(J[active])) if active.any() else math.nan
             bar.update(1, extra=f"J={shown:.4g}")
@@ -408,8 +459,7 @@ def optimise(spec: TuneSpec, progress: bool = True) -> TuneRun:
             new_U = jnp.clip(U + updates, lo, hi).astype(dtype)  # optax may promote under x64
             keep = jnp.asarray(active)
             U = jnp.where(keep[:, None], new_U, U)
-            state = jax.tree_util.tree_map(functools.partial(_select_rows, keep), new_state,
-                                           state)
+            state = jax.tree_util.tree_map(functools.partial(_select_rows, keep), new_state, state)
     if stopped:
         import sys
 
@@ -417,11 +467,22 @@ def optimise(spec: TuneSpec, progress: bool = True) -> TuneRun:
     start = {t.name: t.start for t in spec.tuned}
     # a row that never beat its start reports the start exactly (not its float32 round trip:
     # update counts flip under 1e-7 relative changes of a gain)
-    best = [dict(start) if best_step[i] == 0 else
-            dict(zip(spec.names, _physical(spec, best_U[i][None])[0].tolist())) for i in range(L)]
-    gradient = {"compile_seconds": compile_s, "seconds_per_eval": float(np.median(times)),
-                "evaluations": len(times), "window": spec.window, "batch": L * len(spec.seeds),
-                "horizon": spec.scenario.horizon, **memory, "peak_rss_bytes": peak_rss_bytes()}
+    best = [
+        dict(start)
+        if best_step[i] == 0
+        else dict(zip(spec.names, _physical(spec, best_U[i][None])[0].tolist()))
+        for i in range(L)
+    ]
+    gradient = {
+        "compile_seconds": compile_s,
+        "seconds_per_eval": float(np.median(times)),
+        "evaluations": len(times),
+        "window": spec.window,
+        "batch": L * len(spec.seeds),
+        "horizon": spec.scenario.horizon,
+        **memory,
+        "peak_rss_bytes": peak_rss_bytes(),
+    }
     return TuneRun(start, best, best_J, best_step, history, stopped, gradient)
 
 
@@ -448,18 +509,21 @@ def evaluate(spec: TuneSpec, points: Sequence[Mapping[str, float]]) -> list[dict
     E = len(spec.eval_seeds)
     batched = {name: np.repeat([float(pt[name]) for pt in points], E) for name in spec.names}
     seeds = np.tile(spec.eval_seeds, len(points))
-    out = simulate_batch(spec.eval_scenario, batched, params=spec.base, seeds=seeds,
-                         x64=spec.x64)
+    out = simulate_batch(spec.eval_scenario, batched, params=spec.base, seeds=seeds, x64=spec.x64)
     summaries = []
     for i in range(len(points)):
         rows = slice(i * E, (i + 1) * E)
-        summary = {"seeds": list(spec.eval_seeds),
-                   "diverged": int(np.sum(out.metrics["diverged"][rows]))}
+        summary = {
+            "seeds": list(spec.eval_seeds),
+            "diverged": int(np.sum(out.metrics["diverged"][rows])),
+        }
         for name in REPORTED:
             values = out.metrics[name][rows]
             with np.errstate(all="ignore"), _quiet():
-                summary[name] = {"mean": _json(np.nanmean(values, axis=0)),
-                                 "std": _json(np.nanstd(values, axis=0))}
+                summary[name] = {
+                    "mean": _json(np.nanmean(values, axis=0)),
+                    "std": _json(np.nanstd(values, axis=0)),
+                }
         summaries.append(summary)
     return summaries
 
@@ -528,8 +592,10 @@ def read_front(directory) -> tuple[list[tuple[float, float]] | None, str]:
         trig = _pick(columns, "triggers")
         mae = _pick(columns, "mae", exclude="mae_true") or _pick(columns, "mae")
         if trig is None or mae is None:
-            return None, (f"{path}: needs a column with 'triggers' and one with 'mae' in its "
-                          f"name (found {columns}): plotting the tuning path alone")
+            return None, (
+                f"{path}: needs a column with 'triggers' and one with 'mae' in its "
+                f"name (found {columns}): plotting the tuning path alone"
+            )
         points = []
         for row in reader:
             try:
@@ -540,8 +606,9 @@ def read_front(directory) -> tuple[list[tuple[float, float]] | None, str]:
 
 
 def _pick(columns, word, exclude=None):
-    named = [c for c in columns if word in c.lower() and (exclude is None
-                                                           or exclude not in c.lower())]
+    named = [
+        c for c in columns if word in c.lower() and (exclude is None or exclude not in c.lower())
+    ]
     for c in named:  # prefer the plain name, then agent 1's column
         if c.lower() == word:
             return c
@@ -564,30 +631,47 @@ def tune(spec: TuneSpec, out_dir, front_dir=None, progress: bool = True) -> dict
     entries = []
     for i, lam in enumerate(spec.lambdas):
         point = point_of(spec, summaries[i + 1])
-        entries.append({
-            "lambda": lam, "parameters": run.best[i], "metrics": summaries[i + 1],
-            "relaxed_objective": run.best_J[i], "best_step": run.best_step[i],
-            "objective": {"start": _hard_J(spec, start_point, lam),
-                          "tuned": _hard_J(spec, point, lam)},
-            "dominates_start": bool(point[0] < start_point[0] and point[1] < start_point[1]),
-        })
+        entries.append(
+            {
+                "lambda": lam,
+                "parameters": run.best[i],
+                "metrics": summaries[i + 1],
+                "relaxed_objective": run.best_J[i],
+                "best_step": run.best_step[i],
+                "objective": {
+                    "start": _hard_J(spec, start_point, lam),
+                    "tuned": _hard_J(spec, point, lam),
+                },
+                "dominates_start": bool(point[0] < start_point[0] and point[1] < start_point[1]),
+            }
+        )
     front, front_msg = (None, None) if front_dir is None else read_front(front_dir)
-    hv = {"reference": list(start_point),
-          "tuned": hypervolume([point_of(spec, s) for s in summaries[1:]], start_point)}
+    hv = {
+        "reference": list(start_point),
+        "tuned": hypervolume([point_of(spec, s) for s in summaries[1:]], start_point),
+    }
     if front is not None:
         hv["front"] = hypervolume(front, start_point)
     doc = {
         "start": {"parameters": run.start, "metrics": summaries[0]},
         "tuned": entries if spec.lambda_list else entries[0],
         "agents": [a + 1 for a in spec.agents],
-        "tuning": {"horizon": spec.scenario.horizon, "seeds": list(spec.seeds),
-                   "optimizer": spec.optimizer, "learning_rate": spec.learning_rate,
-                   "steps": spec.steps, "temperature": [spec.t_start, spec.t_end,
-                                                        spec.schedule],
-                   "bounds": {t.name: [t.lower, t.upper, "log" if t.log else "linear"]
-                              for t in spec.tuned}},
-        "evaluation": {"horizon": spec.eval_scenario.horizon, "seeds": list(spec.eval_seeds),
-                       "model": "hard trigger"},
+        "tuning": {
+            "horizon": spec.scenario.horizon,
+            "seeds": list(spec.seeds),
+            "optimizer": spec.optimizer,
+            "learning_rate": spec.learning_rate,
+            "steps": spec.steps,
+            "temperature": [spec.t_start, spec.t_end, spec.schedule],
+            "bounds": {
+                t.name: [t.lower, t.upper, "log" if t.log else "linear"] for t in spec.tuned
+            },
+        },
+        "evaluation": {
+            "horizon": spec.eval_scenario.horizon,
+            "seeds": list(spec.eval_seeds),
+            "model": "hard trigger",
+        },
         "gradient": run.gradient,
         "hypervolume": hv,
         "stopped": run.stopped,
@@ -615,8 +699,9 @@ def _write_history(path: Path, rows: list[dict]) -> None:
         writer = csv.DictWriter(fh, fieldnames=list(rows[0]))
         writer.writeheader()
         for row in rows:
-            writer.writerow({k: (f"{v:.8g}" if isinstance(v, float) else v)
-                             for k, v in row.items()})
+            writer.writerow(
+                {k: (f"{v:.8g}" if isinstance(v, float) else v) for k, v in row.items()}
+            )
 
 
 def _plot(path: Path, spec: TuneSpec, run: TuneRun, summaries, front) -> None:
@@ -634,8 +719,14 @@ def _plot(path: Path, spec: TuneSpec, run: TuneRun, summaries, front) -> None:
     colors = plt.cm.viridis(np.linspace(0, 0.9, len(spec.lambdas)))
     for i, lam in enumerate(spec.lambdas):
         rows = [r for r in run.history if r["lambda"] == lam]
-        ax.plot([r["triggers"] for r in rows], [r["mae"] for r in rows], "-", lw=1,
-                color=colors[i], alpha=0.6)
+        ax.plot(
+            [r["triggers"] for r in rows],
+            [r["mae"] for r in rows],
+            "-",
+            lw=1,
+            color=colors[i],
+            alpha=0.6,
+        )
         x, y = point_of(spec, summaries[i + 1])
         ax.plot(x, y, "o", color=colors[i], label=f"tuned, lambda={lam:g} (hard)")
     x, y = point_of(spec, summaries[0])
@@ -646,9 +737,11 @@ def _plot(path: Path, spec: TuneSpec, run: TuneRun, summaries, front) -> None:
     agents = ", ".join(str(a + 1) for a in spec.agents)
     ax.set_xlabel(f"updates (agent {agents}, mean over seeds)")
     ax.set_ylabel(f"MAE (agent {agents})")
-    ax.set_title(f"tuning path (relaxed, lines; T = {spec.t_start:g} -> {spec.t_end:g}) and "
-                 f"hard re-simulation\n(held-out seeds, {spec.eval_scenario.horizon:g} s)",
-                 fontsize=9)
+    ax.set_title(
+        f"tuning path (relaxed, lines; T = {spec.t_start:g} -> {spec.t_end:g}) and "
+        f"hard re-simulation\n(held-out seeds, {spec.eval_scenario.horizon:g} s)",
+        fontsize=9,
+    )
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7)
     fig.tight_layout()
@@ -656,6 +749,19 @@ def _plot(path: Path, spec: TuneSpec, run: TuneRun, summaries, front) -> None:
     plt.close(fig)
 
 
-__all__ = ["TuneError", "TuneSpec", "Tuned", "load_spec", "parse_spec", "relaxed_metrics",
-           "make_objective", "compiled_gradient", "optimise", "evaluate", "hypervolume",
-           "nondominated", "read_front", "tune"]
+__all__ = [
+    "TuneError",
+    "TuneSpec",
+    "Tuned",
+    "load_spec",
+    "parse_spec",
+    "relaxed_metrics",
+    "make_objective",
+    "compiled_gradient",
+    "optimise",
+    "evaluate",
+    "hypervolume",
+    "nondominated",
+    "read_front",
+    "tune",
+]

@@ -11,6 +11,7 @@ State layout (float64): iota (M, n), Q (M, n) [Q-hat], theta (M, n, N), phi_hat 
 delta (M, n), rho (M, n-1), rho_p (M, n-1) [rho'].  Without the observer the Q states are still
 integrated by eq. (9) (the SPEC allows frozen or integrated); they are unused since D-hat == 0.
 """
+
 import math
 
 import numpy as np
@@ -30,8 +31,7 @@ def _mode(cfg, t):
 
 def _leader(t):
     """SPEC §1: y_d and its analytic derivative."""
-    return (0.8 * math.sin(t) + 0.2 * math.sin(3 * t),
-            0.8 * math.cos(t) + 0.6 * math.cos(3 * t))
+    return (0.8 * math.sin(t) + 0.2 * math.sin(3 * t), 0.8 * math.cos(t) + 0.6 * math.cos(3 * t))
 
 
 def _sensor(cfg, i, t):
@@ -61,7 +61,7 @@ def _rbf(xbar, centers, zeta):
     ones = np.ones(len(xbar))
     for j, cj in enumerate(centers):
         diff = xbar - cj * ones
-        out[j] = math.exp(-float(np.dot(diff, diff)) / zeta ** 2)
+        out[j] = math.exp(-float(np.dot(diff, diff)) / zeta**2)
     return out
 
 
@@ -69,7 +69,7 @@ def _coeffs(cfg, i, k):
     """SPEC §3 constants for agent i, state k (0-based): Lambda, mu, G, m, b."""
     gb = cfg["Gamma_bar"][i]
     if k == 0:
-        return gb, gb ** 2, 0.0, 1.0, 0.0
+        return gb, gb**2, 0.0, 1.0, 0.0
     return 1.0, 2.0, gb, 0.0, 1.0
 
 
@@ -92,7 +92,7 @@ def _controller(cfg, st, t, v):
         for k in range(1, n):
             pi[i, k] = st["iota"][i, k]
         for k in range(n):
-            Phi[i][k] = _rbf(pi[i, :k + 1], cfg["centers"], cfg["width"])
+            Phi[i][k] = _rbf(pi[i, : k + 1], cfg["centers"], cfg["width"])
             F[i, k] = float(np.dot(st["theta"][i, k], Phi[i][k]))
             Dhat[i, k] = st["Q"][i, k] + nu[k] * pi[i, k] if cfg["observer"] else 0.0
         psi[i] = pi[i, 1] + F[i, 0] + Dhat[i, 0]
@@ -114,7 +114,7 @@ def _controller(cfg, st, t, v):
             rho0[i], rhodot0[i] = a_i * yd, a_i * yd_dot
         else:
             rho0[i], rhodot0[i] = a_i * pi[q, 0], a_i * psi[q]
-        rho_full = [rho0[i]] + [st["rho"][i, k] for k in range(n - 1)]            # rho_{i,0..n-1}
+        rho_full = [rho0[i]] + [st["rho"][i, k] for k in range(n - 1)]  # rho_{i,0..n-1}
         rhodot_full = [rhodot0[i]] + [a1 * st["rho_p"][i, k] for k in range(n - 1)]  # (14)
 
         tau_prev = 0.0  # tau_{i,0} := 0
@@ -132,7 +132,8 @@ def _controller(cfg, st, t, v):
                 - c[k] * tau[i, k]
                 - G * tau_prev
                 - (mk / 2.0) * z[i, k] * st["phi_hat"][i]
-                - (bk / 2.0) * z[i, k] * st["r_hat"][i])
+                - (bk / 2.0) * z[i, k] * st["r_hat"][i]
+            )
             tau_prev = tau[i, k]
         # filter input e_{i,k} = alpha_{i,k} - rho_{i,k} (eq. 14)
         for k in range(n - 1):
@@ -145,10 +146,24 @@ def _controller(cfg, st, t, v):
             Dbar, vpbar = 0.0, cfg["varpi2"]
         an, zn, rb = alpha[i, n - 1], z[i, n - 1], cfg["rho_bar"]
         w[i] = -((Dbar + 1.0) / cfg["eta_bar"]) * (
-            an * math.tanh(zn * an / rb) + vpbar * math.tanh(zn * vpbar / rb))
+            an * math.tanh(zn * an / rb) + vpbar * math.tanh(zn * vpbar / rb)
+        )
 
-    return dict(pi=pi, Phi=Phi, F=F, Dhat=Dhat, psi=psi, rho0=rho0, rhodot0=rhodot0,
-                tau=tau, z=z, alpha=alpha, e=e, w=w, mode=m)
+    return dict(
+        pi=pi,
+        Phi=Phi,
+        F=F,
+        Dhat=Dhat,
+        psi=psi,
+        rho0=rho0,
+        rhodot0=rhodot0,
+        tau=tau,
+        z=z,
+        alpha=alpha,
+        e=e,
+        w=w,
+        mode=m,
+    )
 
 
 # ----------------------------------------------------------------------------- dynamics
@@ -192,8 +207,9 @@ def _deriv(cfg, st, t, v, xi):
         # adaptive laws (eqs. 18-20)
         for k in range(n):
             Lam = _coeffs(cfg, i, k)[0]
-            d["theta"][i, k] = (cfg["gamma_theta"][i][k] * Lam * z[i, k] * Phi[i][k]
-                                - h[k] * st["theta"][i, k])
+            d["theta"][i, k] = (
+                cfg["gamma_theta"][i][k] * Lam * z[i, k] * Phi[i][k] - h[k] * st["theta"][i, k]
+            )
         d["phi_hat"][i] = cfg["gamma_phi"] / 2.0 * z[i, 0] ** 2 - cfg["h_phi"] * st["phi_hat"][i]
         d["r_hat"][i] = cfg["gamma_r"] / 2.0 * z[i, n - 1] ** 2 - cfg["h_r"] * st["r_hat"][i]
     return d
@@ -214,7 +230,8 @@ def _initial_state(cfg):
         r_hat=np.full(M, float(cfg["r_hat0"])),
         delta=np.zeros((M, n)),
         rho=np.zeros((M, n - 1)),
-        rho_p=np.zeros((M, n - 1)))
+        rho_p=np.zeros((M, n - 1)),
+    )
 
 
 # ----------------------------------------------------------------------------- main loop
@@ -287,15 +304,17 @@ def reference_run(cfg, noise, n_steps, integrator="rk4"):
                 k2 = _deriv(cfg, _axpy(st, 0.5 * dt, k1), s * dt + 0.5 * dt, v, xi)
                 k3 = _deriv(cfg, _axpy(st, 0.5 * dt, k2), s * dt + 0.5 * dt, v, xi)
                 k4 = _deriv(cfg, _axpy(st, dt, k3), s * dt + 1.0 * dt, v, xi)
-                st = {key: st[key] + dt / 6.0 * (k1[key] + 2 * k2[key] + 2 * k3[key] + k4[key])
-                      for key in STATE_KEYS}
+                st = {
+                    key: st[key] + dt / 6.0 * (k1[key] + 2 * k2[key] + 2 * k3[key] + k4[key])
+                    for key in STATE_KEYS
+                }
             else:
                 st = _axpy(st, dt, _deriv(cfg, st, s * dt, v, xi))
 
             # (5) exact dynamic-threshold update with sigma taken after the decision
             for i in range(M):
                 sigma = w[i] - v[i]
-                Delta[i] = Delta[i] * math.exp(-cfg["g"] * sigma ** 2 * dt)
+                Delta[i] = Delta[i] * math.exp(-cfg["g"] * sigma**2 * dt)
 
     final = {key: st[key].copy() for key in STATE_KEYS}
     final["Delta"] = Delta.copy()
@@ -322,8 +341,14 @@ def _metrics(rec, dt, diverged):
             gaps = np.diff(times)
             min_ie[i] = gaps.min()
             mean_ie[i] = gaps.mean()
-    return dict(mae=mae, mae_true=mae_true, triggers=triggers.astype(np.int64),
-                min_inter_event=min_ie, mean_inter_event=mean_ie, diverged=bool(diverged))
+    return dict(
+        mae=mae,
+        mae_true=mae_true,
+        triggers=triggers.astype(np.int64),
+        min_inter_event=min_ie,
+        mean_inter_event=mean_ie,
+        diverged=bool(diverged),
+    )
 
 
 # ----------------------------------------------------------------------------- scenarios
@@ -332,27 +357,51 @@ def paper_cfg(noise_amplitude=0.05):
     inf = float("inf")
     M, n = 4, 2
     return dict(
-        M=M, n=n, dt=1e-3,
+        M=M,
+        n=n,
+        dt=1e-3,
         mode_starts=[0.0, 19.0],
         parents=[[-1, 0, 0, 0], [-1, 0, 0, 0]],
         gains=[[1.0, 1.0, -1.0, -1.0], [1.0, -1.0, 1.0, -1.0]],
         targets=[[1.0, 1.0, -1.0, -1.0], [1.0, -1.0, 1.0, -1.0]],
-        c=[15.0, 20.0], nu=[15.0, 15.0], filter_a1=100.0, filter_a2=1.0, rho_bar=0.05,
-        h=[5.0, 8.0], h_phi=12.0, h_r=4.0,
-        gamma_theta=np.tile([0.15, 0.08], (M, 1)), gamma_phi=0.15, gamma_r=0.008,
-        varpi1=0.08, varpi2=0.15, H=0.6, g=0.005, Delta0=0.5,
-        Gamma_bar=[0.34, 1.0, 1.0, 1.0], eta_bar=0.5, observer=True,
-        centers=[-3.0, -2.0, -1.0, 0.0, 1.0, 2.0, 3.0], width=2.0,
-        sensor_onset=[15.0, inf, inf, inf], sensor_gain=[0.34, 1.0, 1.0, 1.0],
+        c=[15.0, 20.0],
+        nu=[15.0, 15.0],
+        filter_a1=100.0,
+        filter_a2=1.0,
+        rho_bar=0.05,
+        h=[5.0, 8.0],
+        h_phi=12.0,
+        h_r=4.0,
+        gamma_theta=np.tile([0.15, 0.08], (M, 1)),
+        gamma_phi=0.15,
+        gamma_r=0.008,
+        varpi1=0.08,
+        varpi2=0.15,
+        H=0.6,
+        g=0.005,
+        Delta0=0.5,
+        Gamma_bar=[0.34, 1.0, 1.0, 1.0],
+        eta_bar=0.5,
+        observer=True,
+        centers=[-3.0, -2.0, -1.0, 0.0, 1.0, 2.0, 3.0],
+        width=2.0,
+        sensor_onset=[15.0, inf, inf, inf],
+        sensor_gain=[0.34, 1.0, 1.0, 1.0],
         sensor_bias=[0.28, 0.0, 0.0, 0.0],
-        actuator_onset=[10.0] * M, actuator_efficiency=[0.5] * M, actuator_bias=[0.5] * M,
+        actuator_onset=[10.0] * M,
+        actuator_efficiency=[0.5] * M,
+        actuator_bias=[0.5] * M,
         noise_amplitude=noise_amplitude,
         iota0=np.array([[0.2, 0.2], [0.15, 0.2], [0.1, 0.3], [0.15, 0.3]]),
-        theta0=0.05, phi_hat0=0.1, r_hat0=0.1)
+        theta0=0.05,
+        phi_hat0=0.1,
+        r_hat0=0.1,
+    )
 
 
 if __name__ == "__main__":
     import time
+
     t0 = time.time()
     out = reference_run(paper_cfg(0.0), None, 2000)
     print("elapsed %.1fs" % (time.time() - t0))

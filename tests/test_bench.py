@@ -11,8 +11,7 @@ KEYS = {"runs_per_second", "compile_seconds", "batch", "horizon", "dtype"}
 
 
 def test_bench_json(capsys):
-    assert cli.main(["bench", "--batch", "4", "--horizon", "0.05", "--repeats", "1",
-                     "--json"]) == 0
+    assert cli.main(["bench", "--batch", "4", "--horizon", "0.05", "--repeats", "1", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert set(out) == KEYS
     assert out["batch"] == 4 and out["horizon"] == 0.05 and out["dtype"] == "float32"

@@ -14,8 +14,12 @@ import pytest
 import masctl
 
 HORIZON = 0.25
-BATCH = {"c1": np.array([15.0, 12.0, 18.0]), "nu1": np.array([15.0, 10.0, 20.0]),
-         "varpi1": np.array([0.08, 0.1, 0.06]), "H": np.array([0.6, 0.0, np.inf])}
+BATCH = {
+    "c1": np.array([15.0, 12.0, 18.0]),
+    "nu1": np.array([15.0, 10.0, 20.0]),
+    "varpi1": np.array([0.08, 0.1, 0.06]),
+    "H": np.array([0.6, 0.0, np.inf]),
+}
 
 
 def _load_baseline():

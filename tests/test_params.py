@@ -10,9 +10,11 @@ from masctl.params import ParameterError, default_params, parameter_names, with_
 
 def test_canonical_names_for_two_and_three_states():
     two = parameter_names(2)
-    for name in ("c1 c2 nu1 nu2 filter_a1 filter_a2 rho_bar h1 h2 h_phi h_r gamma_theta1 "
-                 "gamma_theta2 gamma_phi gamma_r varpi1 varpi2 H g Delta0 Gamma_bar "
-                 "eta_bar").split():
+    for name in (
+        "c1 c2 nu1 nu2 filter_a1 filter_a2 rho_bar h1 h2 h_phi h_r gamma_theta1 "
+        "gamma_theta2 gamma_phi gamma_r varpi1 varpi2 H g Delta0 Gamma_bar "
+        "eta_bar"
+    ).split():
         assert name in two
     three = parameter_names(3)
     assert {"c3", "nu3", "h3", "gamma_theta3"} <= set(three) and "c3" not in two
@@ -26,23 +28,30 @@ def test_paper_defaults():
 
 
 def test_overrides_parse_strings_per_agent_and_inf():
-    p = with_overrides(default_params(4, 2), {"c1": "12", "H": "inf", "Gamma_bar": "0.3,1,1,1",
-                                              "observer": "off"}, 4, 2)
+    p = with_overrides(
+        default_params(4, 2),
+        {"c1": "12", "H": "inf", "Gamma_bar": "0.3,1,1,1", "observer": "off"},
+        4,
+        2,
+    )
     assert float(p["c1"]) == 12 and math.isinf(float(p["H"])) and float(p["observer"]) == 0
     np.testing.assert_array_equal(p["Gamma_bar"], [0.3, 1, 1, 1])
 
 
-@pytest.mark.parametrize("name,value,fragment", [
-    ("cc1", "1", "Did you mean 'c1'"),
-    ("c3", "1", "unknown parameter 'c3'"),
-    ("Delta0", "1.5", "open interval (0, 1)"),
-    ("c1", "-2", "> 0"),
-    ("c1", "abc", "cannot read 'abc'"),
-    ("Gamma_bar", "1,2", "4 values"),
-    ("H", "-1", ">= 0 or inf"),
-    ("observer", "0.5", "0 or 1"),
-    ("nu1", "nan", "> 0"),
-])
+@pytest.mark.parametrize(
+    "name,value,fragment",
+    [
+        ("cc1", "1", "Did you mean 'c1'"),
+        ("c3", "1", "unknown parameter 'c3'"),
+        ("Delta0", "1.5", "open interval (0, 1)"),
+        ("c1", "-2", "> 0"),
+        ("c1", "abc", "cannot read 'abc'"),
+        ("Gamma_bar", "1,2", "4 values"),
+        ("H", "-1", ">= 0 or inf"),
+        ("observer", "0.5", "0 or 1"),
+        ("nu1", "nan", "> 0"),
+    ],
+)
 def test_bad_values_name_the_parameter_and_what_is_allowed(name, value, fragment):
     with pytest.raises(ParameterError) as err:
         with_overrides(default_params(4, 2), {name: value}, 4, 2)

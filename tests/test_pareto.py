@@ -29,8 +29,11 @@ real_coords = st.lists(st.tuples(st.floats(-1e3, 1e3), st.floats(-1e3, 1e3)), ma
 def brute_front(points) -> set[int]:
     keep = set()
     for i, (xi, yi) in enumerate(points):
-        dominated = any(xj <= xi and yj <= yi and (xj < xi or yj < yi)
-                        for j, (xj, yj) in enumerate(points) if j != i)
+        dominated = any(
+            xj <= xi and yj <= yi and (xj < xi or yj < yi)
+            for j, (xj, yj) in enumerate(points)
+            if j != i
+        )
         if not dominated:
             keep.add(i)
     return keep
@@ -53,8 +56,7 @@ def test_hypervolume_equals_cell_count(points, rx, ry):
     """With integer coordinates the dominated area is the number of dominated unit cells."""
     x = np.asarray([p[0] for p in points], dtype=float)
     y = np.asarray([p[1] for p in points], dtype=float)
-    cells = sum(any(px <= a and py <= b for px, py in points)
-                for a in range(rx) for b in range(ry))
+    cells = sum(any(px <= a and py <= b for px, py in points) for a in range(rx) for b in range(ry))
     assert hypervolume(x, y, (rx, ry)) == pytest.approx(cells)
 
 
@@ -77,11 +79,14 @@ def _table():
     """Two agents, three points x two seeds; point 1 has one diverged seed."""
     nan = np.nan
     return {
-        "run": np.arange(6.0), "point": np.array([0, 0, 1, 1, 2, 2.0]),
-        "seed": np.array([0, 1, 0, 1, 0, 1.0]), "c1": np.array([10, 10, 20, 20, 30, 30.0]),
+        "run": np.arange(6.0),
+        "point": np.array([0, 0, 1, 1, 2, 2.0]),
+        "seed": np.array([0, 1, 0, 1, 0, 1.0]),
+        "c1": np.array([10, 10, 20, 20, 30, 30.0]),
         "mae_1": np.array([0.1, 0.3, 0.2, nan, 0.4, 0.4]),
         "mae_2": np.array([0.5, 0.5, 0.1, nan, 0.2, 0.2]),
-        "mae_true_1": np.zeros(6), "mae_true_2": np.zeros(6),
+        "mae_true_1": np.zeros(6),
+        "mae_true_2": np.zeros(6),
         "triggers_1": np.array([100, 200, 50, nan, 10, 30.0]),
         "triggers_2": np.array([1, 1, 2, nan, 3, 3.0]),
         "diverged": np.array([0, 0, 0, 1, 0, 0.0]),
@@ -110,7 +115,7 @@ def test_aggregate_mean_worst_case_and_agents():
 
 
 def test_paper_labels_found_or_absent():
-    spec = parse_sweep("[grid]\ntrigger = [\"FT\", \"RT\", \"ST\"]\nobserver = [true, false]\n")
+    spec = parse_sweep('[grid]\ntrigger = ["FT", "RT", "ST"]\nobserver = [true, false]\n')
     assert paper_labels(spec, np.arange(spec.n_points)) == {"FT": 0, "RT": 2, "ST": 4}
     assert paper_labels(spec, np.array([1, 3, 5])) == {}  # observer off: not the paper's
     other = parse_sweep("[grid]\nc1 = [10.0, 30.0]\n")
@@ -124,8 +129,9 @@ def test_plot_with_paper_values(tmp_path):
     x = rng.uniform(1000, 2500, 50)
     y = rng.uniform(0.0115, 0.013, 50)
     points = Points(np.arange(50), x, y, np.ones(50), {}, labels={"FT": 3, "ST": 7})
-    path = plot_front(points, pareto_front(x, y), tmp_path / "f.png", horizon=30.0,
-                      paper=PAPER_TABLE2)
+    path = plot_front(
+        points, pareto_front(x, y), tmp_path / "f.png", horizon=30.0, paper=PAPER_TABLE2
+    )
     assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
@@ -135,9 +141,11 @@ def test_end_to_end_sweep_and_pareto(tmp_path, capsys):
     from masctl.cli import main
 
     sweep = tmp_path / "tiny.toml"
-    sweep.write_text("[scenario]\nhorizon = 0.02\nintegrator = \"euler\"\n\n[grid]\n"
-                     "trigger = { values = [\"FT\", \"RT\", \"ST\"] }\n"
-                     "observer = { values = [true, false] }\n\n[run]\nseeds = 2\n")
+    sweep.write_text(
+        '[scenario]\nhorizon = 0.02\nintegrator = "euler"\n\n[grid]\n'
+        'trigger = { values = ["FT", "RT", "ST"] }\n'
+        "observer = { values = [true, false] }\n\n[run]\nseeds = 2\n"
+    )
     out = tmp_path / "out"
     assert main(["sweep", str(sweep), "--out", str(out), "--chunk-size", "2"]) == 0
     captured = capsys.readouterr()
@@ -153,7 +161,24 @@ def test_end_to_end_sweep_and_pareto(tmp_path, capsys):
     assert head == "point,trigger,observer,triggers,mae,runs"
     assert (out / "front.png").read_bytes()[:4] == b"\x89PNG"
     fig = tmp_path / "all.png"
-    assert main(["pareto", str(out), "--agent", "all", "--y", "mae_true", "--worst-case",
-                 "--ref", "1000", "1", "--out", str(fig)]) == 0
+    assert (
+        main(
+            [
+                "pareto",
+                str(out),
+                "--agent",
+                "all",
+                "--y",
+                "mae_true",
+                "--worst-case",
+                "--ref",
+                "1000",
+                "1",
+                "--out",
+                str(fig),
+            ]
+        )
+        == 0
+    )
     assert fig.exists() and "(1000, 1)" in capsys.readouterr().out
     assert main(["pareto", str(tmp_path)]) == 2  # no results.csv

@@ -48,8 +48,11 @@ def test_topology_panels_of_paper_scenario(tmp_path):
 
 def test_scenario_events_of_paper_scenario():
     events = plots.scenario_events(masctl.paper_scenario())
-    assert [(t, kind) for t, kind, _ in events] == [(10.0, "actuator"), (15.0, "sensor"),
-                                                    (19.0, "switch")]
+    assert [(t, kind) for t, kind, _ in events] == [
+        (10.0, "actuator"),
+        (15.0, "sensor"),
+        (19.0, "switch"),
+    ]
     assert "agent 1" in events[1][2] and "all agents" in events[0][2]
 
 

@@ -22,46 +22,78 @@ def cfg_for(scenario, params):
     n = scenario.n_states
     f = scenario.faults
     return dict(
-        M=M, n=n, dt=scenario.dt, mode_starts=list(tables.starts),
-        parents=parents.tolist(), gains=tables.gains.tolist(), targets=tables.targets.tolist(),
+        M=M,
+        n=n,
+        dt=scenario.dt,
+        mode_starts=list(tables.starts),
+        parents=parents.tolist(),
+        gains=tables.gains.tolist(),
+        targets=tables.targets.tolist(),
         c=[float(params[f"c{k}"]) for k in range(1, n + 1)],
         nu=[float(params[f"nu{k}"]) for k in range(1, n + 1)],
         h=[float(params[f"h{k}"]) for k in range(1, n + 1)],
         gamma_theta=np.stack([per_agent[f"gamma_theta{k}"] for k in range(1, n + 1)], 1),
-        **{k: float(params[k]) for k in ("filter_a1", "filter_a2", "rho_bar", "h_phi", "h_r",
-                                         "gamma_phi", "gamma_r", "varpi1", "varpi2", "H", "g",
-                                         "Delta0", "eta_bar")},
-        Gamma_bar=list(per_agent["Gamma_bar"]), observer=bool(params["observer"]),
-        centers=list(scenario.rbf_centers), width=scenario.rbf_width,
-        sensor_onset=list(f.sensor_onset), actuator_onset=list(f.actuator_onset),
-        sensor_gain=list(per_agent["sensor_gain"]), sensor_bias=list(per_agent["sensor_bias"]),
+        **{
+            k: float(params[k])
+            for k in (
+                "filter_a1",
+                "filter_a2",
+                "rho_bar",
+                "h_phi",
+                "h_r",
+                "gamma_phi",
+                "gamma_r",
+                "varpi1",
+                "varpi2",
+                "H",
+                "g",
+                "Delta0",
+                "eta_bar",
+            )
+        },
+        Gamma_bar=list(per_agent["Gamma_bar"]),
+        observer=bool(params["observer"]),
+        centers=list(scenario.rbf_centers),
+        width=scenario.rbf_width,
+        sensor_onset=list(f.sensor_onset),
+        actuator_onset=list(f.actuator_onset),
+        sensor_gain=list(per_agent["sensor_gain"]),
+        sensor_bias=list(per_agent["sensor_bias"]),
         actuator_efficiency=list(per_agent["actuator_efficiency"]),
         actuator_bias=list(per_agent["actuator_bias"]),
-        noise_amplitude=scenario.noise_amplitude, iota0=np.asarray(scenario.initial_state),
-        theta0=scenario.theta0, phi_hat0=scenario.phi_hat0, r_hat0=scenario.r_hat0)
+        noise_amplitude=scenario.noise_amplitude,
+        iota0=np.asarray(scenario.initial_state),
+        theta0=scenario.theta0,
+        phi_hat0=scenario.phi_hat0,
+        r_hat0=scenario.r_hat0,
+    )
 
 
 def compare(scenario, overrides=(), seed=3):
-    params = masctl.with_overrides(scenario.default_params(), dict(overrides),
-                                   scenario.n_agents, scenario.n_states)
+    params = masctl.with_overrides(
+        scenario.default_params(), dict(overrides), scenario.n_agents, scenario.n_states
+    )
     ours = masctl.simulate(scenario, params, seed=seed, x64=True, record=RECORD)
     noise = draw_noise(scenario, seed, dtype=np.float64) if scenario.noise_amplitude else None
-    ref = reference_run(cfg_for(scenario, params), noise, scenario.n_steps,
-                        scenario.integrator)
+    ref = reference_run(cfg_for(scenario, params), noise, scenario.n_steps, scenario.integrator)
     return ours, ref
 
 
 def early_events_scenario(**changes):
     """The paper case with faults at 0.08 s / 0.12 s and the switch at 0.15 s (short runs)."""
     base = masctl.paper_scenario()
-    modes = tuple(TopologyMode(t, m.adjacency, m.leader_weights)
-                  for t, m in zip((0.0, 0.15), base.topology))
+    modes = tuple(
+        TopologyMode(t, m.adjacency, m.leader_weights) for t, m in zip((0.0, 0.15), base.topology)
+    )
     faults = masctl.Faults.paper(4)
-    faults = masctl.Faults(sensor_onset=(0.12,) + faults.sensor_onset[1:],
-                           actuator_onset=(0.08,) * 4, sensor_gain=faults.sensor_gain,
-                           sensor_bias=faults.sensor_bias,
-                           actuator_efficiency=faults.actuator_efficiency,
-                           actuator_bias=faults.actuator_bias)
+    faults = masctl.Faults(
+        sensor_onset=(0.12,) + faults.sensor_onset[1:],
+        actuator_onset=(0.08,) * 4,
+        sensor_gain=faults.sensor_gain,
+        sensor_bias=faults.sensor_bias,
+        actuator_efficiency=faults.actuator_efficiency,
+        actuator_bias=faults.actuator_bias,
+    )
     return base.replace(topology=modes, faults=faults, horizon=0.25, **changes)
 
 
@@ -74,26 +106,26 @@ def test_paper_start_matches_reference_step_by_step():
     np.testing.assert_allclose(ours.trajectory["Delta"], ref["Delta"], rtol=1e-10)
     # w is steep (|w| ~ 1e2, tanh(z α / ρ̄)): rounding moves the held v by ~1e-5 and the plant
     # by ~1e-7 on this stretch; a structural slip moves it by orders of magnitude more.
-    np.testing.assert_allclose(ours.trajectory["iota"], ref["iota"].transpose(0, 2, 1),
-                               atol=1e-6)
-    np.testing.assert_allclose(ours.trajectory["D_hat"], ref["Dhat"].transpose(0, 2, 1),
-                               atol=1e-7)
+    np.testing.assert_allclose(ours.trajectory["iota"], ref["iota"].transpose(0, 2, 1), atol=1e-6)
+    np.testing.assert_allclose(ours.trajectory["D_hat"], ref["Dhat"].transpose(0, 2, 1), atol=1e-7)
     scale = np.abs(ref["w"]).max()
     np.testing.assert_allclose(ours.trajectory["w"], ref["w"], atol=1e-6 * scale)
     np.testing.assert_array_equal(ours.metrics["triggers"], ref["metrics"]["triggers"])
 
 
-@pytest.mark.parametrize("mechanism,observer,integrator", [
-    ("FT", 1.0, "rk4"), ("RT", 1.0, "rk4"), ("ST", 0.0, "rk4"), ("ST", 1.0, "euler")])
+@pytest.mark.parametrize(
+    "mechanism,observer,integrator",
+    [("FT", 1.0, "rk4"), ("RT", 1.0, "rk4"), ("ST", 0.0, "rk4"), ("ST", 1.0, "euler")],
+)
 def test_faults_switch_and_mechanisms_match_reference(mechanism, observer, integrator):
     scenario = early_events_scenario(integrator=integrator)
     ours, ref = compare(scenario, {"H": masctl.trigger_H(mechanism), "observer": observer})
     # Through the actuator fault (0.08 s) up to the sensor-fault onset (0.12 s): step by step.
     before = int(0.12 / scenario.dt)
-    np.testing.assert_allclose(ours.trajectory["tau1"][:before], ref["tau1"][:before],
-                               rtol=0, atol=1e-8)
-    np.testing.assert_array_equal(ours.trajectory["triggered"][:before],
-                                  ref["triggered"][:before])
+    np.testing.assert_allclose(
+        ours.trajectory["tau1"][:before], ref["tau1"][:before], rtol=0, atol=1e-8
+    )
+    np.testing.assert_array_equal(ours.trajectory["triggered"][:before], ref["triggered"][:before])
     # The sensor-fault jump is a second violent transient compressed into this short run: it
     # amplifies rounding ~1e4-fold in one step (measured: |Δτ| 1e-9 -> 1e-5 at step 121), so
     # whole-run metrics agree to a few 1e-3 here rather than the ~1e-3 of a 30 s paper run.
@@ -112,8 +144,9 @@ def test_three_states_match_reference():
     scenario = base.replace(initial_state=initial, horizon=0.15, noise_amplitude=0.0)
     ours, ref = compare(scenario, {"c3": 20.0})
     np.testing.assert_allclose(ours.metrics["mae"], ref["metrics"]["mae"], rtol=1e-3)
-    np.testing.assert_allclose(ours.metrics["triggers"], ref["metrics"]["triggers"],
-                               rtol=0.03, atol=2)
+    np.testing.assert_allclose(
+        ours.metrics["triggers"], ref["metrics"]["triggers"], rtol=0.03, atol=2
+    )
 
 
 def test_reference_is_sensitive_to_a_structural_slip():

@@ -83,8 +83,18 @@ def test_ratios_csv(summary):
 
 def test_markdown_is_well_formed(summary):
     text = (summary["out_dir"] / "table2.md").read_text()
-    for value in ("1295", "2339", "1407", "0.012613", "0.012056", "0.011986", "0.014141",
-                  "39.8%", "5.0%", "15.2%"):
+    for value in (
+        "1295",
+        "2339",
+        "1407",
+        "0.012613",
+        "0.012056",
+        "0.011986",
+        "0.014141",
+        "39.8%",
+        "5.0%",
+        "15.2%",
+    ):
         assert value in text
     tables, current = [], []
     for line in text.splitlines() + [""]:
@@ -108,8 +118,9 @@ def test_cli_registers_reproduce():
     args = parser.parse_args(["reproduce", "--out", "x", "--seeds", "3", "--horizon", "0.1"])
     assert args.seeds == 3 and args.horizon == 0.1 and args.out == "x"
     assert args.func.__module__ == "masctl.commands.reproduce"
-    assert "--horizon" not in parser._subparsers._group_actions[0].choices[
-        "reproduce"].format_help()
+    assert (
+        "--horizon" not in parser._subparsers._group_actions[0].choices["reproduce"].format_help()
+    )
 
 
 def test_cli_rejects_zero_seeds(capsys):

@@ -14,8 +14,18 @@ METRICS = ("mae", "mae_true", "triggers", "min_inter_event", "mean_inter_event")
 
 #: Gains under which a 3-state chain stays bounded (the paper's n = 2 gains do not carry over:
 #: with them the n = 3 start-up transient diverges); found by a random search over 256 sets.
-THREE_STATE_GAINS = {"c1": 18.0, "c2": 18.0, "c3": 21.0, "nu1": 12.0, "nu2": 2.0, "nu3": 11.0,
-                     "filter_a1": 250.0, "rho_bar": 0.4, "gamma_theta3": 0.001, "h3": 4.6}
+THREE_STATE_GAINS = {
+    "c1": 18.0,
+    "c2": 18.0,
+    "c3": 21.0,
+    "nu1": 12.0,
+    "nu2": 2.0,
+    "nu3": 11.0,
+    "filter_a1": 250.0,
+    "rho_bar": 0.4,
+    "gamma_theta3": 0.001,
+    "h3": 4.6,
+}
 
 
 def test_batch_equals_vmap_of_run_and_runs_one_by_one():
@@ -29,15 +39,15 @@ def test_batch_equals_vmap_of_run_and_runs_one_by_one():
     params["c1"] = jnp.asarray(c1, jnp.float32)
     keys = jax.vmap(jax.random.key)(jnp.asarray(seeds, jnp.uint32))
     vmapped, _ = jax.jit(jax.vmap(lambda p, k: masctl.run(SHORT, p, k), in_axes=(axes, 0)))(
-        params, keys)
+        params, keys
+    )
     for i in range(3):
         one = masctl.simulate(SHORT, overrides={"c1": c1[i]}, seed=int(seeds[i]))
         for name in METRICS:
             # The batch pads every run into full SIMD lanes: bit-identical to a single run.
             np.testing.assert_array_equal(batch.metrics[name][i], one.metrics[name])
             # vmap(run) is the same function laid out differently: float32 rounding only.
-            np.testing.assert_allclose(np.asarray(vmapped[name][i]), one.metrics[name],
-                                       rtol=1e-3)
+            np.testing.assert_allclose(np.asarray(vmapped[name][i]), one.metrics[name], rtol=1e-3)
 
 
 def test_fixed_seed_reproduces_and_other_seeds_differ():
@@ -65,20 +75,21 @@ def test_noise_depends_on_seed_and_step_only():
 def test_results_do_not_depend_on_batch_size_or_devices():
     seeds = np.array([0, 1, 2, 1, 1])
     full = masctl.simulate_batch(SHORT, {"c1": np.linspace(12, 18, 5)}, seeds=seeds)
-    part = masctl.simulate_batch(SHORT, {"c1": np.linspace(12, 18, 5)[1:3]}, seeds=seeds[1:3],
-                                 devices=1)
+    part = masctl.simulate_batch(
+        SHORT, {"c1": np.linspace(12, 18, 5)[1:3]}, seeds=seeds[1:3], devices=1
+    )
     same = masctl.simulate_batch(SHORT, {"c1": [15.0] * 4}, seeds=[1, 1, 1, 1])
     c1 = np.linspace(12, 18, 20)
     one_call = masctl.simulate_batch(SHORT, {"c1": c1}, seeds=np.arange(20), devices=1)
-    two_calls = masctl.simulate_batch(SHORT, {"c1": c1}, seeds=np.arange(20), devices=1,
-                                      max_batch=16)
+    two_calls = masctl.simulate_batch(
+        SHORT, {"c1": c1}, seeds=np.arange(20), devices=1, max_batch=16
+    )
     for name in METRICS:
         np.testing.assert_array_equal(two_calls.metrics[name], one_call.metrics[name])
     for name in METRICS:
         assert (same.metrics[name] == same.metrics[name][0]).all()
     for name in METRICS:
         np.testing.assert_array_equal(part.metrics[name], full.metrics[name][1:3])
-
 
 
 def test_unstable_parameter_set_is_flagged_and_isolated():
@@ -148,10 +159,10 @@ def test_euler_and_rk4_agree_on_the_paper_case():
 
 def test_three_state_closed_loop_stays_bounded():
     base = masctl.paper_scenario()
-    scenario = base.replace(initial_state=tuple(r + (0.0,) for r in base.initial_state),
-                            horizon=3.0)
-    run = masctl.simulate(scenario, overrides=THREE_STATE_GAINS, seed=2, record=("iota",),
-                          every=10)
+    scenario = base.replace(
+        initial_state=tuple(r + (0.0,) for r in base.initial_state), horizon=3.0
+    )
+    run = masctl.simulate(scenario, overrides=THREE_STATE_GAINS, seed=2, record=("iota",), every=10)
     assert not run.diverged
     late = run.time > 2.0  # after the start-up transient (|ι| reaches ~100 in it)
     assert np.abs(run.trajectory["iota"][late]).max() < 20.0  # a diverging run hits 1e6

@@ -99,8 +99,9 @@ base_seed = 100
     np.testing.assert_allclose(c1[1], np.sqrt(5.0 * 30.0))  # Sobol point 1 = 0.5, log scale
     np.testing.assert_allclose(nu1[1], 22.5)
     assert spec.runs(0, 4)[2].tolist() == [100, 101, 100, 101]
-    uniform = parse_sweep(spec.text.replace("samples = 8", "samples = 8\nmethod = \"uniform\""
-                                            "\nseed = 3"))
+    uniform = parse_sweep(
+        spec.text.replace("samples = 8", 'samples = 8\nmethod = "uniform"\nseed = 3')
+    )
     u1, u2 = uniform.design().columns["nu1"], uniform.design().columns["nu1"]
     np.testing.assert_array_equal(u1, u2)
     assert 5.0 <= u1.min() and u1.max() < 40.0
@@ -118,9 +119,15 @@ actuator_efficiency = { values = [[0.5, 0.5, 0.5, 0.5], [1.0, 0.8, 0.6, 0.4]] }
 observer = [true, false]
 """)
     d = spec.design()
-    assert spec.columns() == ["trigger", "sensor_gain[1]", "actuator_efficiency[1]",
-                              "actuator_efficiency[2]", "actuator_efficiency[3]",
-                              "actuator_efficiency[4]", "observer"]
+    assert spec.columns() == [
+        "trigger",
+        "sensor_gain[1]",
+        "actuator_efficiency[1]",
+        "actuator_efficiency[2]",
+        "actuator_efficiency[3]",
+        "actuator_efficiency[4]",
+        "observer",
+    ]
     H = d.batched["H"]
     trig = d.columns["trigger"]
     assert (H[trig == "FT"] == 0).all() and np.isinf(H[trig == "RT"]).all()
@@ -134,14 +141,23 @@ observer = [true, false]
 
 def test_shipped_sweep_files_validate():
     root = Path(__file__).resolve().parents[1] / "sweeps"
-    sizes = {name: load_sweep(root / f"{name}.toml") for name in
-             ("paper_mechanisms", "thresholds_grid", "gains_sobol")}
+    sizes = {
+        name: load_sweep(root / f"{name}.toml")
+        for name in ("paper_mechanisms", "thresholds_grid", "gains_sobol")
+    }
     assert sizes["paper_mechanisms"].n_runs == 48
     assert sizes["paper_mechanisms"].scenario.horizon == 30.0
     assert 2000 <= sizes["thresholds_grid"].n_points <= 5000
     assert sizes["gains_sobol"].n_points == 4096 and sizes["gains_sobol"].method == "sobol"
     assert {a.name for a in sizes["gains_sobol"].random_axes} == {
-        "c1", "c2", "nu1", "nu2", "varpi1", "varpi2", "H"}
+        "c1",
+        "c2",
+        "nu1",
+        "nu2",
+        "varpi1",
+        "varpi2",
+        "H",
+    }
 
 
 # --- Sobol ---------------------------------------------------------------------------------------
@@ -187,20 +203,32 @@ BAD = [
     ("[grid]\nc1 = { linspace = [2.0, 1.0, 3] }\n", ["[grid] c1.linspace", "bad bounds"]),
     ("[grid]\nc1 = { logspace = [0.0, 1.0, 3] }\n", ["[grid] c1.logspace", "bad bounds"]),
     ("[grid]\nDelta0 = { values = [0.5, 1.5] }\n", ["[grid] Delta0", "open interval (0, 1)"]),
-    ("[grid]\ntrigger = { values = [\"XT\"] }\n", ["[grid] trigger", "'FT', 'RT', 'ST'"]),
-    ("[grid]\n\"c1[7]\" = [1.0]\n", ["[grid] c1[7]", "agent 7", "1..4"]),
-    ("[random]\nsamples = 4\naxes = { c1 = { low = 3.0, high = 1.0 } }\n",
-     ["[random] axes.c1", "bad bounds", "low < high"]),
-    ("[random]\nsamples = 4\naxes = { c1 = { low = 0.0, high = 1.0, log = true } }\n",
-     ["[random] axes.c1", "bad bounds"]),
-    ("[random]\nsamples = 0\naxes = { c1 = { low = 1.0, high = 2.0 } }\n",
-     ["[random] samples", "integer >= 1"]),
-    ("[random]\nsamples = 4\nmethod = \"halton\"\naxes = { c1 = { low = 1.0, high = 2.0 } }\n",
-     ["[random] method", "'sobol', 'uniform'"]),
-    ("[random]\nsamples = 4\naxes = { c1 = { low = 1.0, hi = 2.0 } }\n",
-     ["[random] axes.c1.hi", "allowed: low, high, log"]),
-    ("[grid]\nH = [0.1]\n[random]\nsamples = 2\naxes = { H = { low = 0.0, high = 1.0 } }\n",
-     ["[random] axes H", "also swept"]),
+    ('[grid]\ntrigger = { values = ["XT"] }\n', ["[grid] trigger", "'FT', 'RT', 'ST'"]),
+    ('[grid]\n"c1[7]" = [1.0]\n', ["[grid] c1[7]", "agent 7", "1..4"]),
+    (
+        "[random]\nsamples = 4\naxes = { c1 = { low = 3.0, high = 1.0 } }\n",
+        ["[random] axes.c1", "bad bounds", "low < high"],
+    ),
+    (
+        "[random]\nsamples = 4\naxes = { c1 = { low = 0.0, high = 1.0, log = true } }\n",
+        ["[random] axes.c1", "bad bounds"],
+    ),
+    (
+        "[random]\nsamples = 0\naxes = { c1 = { low = 1.0, high = 2.0 } }\n",
+        ["[random] samples", "integer >= 1"],
+    ),
+    (
+        '[random]\nsamples = 4\nmethod = "halton"\naxes = { c1 = { low = 1.0, high = 2.0 } }\n',
+        ["[random] method", "'sobol', 'uniform'"],
+    ),
+    (
+        "[random]\nsamples = 4\naxes = { c1 = { low = 1.0, hi = 2.0 } }\n",
+        ["[random] axes.c1.hi", "allowed: low, high, log"],
+    ),
+    (
+        "[grid]\nH = [0.1]\n[random]\nsamples = 2\naxes = { H = { low = 0.0, high = 1.0 } }\n",
+        ["[random] axes H", "also swept"],
+    ),
     ("[scenario]\nhorizn = 1.0\n", ["[scenario]", "horizn", "allowed"]),
     ("[run]\nseed = 3\n", ["[run] seed", "allowed: seeds, base_seed"]),
     ("[run]\nseeds = 0\n", ["[run] seeds", "integer >= 1"]),
@@ -238,8 +266,9 @@ def test_results_table_and_manifest(tiny_file, reference, tmp_path):
     head = lines[0].split(",")
     assert head[:5] == ["run", "point", "seed", "trigger", "observer"]
     for metric in ("mae", "mae_true", "triggers", "min_inter_event"):
-        assert [f"{metric}_{i}" for i in range(1, 5)] == [h for h in head if
-                                                         h.rsplit("_", 1)[0] == metric]
+        assert [f"{metric}_{i}" for i in range(1, 5)] == [
+            h for h in head if h.rsplit("_", 1)[0] == metric
+        ]
     assert head[-1] == "diverged" and len(lines) == 13
     first = dict(zip(head, lines[1].split(",")))
     assert first["trigger"] == "FT" and first["seed"] == "0" and first["diverged"] == "0"
@@ -302,11 +331,29 @@ def test_two_processes_jax_distributed_device_count_invariance(tiny_file, refere
     env.pop("MASCTL_NO_XLA_FLAGS", None)
     port = _free_port()
     out = tmp_path / "out"
-    cmd = [sys.executable, "-m", "masctl.cli", "sweep", str(tiny_file), "--out", str(out),
-           "--chunk-size", "3", "--quiet", "--coordinator", f"127.0.0.1:{port}",
-           "--num-processes", "2", "--process-id"]
-    procs = [subprocess.Popen(cmd + [str(i)], env=env, stdout=subprocess.PIPE,
-                              stderr=subprocess.STDOUT, text=True) for i in (0, 1)]
+    cmd = [
+        sys.executable,
+        "-m",
+        "masctl.cli",
+        "sweep",
+        str(tiny_file),
+        "--out",
+        str(out),
+        "--chunk-size",
+        "3",
+        "--quiet",
+        "--coordinator",
+        f"127.0.0.1:{port}",
+        "--num-processes",
+        "2",
+        "--process-id",
+    ]
+    procs = [
+        subprocess.Popen(
+            cmd + [str(i)], env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
+        )
+        for i in (0, 1)
+    ]
     logs = []
     try:
         for p in procs:

@@ -43,17 +43,25 @@ def test_trigger_holds_or_takes_w_and_reports_post_decision_sigma():
 
 
 @settings(max_examples=200, deadline=None)
-@given(sigma=st.one_of(st.floats(-1e30, 1e30), st.sampled_from([1e6, 1e19, -3e18])),
-       delta=st.floats(1e-6, 0.999), g=st.floats(0, 10), dt=st.sampled_from([1e-4, 1e-3, 1e-2]))
+@given(
+    sigma=st.one_of(st.floats(-1e30, 1e30), st.sampled_from([1e6, 1e19, -3e18])),
+    delta=st.floats(1e-6, 0.999),
+    g=st.floats(0, 10),
+    dt=st.sampled_from([1e-4, 1e-3, 1e-2]),
+)
 def test_dynamic_threshold_stays_in_zero_delta0(sigma, delta, g, dt):
     for dtype in (jnp.float32,):
         d = jnp.asarray(delta, dtype)
-        out = float(trigger.advance_threshold({"g": jnp.asarray(g, dtype)}, d,
-                                              jnp.asarray(sigma, dtype), dt))
+        out = float(
+            trigger.advance_threshold(
+                {"g": jnp.asarray(g, dtype)}, d, jnp.asarray(sigma, dtype), dt
+            )
+        )
         assert 0.0 < out <= float(d)
 
 
 def test_dynamic_threshold_is_the_exact_exponential_step():
-    d = trigger.advance_threshold({"g": 0.5}, jnp.asarray(0.4, jnp.float32),
-                                  jnp.asarray(2.0, jnp.float32), 0.1)
+    d = trigger.advance_threshold(
+        {"g": 0.5}, jnp.asarray(0.4, jnp.float32), jnp.asarray(2.0, jnp.float32), 0.1
+    )
     np.testing.assert_allclose(float(d), 0.4 * np.exp(-0.5 * 4.0 * 0.1), rtol=1e-6)

@@ -54,8 +54,9 @@ def test_relaxed_gradient_matches_central_differences(integrator):
         x0 = jnp.log(jnp.asarray([15.0, 15.0]))
         grad = np.asarray(f(x0)[1])
         eps = 1e-6  # float64: truncation error ~eps², far below rtol; roundoff ~1e-10
-        fd = [float(f(x0.at[i].add(eps))[0] - f(x0.at[i].add(-eps))[0]) / (2 * eps)
-              for i in range(2)]
+        fd = [
+            float(f(x0.at[i].add(eps))[0] - f(x0.at[i].add(-eps))[0]) / (2 * eps) for i in range(2)
+        ]
         np.testing.assert_allclose(grad, fd, rtol=1e-4, atol=1e-9)
         assert np.all(np.abs(grad) > 1e-4)  # the test is not vacuous
 
@@ -77,10 +78,10 @@ def test_relaxed_tends_to_hard_as_temperature_goes_to_zero():
     mae_err, trig_err = [], []
     for T in (1.0, 0.1, 0.01, 0.001):
         m = relaxed(T)
-        mae_err.append(float(np.max(np.abs(np.asarray(m["mae"][0]) - hard["mae"][0])
-                                    / hard["mae"][0])))
-        trig_err.append(float(np.max(np.abs(np.asarray(m["triggers"][0])
-                                            - hard["triggers"][0]))))
+        mae_err.append(
+            float(np.max(np.abs(np.asarray(m["mae"][0]) - hard["mae"][0]) / hard["mae"][0]))
+        )
+        trig_err.append(float(np.max(np.abs(np.asarray(m["triggers"][0]) - hard["triggers"][0]))))
     # Not monotone step by step (a soft decision can land near the hard one by chance at
     # large T), but the limit is the hard model: the same updates and MAE to float32 noise.
     assert mae_err[0] > 1e-4 and trig_err[0] > 0.1, (mae_err, trig_err)  # T = 1 is soft
@@ -166,30 +167,38 @@ def test_lambda_list_and_temperature_schedule():
 # --- the tuning file ----------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("change, message", [
-    (lambda d: d.update(extra={}), "unknown key"),
-    (lambda d: d["objective"].update(lamda=1.0), "unknown key"),
-    (lambda d: d["tune"].update(c9={"lower": 1.0, "upper": 2.0}), "unknown parameter"),
-    (lambda d: d["tune"].update(cc1={"lower": 1.0, "upper": 2.0}), "Did you mean"),
-    (lambda d: d["tune"]["c1"].update(lower=50.0), "must be smaller"),
-    (lambda d: d["tune"]["c1"].update(lower=-1.0, log=False), "allowed values"),
-    (lambda d: d["tune"]["c1"].update(start=10.0), "outside"),
-    (lambda d: d["tune"]["c1"].pop("upper"), "needs both"),
-    (lambda d: d["tune"]["c1"].update(step=1), "unknown key"),
-    (lambda d: d["tune"].update(actuator_bias={"lower": -1.0, "upper": 1.0, "log": True}),
-     "lower > 0"),
-    (lambda d: d["tune"].update(sensor_bias={"lower": -1.0, "upper": 1.0}), "differs per agent"),
-    (lambda d: d["optimizer"].update(name="adamm"), "not an optax optimiser"),
-    (lambda d: d["optimizer"].update(options={"bogus": 1}), "[optimizer] adam"),
-    (lambda d: d["optimizer"].update(steps=0), "steps"),
-    (lambda d: d["objective"].update(agents=[5]), "agent numbers"),
-    (lambda d: d["objective"].update(**{"lambda": -1.0}), "lambda"),
-    (lambda d: d["evaluate"].update(seeds=[0]), "held-out"),
-    (lambda d: d["temperature"].update(schedule="cosine"), "schedule"),
-    (lambda d: d["temperature"].update(start=0.0), "> 0"),
-    (lambda d: d["scenario"].update(horizont=1.0), "unknown key"),
-    (lambda d: d.pop("tune"), "missing table"),
-])
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        (lambda d: d.update(extra={}), "unknown key"),
+        (lambda d: d["objective"].update(lamda=1.0), "unknown key"),
+        (lambda d: d["tune"].update(c9={"lower": 1.0, "upper": 2.0}), "unknown parameter"),
+        (lambda d: d["tune"].update(cc1={"lower": 1.0, "upper": 2.0}), "Did you mean"),
+        (lambda d: d["tune"]["c1"].update(lower=50.0), "must be smaller"),
+        (lambda d: d["tune"]["c1"].update(lower=-1.0, log=False), "allowed values"),
+        (lambda d: d["tune"]["c1"].update(start=10.0), "outside"),
+        (lambda d: d["tune"]["c1"].pop("upper"), "needs both"),
+        (lambda d: d["tune"]["c1"].update(step=1), "unknown key"),
+        (
+            lambda d: d["tune"].update(actuator_bias={"lower": -1.0, "upper": 1.0, "log": True}),
+            "lower > 0",
+        ),
+        (
+            lambda d: d["tune"].update(sensor_bias={"lower": -1.0, "upper": 1.0}),
+            "differs per agent",
+        ),
+        (lambda d: d["optimizer"].update(name="adamm"), "not an optax optimiser"),
+        (lambda d: d["optimizer"].update(options={"bogus": 1}), "[optimizer] adam"),
+        (lambda d: d["optimizer"].update(steps=0), "steps"),
+        (lambda d: d["objective"].update(agents=[5]), "agent numbers"),
+        (lambda d: d["objective"].update(**{"lambda": -1.0}), "lambda"),
+        (lambda d: d["evaluate"].update(seeds=[0]), "held-out"),
+        (lambda d: d["temperature"].update(schedule="cosine"), "schedule"),
+        (lambda d: d["temperature"].update(start=0.0), "> 0"),
+        (lambda d: d["scenario"].update(horizont=1.0), "unknown key"),
+        (lambda d: d.pop("tune"), "missing table"),
+    ],
+)
 def test_invalid_tuning_files(change, message):
     doc = copy.deepcopy(DOC)
     change(doc)
@@ -216,8 +225,9 @@ def test_shipped_file_and_overrides(tmp_path):
 
 def test_hypervolume_and_front(tmp_path):
     assert tune.hypervolume([(1.0, 1.0)], (2.0, 2.0)) == pytest.approx(1.0)
-    assert tune.hypervolume([(1.0, 1.0), (0.5, 1.5), (1.5, 1.8)], (2.0, 2.0)) == \
-        pytest.approx(1.0 + 0.5 * 0.5)
+    assert tune.hypervolume([(1.0, 1.0), (0.5, 1.5), (1.5, 1.8)], (2.0, 2.0)) == pytest.approx(
+        1.0 + 0.5 * 0.5
+    )
     assert tune.hypervolume([(3.0, 0.5)], (2.0, 2.0)) == 0.0
     points, message = tune.read_front(tmp_path)
     assert points is None and "no front.csv" in message
@@ -233,8 +243,7 @@ def test_cli_writes_outputs(tmp_path):
 
     path = tmp_path / "t.toml"
     path.write_text(_toml(DOC))
-    assert main(["tune", str(path), "--out", str(tmp_path / "out"), "--steps", "2",
-                 "--quiet"]) == 0
+    assert main(["tune", str(path), "--out", str(tmp_path / "out"), "--steps", "2", "--quiet"]) == 0
     doc = json.loads((tmp_path / "out" / "tuned.json").read_text())
     assert set(doc) >= {"start", "tuned", "gradient", "hypervolume"}
     assert set(doc["tuned"]["parameters"]) == {"c1", "rho_bar"}

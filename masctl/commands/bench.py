@@ -8,21 +8,38 @@ import json
 
 def register(sub) -> None:
     parser = sub.add_parser(
-        "bench", help="measure simulations per second of the batched simulator",
+        "bench",
+        help="measure simulations per second of the batched simulator",
         description="Simulate a batch of distinct parameter sets of the paper scenario (RK4, "
-                    "dt = 1e-3) and print runs per second (median of the repeats) with the "
-                    "compile time reported separately.")
-    parser.add_argument("--batch", type=int, default=2048,
-                        help="runs per batch, each a distinct parameter set (default 2048)")
-    parser.add_argument("--horizon", type=float, default=30.0, metavar="T",
-                        help="simulated seconds per run (default 30)")
+        "dt = 1e-3) and print runs per second (median of the repeats) with the "
+        "compile time reported separately.",
+    )
+    parser.add_argument(
+        "--batch",
+        type=int,
+        default=2048,
+        help="runs per batch, each a distinct parameter set (default 2048)",
+    )
+    parser.add_argument(
+        "--horizon",
+        type=float,
+        default=30.0,
+        metavar="T",
+        help="simulated seconds per run (default 30)",
+    )
     parser.add_argument("--x64", action="store_true", help="simulate in float64")
-    parser.add_argument("--repeats", type=int, default=3,
-                        help="timed calls after the compiling one; the median is reported "
-                             "(default 3)")
-    parser.add_argument("--json", action="store_true",
-                        help='print {"runs_per_second", "compile_seconds", "batch", "horizon", '
-                             '"dtype"} as one JSON object')
+    parser.add_argument(
+        "--repeats",
+        type=int,
+        default=3,
+        help="timed calls after the compiling one; the median is reported (default 3)",
+    )
+    parser.add_argument(
+        "--json",
+        action="store_true",
+        help='print {"runs_per_second", "compile_seconds", "batch", "horizon", '
+        '"dtype"} as one JSON object',
+    )
     parser.set_defaults(func=main)
 
 
@@ -38,11 +55,19 @@ def main(args: argparse.Namespace) -> int:
         raise ParameterError(f"--horizon {args.horizon}: allowed: a number > 0")
     r = measure_throughput(args.batch, args.horizon, x64=args.x64, repeats=args.repeats)
     if args.json:
-        print(json.dumps({key: r[key] for key in ("runs_per_second", "compile_seconds", "batch",
-                                                  "horizon", "dtype")}))
+        print(
+            json.dumps(
+                {
+                    key: r[key]
+                    for key in ("runs_per_second", "compile_seconds", "batch", "horizon", "dtype")
+                }
+            )
+        )
     else:
-        print(f"masctl bench: {r['batch']} runs x {r['horizon']:g} s ({r['steps']} steps, "
-              f"{r['integrator']}, {r['dtype']}): {r['runs_per_second']:.1f} runs/s "
-              f"({r['seconds_per_call']:.3f} s per batch, median of {args.repeats}), "
-              f"compile {r['compile_seconds']:.2f} s")
+        print(
+            f"masctl bench: {r['batch']} runs x {r['horizon']:g} s ({r['steps']} steps, "
+            f"{r['integrator']}, {r['dtype']}): {r['runs_per_second']:.1f} runs/s "
+            f"({r['seconds_per_call']:.3f} s per batch, median of {args.repeats}), "
+            f"compile {r['compile_seconds']:.2f} s"
+        )
     return 0

@@ -13,11 +13,20 @@ def add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
     """--preset --horizon --dt --integrator --no-noise --x64."""
     group = parser.add_argument_group("scenario")
     group.add_argument("--preset", default="paper", help="scenario preset (default: paper)")
-    group.add_argument("--horizon", type=float, default=None, metavar="T",
-                       help="simulated time in seconds (default: the preset's, 30 s)")
+    group.add_argument(
+        "--horizon",
+        type=float,
+        default=None,
+        metavar="T",
+        help="simulated time in seconds (default: the preset's, 30 s)",
+    )
     group.add_argument("--dt", type=float, default=None, help="time step (default: 1e-3 s)")
-    group.add_argument("--integrator", choices=("rk4", "euler"), default=None,
-                       help="integration scheme (default: rk4)")
+    group.add_argument(
+        "--integrator",
+        choices=("rk4", "euler"),
+        default=None,
+        help="integration scheme (default: rk4)",
+    )
     group.add_argument("--no-noise", action="store_true", help="noise amplitude 0")
     group.add_argument("--x64", action="store_true", help="simulate in float64")
 
@@ -25,13 +34,23 @@ def add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
 def add_parameter_arguments(parser: argparse.ArgumentParser) -> None:
     """--trigger --no-observer --set NAME=VALUE."""
     group = parser.add_argument_group("parameters")
-    group.add_argument("--trigger", choices=("ST", "FT", "RT"), default=None,
-                       help="mechanism: ST (H = 0.6), FT (H = 0), RT (H = inf)")
-    group.add_argument("--no-observer", action="store_true",
-                       help="switch the disturbance observer off (D̂ ≡ 0)")
-    group.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
-                       help="override a parameter (repeatable); comma-separated values give "
-                            "one value per agent, e.g. --set c1=12 --set Gamma_bar=0.3,1,1,1")
+    group.add_argument(
+        "--trigger",
+        choices=("ST", "FT", "RT"),
+        default=None,
+        help="mechanism: ST (H = 0.6), FT (H = 0), RT (H = inf)",
+    )
+    group.add_argument(
+        "--no-observer", action="store_true", help="switch the disturbance observer off (D̂ ≡ 0)"
+    )
+    group.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="override a parameter (repeatable); comma-separated values give "
+        "one value per agent, e.g. --set c1=12 --set Gamma_bar=0.3,1,1,1",
+    )
 
 
 def scenario_from_args(args: argparse.Namespace) -> Scenario:
@@ -64,8 +83,9 @@ def params_from_args(scenario: Scenario, args: argparse.Namespace) -> dict:
     if args.no_observer:
         overrides["observer"] = 0.0
     overrides.update(parse_sets(args.set))
-    return with_overrides(scenario.default_params(), overrides, scenario.n_agents,
-                          scenario.n_states)
+    return with_overrides(
+        scenario.default_params(), overrides, scenario.n_agents, scenario.n_states
+    )
 
 
 def json_number(x: float):

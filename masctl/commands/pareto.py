@@ -13,7 +13,8 @@ def _agent(text: str):
         value = int(text)
     except ValueError:
         raise argparse.ArgumentTypeError(
-            f"{text!r}: give an agent number (from 1) or 'all'") from None
+            f"{text!r}: give an agent number (from 1) or 'all'"
+        ) from None
     if value < 1:
         raise argparse.ArgumentTypeError(f"{text!r}: agents are numbered from 1")
     return value
@@ -21,27 +22,48 @@ def _agent(text: str):
 
 def register(sub) -> None:
     parser = sub.add_parser(
-        "pareto", help="Pareto front (updates vs MAE) of a sweep's results",
+        "pareto",
+        help="Pareto front (updates vs MAE) of a sweep's results",
         description="Aggregate the seeds of every point of DIR/results.csv (mean, or worst "
-                    "case), drop diverged runs, and find the points that no other point beats "
-                    "on both control updates and MAE. Writes DIR/front.csv and a PNG, prints "
-                    "the front and its hypervolume.")
+        "case), drop diverged runs, and find the points that no other point beats "
+        "on both control updates and MAE. Writes DIR/front.csv and a PNG, prints "
+        "the front and its hypervolume.",
+    )
     parser.add_argument("dir", metavar="DIR", help="results directory of masctl sweep")
-    parser.add_argument("--agent", type=_agent, default=1, metavar="N|all",
-                        help="agent (from 1; default 1), or 'all': updates summed over the "
-                             "agents, MAE averaged")
-    parser.add_argument("--x", choices=("triggers",), default="triggers",
-                        help="communication axis (default: triggers = control updates)")
-    parser.add_argument("--y", choices=("mae", "mae_true"), default="mae",
-                        help="accuracy axis (default mae)")
-    parser.add_argument("--worst-case", action="store_true",
-                        help="worst case over seeds instead of the mean (a point with any "
-                             "diverged seed is dropped)")
-    parser.add_argument("--ref", type=float, nargs=2, metavar=("X", "Y"), default=None,
-                        help="hypervolume reference point (default: 1.1 x the largest x and y "
-                             "of the points); use the same one to compare sweeps")
-    parser.add_argument("--out", metavar="FILE", default=None,
-                        help="figure path (default DIR/front.png)")
+    parser.add_argument(
+        "--agent",
+        type=_agent,
+        default=1,
+        metavar="N|all",
+        help="agent (from 1; default 1), or 'all': updates summed over the agents, MAE averaged",
+    )
+    parser.add_argument(
+        "--x",
+        choices=("triggers",),
+        default="triggers",
+        help="communication axis (default: triggers = control updates)",
+    )
+    parser.add_argument(
+        "--y", choices=("mae", "mae_true"), default="mae", help="accuracy axis (default mae)"
+    )
+    parser.add_argument(
+        "--worst-case",
+        action="store_true",
+        help="worst case over seeds instead of the mean (a point with any "
+        "diverged seed is dropped)",
+    )
+    parser.add_argument(
+        "--ref",
+        type=float,
+        nargs=2,
+        metavar=("X", "Y"),
+        default=None,
+        help="hypervolume reference point (default: 1.1 x the largest x and y "
+        "of the points); use the same one to compare sweeps",
+    )
+    parser.add_argument(
+        "--out", metavar="FILE", default=None, help="figure path (default DIR/front.png)"
+    )
     parser.add_argument("--no-plot", action="store_true", help="skip the figure")
     parser.set_defaults(func=main)
 
@@ -53,21 +75,33 @@ def main(args: argparse.Namespace) -> int:
     from masctl.sweep import SweepError
 
     if not (Path(args.dir) / "results.csv").exists():
-        print(f"masctl pareto: error: {args.dir}: no results.csv (run masctl sweep, or "
-              f"masctl sweep --merge {args.dir})", file=sys.stderr)
+        print(
+            f"masctl pareto: error: {args.dir}: no results.csv (run masctl sweep, or "
+            f"masctl sweep --merge {args.dir})",
+            file=sys.stderr,
+        )
         return 2
     try:
-        report = run_pareto(args.dir, agent=args.agent, x=args.x, y=args.y,
-                            worst_case=args.worst_case, out=args.out, ref=args.ref,
-                            plot=not args.no_plot)
+        report = run_pareto(
+            args.dir,
+            agent=args.agent,
+            x=args.x,
+            y=args.y,
+            worst_case=args.worst_case,
+            out=args.out,
+            ref=args.ref,
+            plot=not args.no_plot,
+        )
     except (ValueError, SweepError) as err:
         print(f"masctl pareto: error: {err}", file=sys.stderr)
         return 2
     for note in report.notes:
         print(note)
     if report.points.labels:
-        print("paper settings in this sweep: " + ", ".join(
-            f"{mech} = point {pid}" for mech, pid in report.points.labels.items()))
+        print(
+            "paper settings in this sweep: "
+            + ", ".join(f"{mech} = point {pid}" for mech, pid in report.points.labels.items())
+        )
     print(format_front(report, args.x, args.y))
     print(f"front: {report.front_csv}")
     if report.figure:

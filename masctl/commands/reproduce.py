@@ -8,14 +8,17 @@ import math
 
 def register(sub) -> None:
     parser = sub.add_parser(
-        "reproduce", help="re-create the paper's Table 2 and figures into a folder",
+        "reproduce",
+        help="re-create the paper's Table 2 and figures into a folder",
         description="Simulate the paper scenario under FT, RT and ST and ST without the "
-                    "observer, over K noise seeds each (30 s horizon), and write Table 2 "
-                    "(CSV and Markdown, beside the paper's reported values) and the paper's "
-                    "Figures 1 and 3-18 (PNG) into DIR.")
+        "observer, over K noise seeds each (30 s horizon), and write Table 2 "
+        "(CSV and Markdown, beside the paper's reported values) and the paper's "
+        "Figures 1 and 3-18 (PNG) into DIR.",
+    )
     parser.add_argument("--out", metavar="DIR", required=True, help="output folder")
-    parser.add_argument("--seeds", type=int, default=8, metavar="K",
-                        help="noise seeds per design (default 8)")
+    parser.add_argument(
+        "--seeds", type=int, default=8, metavar="K", help="noise seeds per design (default 8)"
+    )
     parser.add_argument("--x64", action="store_true", help="simulate in float64")
     parser.add_argument("--no-progress", action="store_true", help="no progress bars on stderr")
     # Advanced: a shorter horizon (tests, smoke runs); the paper's events need the full 30 s.
@@ -31,9 +34,15 @@ def main(args: argparse.Namespace) -> int:
         raise ParameterError(f"--seeds {args.seeds}: allowed values are integers >= 1")
     if args.horizon is not None and not (math.isfinite(args.horizon) and args.horizon > 0):
         raise ParameterError(f"--horizon {args.horizon}: allowed values are numbers > 0")
-    summary = reproduce(args.out, seeds=args.seeds, horizon=args.horizon,
-                        progress=not args.no_progress, x64=args.x64)
+    summary = reproduce(
+        args.out,
+        seeds=args.seeds,
+        horizon=args.horizon,
+        progress=not args.no_progress,
+        x64=args.x64,
+    )
     print(summary["out_dir"].joinpath("table2.md").read_text())
-    print(f"wrote {len(summary['files'])} files to {summary['out_dir']} in "
-          f"{summary['wall_s']:.1f} s")
+    print(
+        f"wrote {len(summary['files'])} files to {summary['out_dir']} in {summary['wall_s']:.1f} s"
+    )
     return 0

@@ -17,15 +17,22 @@ from masctl.commands.common import (
 
 
 def register(sub) -> None:
-    parser = sub.add_parser("simulate", help="simulate one run and print per-agent metrics",
-                            description="Simulate one closed-loop run of a scenario and print "
-                                        "per-agent metrics (MAE, updates, inter-event times).")
+    parser = sub.add_parser(
+        "simulate",
+        help="simulate one run and print per-agent metrics",
+        description="Simulate one closed-loop run of a scenario and print "
+        "per-agent metrics (MAE, updates, inter-event times).",
+    )
     add_scenario_arguments(parser)
     add_parameter_arguments(parser)
     parser.add_argument("--seed", type=int, default=0, help="noise seed (default 0)")
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
-    parser.add_argument("--plot", metavar="DIR", default=None,
-                        help="write standard figures of the run (PNG) into DIR")
+    parser.add_argument(
+        "--plot",
+        metavar="DIR",
+        default=None,
+        help="write standard figures of the run (PNG) into DIR",
+    )
     parser.set_defaults(func=main)
 
 
@@ -52,27 +59,45 @@ def main(args: argparse.Namespace) -> int:
 
 
 def result_json(result) -> dict:
-    agents = [{k: (json_number(v) if isinstance(v, float) else v) for k, v in row.items()}
-              for row in result.agents()]
-    parameters = {name: (json_number(float(v)) if np.ndim(v) == 0
-                         else [json_number(float(x)) for x in np.asarray(v)])
-                  for name, v in result.parameters.items()}
-    return {"agents": agents, "diverged": result.diverged, "parameters": parameters,
-            "scenario": result.scenario.describe(), "seed": result.seed}
+    agents = [
+        {k: (json_number(v) if isinstance(v, float) else v) for k, v in row.items()}
+        for row in result.agents()
+    ]
+    parameters = {
+        name: (
+            json_number(float(v))
+            if np.ndim(v) == 0
+            else [json_number(float(x)) for x in np.asarray(v)]
+        )
+        for name, v in result.parameters.items()
+    }
+    return {
+        "agents": agents,
+        "diverged": result.diverged,
+        "parameters": parameters,
+        "scenario": result.scenario.describe(),
+        "seed": result.seed,
+    }
 
 
 def print_table(result) -> None:
     scn = result.scenario
-    print(f"scenario {scn.name}: {scn.n_agents} agents x {scn.n_states} states, "
-          f"T = {scn.horizon:g} s, dt = {scn.dt:g} s, {scn.integrator}, seed {result.seed}, "
-          f"H = {float(np.max(result.parameters['H'])):g}")
-    header = f"{'agent':>5} {'mae':>10} {'mae_true':>10} {'updates':>8} {'min gap [s]':>12} " \
-             f"{'mean gap [s]':>13}"
+    print(
+        f"scenario {scn.name}: {scn.n_agents} agents x {scn.n_states} states, "
+        f"T = {scn.horizon:g} s, dt = {scn.dt:g} s, {scn.integrator}, seed {result.seed}, "
+        f"H = {float(np.max(result.parameters['H'])):g}"
+    )
+    header = (
+        f"{'agent':>5} {'mae':>10} {'mae_true':>10} {'updates':>8} {'min gap [s]':>12} "
+        f"{'mean gap [s]':>13}"
+    )
     print(header)
     print("-" * len(header))
     for row in result.agents():
-        print(f"{row['agent']:>5} {row['mae']:>10.6f} {row['mae_true']:>10.6f} "
-              f"{row['triggers']:>8} {row['min_inter_event']:>12.4f} "
-              f"{row['mean_inter_event']:>13.4f}")
+        print(
+            f"{row['agent']:>5} {row['mae']:>10.6f} {row['mae_true']:>10.6f} "
+            f"{row['triggers']:>8} {row['min_inter_event']:>12.4f} "
+            f"{row['mean_inter_event']:>13.4f}"
+        )
     if result.diverged:
         print("DIVERGED: a state became non-finite or exceeded the divergence bound")

@@ -9,39 +9,70 @@ import sys
 
 def register(sub) -> None:
     parser = sub.add_parser(
-        "sweep", help="run a sweep file (grid / Sobol designs) into a results directory",
+        "sweep",
+        help="run a sweep file (grid / Sobol designs) into a results directory",
         description="Run every point x seed of a TOML sweep file in fixed-size chunks sharded "
-                    "over the local devices, writing DIR/results.csv and DIR/manifest.json. "
-                    "Finished chunks are saved as they complete; --resume continues a killed "
-                    "sweep. Multi-process: give --coordinator/--num-processes/--process-id "
-                    "(or MASCTL_COORDINATOR, MASCTL_NUM_PROCESSES, MASCTL_PROCESS_ID), or "
-                    "--distributed to let JAX detect the cluster (SLURM).")
-    parser.add_argument("file", nargs="?", help="sweep file (TOML), e.g. sweeps/paper_mechanisms"
-                                                ".toml")
+        "over the local devices, writing DIR/results.csv and DIR/manifest.json. "
+        "Finished chunks are saved as they complete; --resume continues a killed "
+        "sweep. Multi-process: give --coordinator/--num-processes/--process-id "
+        "(or MASCTL_COORDINATOR, MASCTL_NUM_PROCESSES, MASCTL_PROCESS_ID), or "
+        "--distributed to let JAX detect the cluster (SLURM).",
+    )
+    parser.add_argument(
+        "file", nargs="?", help="sweep file (TOML), e.g. sweeps/paper_mechanisms.toml"
+    )
     parser.add_argument("--out", metavar="DIR", help="results directory")
-    parser.add_argument("--resume", action="store_true",
-                        help="continue the sweep in DIR, skipping its finished chunks")
-    parser.add_argument("--chunk-size", type=int, default=None, metavar="N",
-                        help="runs per compiled batch (default 256; one compilation serves all)")
-    parser.add_argument("--devices", type=int, default=None, metavar="N",
-                        help="local devices to shard over (default: all)")
+    parser.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue the sweep in DIR, skipping its finished chunks",
+    )
+    parser.add_argument(
+        "--chunk-size",
+        type=int,
+        default=None,
+        metavar="N",
+        help="runs per compiled batch (default 256; one compilation serves all)",
+    )
+    parser.add_argument(
+        "--devices",
+        type=int,
+        default=None,
+        metavar="N",
+        help="local devices to shard over (default: all)",
+    )
     parser.add_argument("--x64", action="store_true", help="simulate in float64")
-    parser.add_argument("--merge", metavar="DIR", default=None,
-                        help="only merge the part files in DIR into results.csv (after a "
-                             "multi-process sweep run with explicit process ids)")
-    parser.add_argument("--check", action="store_true",
-                        help="validate the sweep file, print its size and exit")
+    parser.add_argument(
+        "--merge",
+        metavar="DIR",
+        default=None,
+        help="only merge the part files in DIR into results.csv (after a "
+        "multi-process sweep run with explicit process ids)",
+    )
+    parser.add_argument(
+        "--check", action="store_true", help="validate the sweep file, print its size and exit"
+    )
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     group = parser.add_argument_group("multi-process (jax.distributed)")
-    group.add_argument("--distributed", action="store_true",
-                       help="call jax.distributed.initialize() (auto-detects SLURM etc.)")
-    group.add_argument("--coordinator", metavar="HOST:PORT", default=None,
-                       help="coordinator address of process 0 (implies --distributed)")
+    group.add_argument(
+        "--distributed",
+        action="store_true",
+        help="call jax.distributed.initialize() (auto-detects SLURM etc.)",
+    )
+    group.add_argument(
+        "--coordinator",
+        metavar="HOST:PORT",
+        default=None,
+        help="coordinator address of process 0 (implies --distributed)",
+    )
     group.add_argument("--num-processes", type=int, default=None, metavar="P")
     group.add_argument("--process-id", type=int, default=None, metavar="I")
-    group.add_argument("--no-runtime", action="store_true",
-                       help="split by --process-id/--num-processes without the distributed "
-                            "runtime (independent processes; merge with --merge DIR)")
+    group.add_argument(
+        "--no-runtime",
+        action="store_true",
+        help="split by --process-id/--num-processes without the distributed "
+        "runtime (independent processes; merge with --merge DIR)",
+    )
     parser.set_defaults(func=main)
 
 
@@ -65,8 +96,10 @@ def _main(args: argparse.Namespace) -> int:
     if not args.file:
         raise SweepError("give a sweep FILE (or --merge DIR)")
     spec = load_sweep(args.file)  # validated before anything runs
-    print(f"{spec.source}: {spec.n_points} points x {spec.seeds} seeds = {spec.n_runs} runs, "
-          f"T = {spec.scenario.horizon:g} s, dt = {spec.scenario.dt:g} s")
+    print(
+        f"{spec.source}: {spec.n_points} points x {spec.seeds} seeds = {spec.n_runs} runs, "
+        f"T = {spec.scenario.horizon:g} s, dt = {spec.scenario.dt:g} s"
+    )
     if args.check:
         return 0
     if not args.out:
@@ -85,21 +118,31 @@ def _main(args: argparse.Namespace) -> int:
 
         distributed_initialize(coordinator, num, pid)
     elif num not in (None, 1):
-        raise SweepError("--num-processes > 1 needs --coordinator HOST:PORT (or --distributed, "
-                         "or --no-runtime for independent processes)")
-    out = run_sweep(spec, args.out, chunk_size=args.chunk_size or DEFAULT_CHUNK_SIZE,
-                    resume=args.resume, devices=args.devices, x64=args.x64,
-                    process_id=process_id, num_processes=num_processes,
-                    progress=not args.quiet)
+        raise SweepError(
+            "--num-processes > 1 needs --coordinator HOST:PORT (or --distributed, "
+            "or --no-runtime for independent processes)"
+        )
+    out = run_sweep(
+        spec,
+        args.out,
+        chunk_size=args.chunk_size or DEFAULT_CHUNK_SIZE,
+        resume=args.resume,
+        devices=args.devices,
+        x64=args.x64,
+        process_id=process_id,
+        num_processes=num_processes,
+        progress=not args.quiet,
+    )
     if out.note:
         print(out.note)
-    print(f"{out.chunks_run} chunks run, {out.chunks_skipped} already done, "
-          f"{out.runs_run} runs in {out.seconds:.1f} s ({out.runs_per_second:.1f} runs/s)")
+    print(
+        f"{out.chunks_run} chunks run, {out.chunks_skipped} already done, "
+        f"{out.runs_run} runs in {out.seconds:.1f} s ({out.runs_per_second:.1f} runs/s)"
+    )
     if out.results is not None:
         print(f"results: {out.results}\nmanifest: {out.out_dir / 'manifest.json'}")
     elif num_processes not in (None, 1):
-        print(f"part files written; when every process is done: masctl sweep --merge "
-              f"{out.out_dir}")
+        print(f"part files written; when every process is done: masctl sweep --merge {out.out_dir}")
     return 0
 
 

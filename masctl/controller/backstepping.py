@@ -30,12 +30,25 @@ def virtual_controls(p, F, D_hat, z, tau, reference_rates, phi_hat, r_hat) -> li
         c_k = p["c"][k]
         if k == 0:  # Λ₁ = Γ̄, μ₁ = Γ̄², G₁ = 0, m₁ = 1, b₁ = 0
             lam = gamma_bar
-            inner = (-lam * F[0] - (gamma_bar * gamma_bar / 2.0) * z[0] - lam * D_hat[0]
-                     + reference_rates[0] - c_k * tau[0] - 0.5 * z[0] * phi_hat)
+            inner = (
+                -lam * F[0]
+                - (gamma_bar * gamma_bar / 2.0) * z[0]
+                - lam * D_hat[0]
+                + reference_rates[0]
+                - c_k * tau[0]
+                - 0.5 * z[0] * phi_hat
+            )
             alpha.append(inner / lam)
         else:  # Λ_k = 1, μ_k = 2, G_k = Γ̄, m_k = 0, b_k = 1
-            alpha.append(-F[k] - z[k] - D_hat[k] + reference_rates[k] - c_k * tau[k]
-                         - gamma_bar * tau[k - 1] - 0.5 * z[k] * r_hat)
+            alpha.append(
+                -F[k]
+                - z[k]
+                - D_hat[k]
+                + reference_rates[k]
+                - c_k * tau[k]
+                - gamma_bar * tau[k - 1]
+                - 0.5 * z[k] * r_hat
+            )
     return alpha
 
 
@@ -49,8 +62,7 @@ def compensation_derivative(p, delta, e) -> list:
     return out
 
 
-def adaptive_derivatives(p, theta, phi, z, phi_hat, r_hat) -> tuple[list, jnp.ndarray,
-                                                                 jnp.ndarray]:
+def adaptive_derivatives(p, theta, phi, z, phi_hat, r_hat) -> tuple[list, jnp.ndarray, jnp.ndarray]:
     """dθ̂_k = γ_θ,k Λ_k z_k Φ_k - h_k θ̂_k (18); dϕ̂ = (γ_ϕ/2) z₁² - h_ϕ ϕ̂ (19);
     dr̂ = (γ_r/2) z_n² - h_r r̂ (20)."""
     n = len(z)
@@ -72,6 +84,7 @@ def control_law(p, alpha_n, z_n, v):
     delta_bar = jnp.where(relative, p["Delta0"], 0.0)
     varpi_bar = jnp.where(relative, p["varpi1"], p["varpi2"])
     rho_bar = p["rho_bar"]
-    bracket = (alpha_n * jnp.tanh(z_n * alpha_n / rho_bar)
-               + varpi_bar * jnp.tanh(z_n * varpi_bar / rho_bar))
+    bracket = alpha_n * jnp.tanh(z_n * alpha_n / rho_bar) + varpi_bar * jnp.tanh(
+        z_n * varpi_bar / rho_bar
+    )
     return -((delta_bar + 1.0) / p["eta_bar"]) * bracket

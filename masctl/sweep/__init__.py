@@ -22,7 +22,19 @@ from masctl.sweep.spec import (
 from masctl.sweep.store import SweepStore, read_table
 
 __all__ = [
-    "DEFAULT_CHUNK_SIZE", "SweepOutcome", "distributed_initialize", "merge_sweep", "run_sweep",
-    "sobol", "Axis", "Design", "RandomAxis", "SweepError", "SweepSpec", "load_sweep",
-    "parse_sweep", "SweepStore", "read_table",
+    "DEFAULT_CHUNK_SIZE",
+    "SweepOutcome",
+    "distributed_initialize",
+    "merge_sweep",
+    "run_sweep",
+    "sobol",
+    "Axis",
+    "Design",
+    "RandomAxis",
+    "SweepError",
+    "SweepSpec",
+    "load_sweep",
+    "parse_sweep",
+    "SweepStore",
+    "read_table",
 ]

@@ -44,8 +44,9 @@ class SweepOutcome:
         return self.runs_run / self.seconds if self.seconds > 0 else 0.0
 
 
-def distributed_initialize(coordinator: str | None = None, num_processes: int | None = None,
-                           process_id: int | None = None) -> None:
+def distributed_initialize(
+    coordinator: str | None = None, num_processes: int | None = None, process_id: int | None = None
+) -> None:
     """Start JAX's multi-process runtime; arguments default to ``MASCTL_COORDINATOR``,
     ``MASCTL_NUM_PROCESSES``, ``MASCTL_PROCESS_ID``, then to JAX's cluster auto-detection
     (SLURM, Open MPI, ...). Call it before anything else uses JAX."""
@@ -56,8 +57,9 @@ def distributed_initialize(coordinator: str | None = None, num_processes: int | 
         num_processes = int(os.environ["MASCTL_NUM_PROCESSES"])
     if process_id is None and os.environ.get("MASCTL_PROCESS_ID"):
         process_id = int(os.environ["MASCTL_PROCESS_ID"])
-    jax.distributed.initialize(coordinator_address=coordinator, num_processes=num_processes,
-                               process_id=process_id)
+    jax.distributed.initialize(
+        coordinator_address=coordinator, num_processes=num_processes, process_id=process_id
+    )
 
 
 def _barrier(name: str) -> None:
@@ -73,11 +75,20 @@ def _barrier(name: str) -> None:
     multihost_utils.sync_global_devices(name)
 
 
-def run_sweep(sweep: str | Path | SweepSpec, out_dir: str | Path, *,
-              chunk_size: int = DEFAULT_CHUNK_SIZE, resume: bool = False,
-              devices: int | None = None, x64: bool = False, process_id: int | None = None,
-              num_processes: int | None = None, merge: bool | None = None,
-              max_chunks: int | None = None, progress: bool = True) -> SweepOutcome:
+def run_sweep(
+    sweep: str | Path | SweepSpec,
+    out_dir: str | Path,
+    *,
+    chunk_size: int = DEFAULT_CHUNK_SIZE,
+    resume: bool = False,
+    devices: int | None = None,
+    x64: bool = False,
+    process_id: int | None = None,
+    num_processes: int | None = None,
+    merge: bool | None = None,
+    max_chunks: int | None = None,
+    progress: bool = True,
+) -> SweepOutcome:
     """Run a sweep into ``out_dir`` (part files, then ``results.csv`` and ``manifest.json``).
 
     Arguments:
@@ -138,21 +149,36 @@ def run_sweep(sweep: str | Path | SweepSpec, out_dir: str | Path, *,
             padded = np.concatenate([point, np.repeat(point[-1:], pad)])
             seeds = np.concatenate([seed, np.repeat(seed[-1:], pad)])
             design = spec.design(padded)
-            out = simulate_batch(spec.scenario, design.batched, params=spec.base_params,
-                                 seeds=seeds, x64=x64, devices=n_dev)
+            out = simulate_batch(
+                spec.scenario,
+                design.batched,
+                params=spec.base_params,
+                seeds=seeds,
+                x64=x64,
+                devices=n_dev,
+            )
             metrics = {k: v[: len(run)] for k, v in out.metrics.items()}
             columns = {k: v[: len(run)] for k, v in design.columns.items()}
             store.write_part(chunk, head, format_rows(spec, run, point, seed, columns, metrics))
             runs_run += len(run)
             bar.update(len(run), extra=f"chunk {chunk + 1}/{n_chunks}")
     seconds = time.perf_counter() - t0
-    store.record_session(pid, {
-        "process_id": pid, "num_processes": nproc, "start": start, "end": _now(),
-        "chunks": len(todo), "runs": runs_run, "seconds": seconds,
-        "runs_per_second": runs_run / seconds if seconds > 0 else 0.0,
-        "devices": [f"process {pid}: {d}" for d in local[:n_dev]],
-        "chunk_size": chunk_size, "x64": x64,
-    })
+    store.record_session(
+        pid,
+        {
+            "process_id": pid,
+            "num_processes": nproc,
+            "start": start,
+            "end": _now(),
+            "chunks": len(todo),
+            "runs": runs_run,
+            "seconds": seconds,
+            "runs_per_second": runs_run / seconds if seconds > 0 else 0.0,
+            "devices": [f"process {pid}: {d}" for d in local[:n_dev]],
+            "chunk_size": chunk_size,
+            "x64": x64,
+        },
+    )
     if runtime:
         _barrier("masctl-sweep-finished")
     if merge is None:
@@ -160,8 +186,9 @@ def run_sweep(sweep: str | Path | SweepSpec, out_dir: str | Path, *,
     results = None
     if merge and len(store.finished()) == n_chunks:
         results = store.merge()
-    return SweepOutcome(store.root, n_chunks, len(todo), len(mine) - len(todo), runs_run,
-                        seconds, results, note)
+    return SweepOutcome(
+        store.root, n_chunks, len(todo), len(mine) - len(todo), runs_run, seconds, results, note
+    )
 
 
 def merge_sweep(out_dir: str | Path) -> Path:

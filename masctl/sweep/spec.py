@@ -124,7 +124,7 @@ class SweepSpec:
         if self.method == "sobol":
             return sobol(self.samples, d, self.skip)
         rng = np.random.default_rng(self.random_seed)
-        return rng.random((self.skip + self.samples, d))[self.skip:]
+        return rng.random((self.skip + self.samples, d))[self.skip :]
 
     def design(self, points: np.ndarray | None = None) -> Design:
         """Swept values of the given point ids (default: all), as table columns and as batched
@@ -166,8 +166,11 @@ def _design(spec: SweepSpec, points: np.ndarray) -> Design:
         if name not in batched or batched[name].ndim == 1:
             base = batched.get(name)
             full = np.broadcast_to(spec.base_params[name], (M,)) if base is None else None
-            batched[name] = (np.tile(full, (len(points), 1)) if base is None
-                             else np.repeat(base[:, None], M, axis=1)).astype(np.float64)
+            batched[name] = (
+                np.tile(full, (len(points), 1))
+                if base is None
+                else np.repeat(base[:, None], M, axis=1)
+            ).astype(np.float64)
         if agent is None:
             batched[name][:, :] = values
         else:
@@ -199,8 +202,11 @@ def _design(spec: SweepSpec, points: np.ndarray) -> Design:
             set_value(axis.name, axis.agent, values)
     if trigger is not None:  # FT / RT fix H, ST keeps the point's H (swept or fixed)
         H = batched.get("H")
-        H = (np.broadcast_to(spec.base_params["H"], (len(points),)).astype(np.float64)
-             if H is None else H.copy())
+        H = (
+            np.broadcast_to(spec.base_params["H"], (len(points),)).astype(np.float64)
+            if H is None
+            else H.copy()
+        )
         fixed = {m: trigger_H(m) for m in ("FT", "RT")}
         for mech, value in fixed.items():
             mask = trigger == mech
@@ -267,8 +273,10 @@ class _Parser:
                 vector = np.array(np.broadcast_to(base[base_name], (self.M,)), np.float64)
                 vector[agent - 1] = checked
                 base[base_name] = vector
-        grid = tuple(self.grid_axis(f"[grid] {key}", key, value)
-                     for key, value in self.table(doc, "grid").items())
+        grid = tuple(
+            self.grid_axis(f"[grid] {key}", key, value)
+            for key, value in self.table(doc, "grid").items()
+        )
         random = self.table(doc, "random")
         for key in random:
             if key not in RANDOM_KEYS:
@@ -283,12 +291,18 @@ class _Parser:
             skip = self.integer("[random] skip", random.get("skip", 0), 0)
             table = random.get("axes")
             if not isinstance(table, dict) or not table:
-                self.fail("[random] axes", "needs at least one axis, e.g. axes = { c1 = "
-                                           "{ low = 5.0, high = 30.0, log = true } }")
+                self.fail(
+                    "[random] axes",
+                    "needs at least one axis, e.g. axes = { c1 = "
+                    "{ low = 5.0, high = 30.0, log = true } }",
+                )
             axes = tuple(self.random_axis(f"[random] axes.{k}", k, v) for k, v in table.items())
             if method == "sobol" and len(axes) > MAX_DIMENSIONS:
-                self.fail("[random] axes", f"{len(axes)} axes; Sobol supports at most "
-                                           f"{MAX_DIMENSIONS} (use method = 'uniform')")
+                self.fail(
+                    "[random] axes",
+                    f"{len(axes)} axes; Sobol supports at most "
+                    f"{MAX_DIMENSIONS} (use method = 'uniform')",
+                )
         self.no_conflicts(grid, axes)
         run = self.table(doc, "run")
         for key in run:
@@ -298,8 +312,20 @@ class _Parser:
         base_seed = self.integer("[run] base_seed", run.get("base_seed", 0), 0)
         if base_seed + seeds > 2**32:
             self.fail("[run] base_seed", "base_seed + seeds must stay below 2**32")
-        return SweepSpec(self.source, text, scenario, base, grid, axes, samples, method, rseed,
-                         skip, seeds, base_seed)
+        return SweepSpec(
+            self.source,
+            text,
+            scenario,
+            base,
+            grid,
+            axes,
+            samples,
+            method,
+            rseed,
+            skip,
+            seeds,
+            base_seed,
+        )
 
     def integer(self, key: str, value: Any, low: int) -> int:
         if isinstance(value, bool) or not isinstance(value, int) or value < low:
@@ -336,8 +362,11 @@ class _Parser:
         if isinstance(value, list):
             value = {"values": value}
         if not isinstance(value, dict):
-            self.fail(key, "an axis is a table with one of values = [...], linspace = [lo, hi, "
-                           "n], logspace = [lo, hi, n]")
+            self.fail(
+                key,
+                "an axis is a table with one of values = [...], linspace = [lo, hi, "
+                "n], logspace = [lo, hi, n]",
+            )
         forms = [k for k in value if k in AXIS_FORMS]
         unknown = [k for k in value if k not in AXIS_FORMS]
         if unknown:
@@ -357,8 +386,10 @@ class _Parser:
                 self.fail(f"{key}.values", "a per-agent axis name[i] takes numbers, not lists")
             checked = [self.check(f"{key}.values", base, v, agent) for v in raw]
             if vector and any(np.ndim(v) != 1 for v in checked):
-                self.fail(f"{key}.values", f"mix of scalars and vectors; give every value as "
-                                           f"a list of {self.M} numbers")
+                self.fail(
+                    f"{key}.values",
+                    f"mix of scalars and vectors; give every value as a list of {self.M} numbers",
+                )
             values = tuple(tuple(float(x) for x in v) if vector else float(v) for v in checked)
             return Axis(name, base, values, agent, vector)
         spaced = self.spaced(f"{key}.{form}", form, value[form])
@@ -367,20 +398,30 @@ class _Parser:
         return Axis(name, base, tuple(float(v) for v in spaced), agent)
 
     def spaced(self, key: str, form: str, raw: Any) -> np.ndarray:
-        if (not isinstance(raw, list) or len(raw) != 3
-                or any(isinstance(x, bool) or not isinstance(x, int | float) for x in raw)):
-            self.fail(key, f"{raw!r}; allowed: [lo, hi, n] with numbers lo < hi and an "
-                           f"integer n >= 1")
+        if (
+            not isinstance(raw, list)
+            or len(raw) != 3
+            or any(isinstance(x, bool) or not isinstance(x, int | float) for x in raw)
+        ):
+            self.fail(
+                key, f"{raw!r}; allowed: [lo, hi, n] with numbers lo < hi and an integer n >= 1"
+            )
         lo, hi, n = raw
         if not isinstance(n, int) or n < 1:
             self.fail(key, f"n = {n!r}: empty axis; allowed: an integer n >= 1")
-        if not (math.isfinite(lo) and math.isfinite(hi)) or (n > 1 and not lo < hi) or (
-                n == 1 and lo > hi):
+        if (
+            not (math.isfinite(lo) and math.isfinite(hi))
+            or (n > 1 and not lo < hi)
+            or (n == 1 and lo > hi)
+        ):
             self.fail(key, f"bad bounds lo = {lo}, hi = {hi}; allowed: finite lo < hi")
         if form == "logspace":
             if lo <= 0:
-                self.fail(key, f"bad bounds lo = {lo}: logspace takes values (not exponents) "
-                               f"and needs 0 < lo < hi")
+                self.fail(
+                    key,
+                    f"bad bounds lo = {lo}: logspace takes values (not exponents) "
+                    f"and needs 0 < lo < hi",
+                )
             return np.geomspace(lo, hi, n) if n > 1 else np.asarray([float(lo)])
         return np.linspace(lo, hi, n)
 
@@ -417,8 +458,11 @@ class _Parser:
                 self.fail(f"{key}.{k}", f"unknown key; allowed: {', '.join(RANDOM_AXIS_KEYS)}")
         low, high, log = value.get("low"), value.get("high"), value.get("log", False)
         for label, bound in (("low", low), ("high", high)):
-            if isinstance(bound, bool) or not isinstance(bound, int | float) or not math.isfinite(
-                    bound):
+            if (
+                isinstance(bound, bool)
+                or not isinstance(bound, int | float)
+                or not math.isfinite(bound)
+            ):
                 self.fail(f"{key}.{label}", f"{bound!r}; allowed: a finite number")
         if not low < high:
             self.fail(key, f"bad bounds low = {low}, high = {high}; allowed: low < high")
@@ -434,12 +478,17 @@ class _Parser:
         seen: dict[str, str] = {}
         for axis in itertools.chain(grid, axes):
             where = "[grid]" if isinstance(axis, Axis) else "[random] axes"
-            targets = ([axis.key] if axis.agent is not None else
-                       [axis.name] + [f"{axis.name}[{i}]" for i in range(1, self.M + 1)])
+            targets = (
+                [axis.key]
+                if axis.agent is not None
+                else [axis.name] + [f"{axis.name}[{i}]" for i in range(1, self.M + 1)]
+            )
             if axis.name == "trigger":
                 targets = ["trigger"]
             for target in targets:
                 if target in seen:
-                    self.fail(f"{where} {axis.key}", f"also swept as {seen[target]}; sweep "
-                                                     f"each parameter (or agent) once")
+                    self.fail(
+                        f"{where} {axis.key}",
+                        f"also swept as {seen[target]}; sweep each parameter (or agent) once",
+                    )
                 seen[target] = f"{where} {axis.key}"

@@ -58,8 +58,14 @@ def _text(value: Any) -> str:
     return repr(float(value))
 
 
-def format_rows(spec: SweepSpec, run: np.ndarray, point: np.ndarray, seed: np.ndarray,
-                columns: dict[str, np.ndarray], metrics: dict[str, np.ndarray]) -> list[list]:
+def format_rows(
+    spec: SweepSpec,
+    run: np.ndarray,
+    point: np.ndarray,
+    seed: np.ndarray,
+    columns: dict[str, np.ndarray],
+    metrics: dict[str, np.ndarray],
+) -> list[list]:
     """Table rows of one chunk; metrics print with 9 significant digits (exact for float32)."""
     M = spec.scenario.n_agents
     names = spec.columns()
@@ -108,8 +114,9 @@ class SweepStore:
             return None
         return json.loads(self.meta_path.read_text())
 
-    def prepare(self, spec: SweepSpec, chunk_size: int, resume: bool,
-                num_processes: int = 1) -> tuple[int, str | None]:
+    def prepare(
+        self, spec: SweepSpec, chunk_size: int, resume: bool, num_processes: int = 1
+    ) -> tuple[int, str | None]:
         """Check ``DIR`` against this sweep and record it; returns the chunk size to use (a
         resumed sweep keeps its own) and a note for the user, or raises `SweepError`."""
         meta, note = self.meta(), None
@@ -119,20 +126,31 @@ class SweepStore:
                     f"{self.root}: refusing to {'resume' if resume else 'reuse'}: it holds a "
                     f"sweep of a different sweep file ({meta['source']}, sha256 "
                     f"{meta['sha256'][:12]}…) than {spec.source} (sha256 {spec.sha256[:12]}…); "
-                    f"choose another --out or restore the original file")
+                    f"choose another --out or restore the original file"
+                )
             if not resume and num_processes == 1:
-                raise SweepError(f"{self.root}: already holds this sweep "
-                                 f"({len(self.finished())}/{meta['n_chunks']} chunks done); "
-                                 f"pass --resume to continue it or choose another --out")
+                raise SweepError(
+                    f"{self.root}: already holds this sweep "
+                    f"({len(self.finished())}/{meta['n_chunks']} chunks done); "
+                    f"pass --resume to continue it or choose another --out"
+                )
             if meta["chunk_size"] != chunk_size:
-                note = (f"resuming with the sweep's own chunk size {meta['chunk_size']} "
-                        f"(not {chunk_size})")
+                note = (
+                    f"resuming with the sweep's own chunk size {meta['chunk_size']} "
+                    f"(not {chunk_size})"
+                )
                 chunk_size = meta["chunk_size"]
             return chunk_size, note
         n_chunks = -(-spec.n_runs // chunk_size)
-        meta = {"format": FORMAT, "source": spec.source, "sha256": spec.sha256,
-                "chunk_size": chunk_size, "n_runs": spec.n_runs, "n_points": spec.n_points,
-                "n_chunks": n_chunks}
+        meta = {
+            "format": FORMAT,
+            "source": spec.source,
+            "sha256": spec.sha256,
+            "chunk_size": chunk_size,
+            "n_runs": spec.n_runs,
+            "n_points": spec.n_points,
+            "n_chunks": n_chunks,
+        }
         atomic_write(self.root / "sweep.toml", spec.text)
         atomic_write(self.meta_path, json.dumps(meta, indent=1) + "\n")
         return chunk_size, note
@@ -169,8 +187,10 @@ class SweepStore:
         missing = sorted(set(range(meta["n_chunks"])) - self.finished())
         if missing:
             shown = ", ".join(map(str, missing[:10])) + (" …" if len(missing) > 10 else "")
-            raise SweepError(f"{self.root}: cannot merge: {len(missing)} of {meta['n_chunks']} "
-                             f"chunks missing ({shown}); run the sweep again with --resume")
+            raise SweepError(
+                f"{self.root}: cannot merge: {len(missing)} of {meta['n_chunks']} "
+                f"chunks missing ({shown}); run the sweep again with --resume"
+            )
         head, rows = None, []
         for chunk in range(meta["n_chunks"]):
             part_head, part_rows = read_table(self.part_path(chunk))
@@ -181,8 +201,10 @@ class SweepStore:
             rows.extend(part_rows)
         runs = [int(row[0]) for row in rows]
         if runs != list(range(meta["n_runs"])):
-            raise SweepError(f"{self.root}: part files do not hold runs 0..{meta['n_runs'] - 1} "
-                             f"exactly once; delete {self.parts} and run again")
+            raise SweepError(
+                f"{self.root}: part files do not hold runs 0..{meta['n_runs'] - 1} "
+                f"exactly once; delete {self.parts} and run again"
+            )
         atomic_write(self.results, csv_text(head, rows))
         self.write_manifest(meta, rows, head)
         return self.results
