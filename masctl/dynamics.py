@@ -8,7 +8,7 @@ signals. Arrays carry the batch as the last axis.
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -51,7 +51,7 @@ class Signals(NamedTuple):
 class Topology(NamedTuple):
     """The mode in force: parent indices (leader = M), hierarchical gains a_i, targets κ_i."""
 
-    parents: jnp.ndarray
+    parents: Any  # static NumPy indices when every mode has the same parents, else traced
     gains: jnp.ndarray
     targets: jnp.ndarray
 

@@ -15,7 +15,7 @@ from __future__ import annotations
 import functools
 import math
 from collections.abc import Mapping, Sequence
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -62,7 +62,7 @@ def seed_keys(seeds) -> jnp.ndarray:
 def gather_params(scenario: Scenario, leaves: Mapping[str, jnp.ndarray]) -> dict:
     """Group the flat leaves for the controller: per-state names become lists over k."""
     n = scenario.n_states
-    p = {}
+    p: dict[str, Any] = {}
     for spec in PARAMETERS:
         if spec.per_state:
             p[spec.name] = [leaves[f"{spec.name}{k}"] for k in range(1, n + 1)]

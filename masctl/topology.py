@@ -57,6 +57,7 @@ def _frozen(x: np.ndarray) -> np.ndarray:
 
 def _agents(indices: Iterable[int]) -> str:
     """'agent 3' or 'agents 3, 4' (1-based, as in the paper)."""
+    indices = list(indices)
     names = ", ".join(str(int(i) + 1) for i in indices)
     return f"agent {names}" if len(indices) == 1 else f"agents {names}"
 

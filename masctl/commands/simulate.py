@@ -41,7 +41,7 @@ def main(args: argparse.Namespace) -> int:
 
     scenario = scenario_from_args(args)
     params = params_from_args(scenario, args)
-    record = ()
+    record: tuple[str, ...] = ()
     if args.plot:
         from masctl import plots
 
