@@ -7,7 +7,8 @@ import sys
 
 
 def configure_xla() -> None:
-    """One host device per core and 512-bit vectors, unless the user opted out or JAX is up.
+    """One host device per core, 512-bit vectors and the classic fusion emitter, unless the user
+    opted out or JAX is already initialised.
 
     XLA's own intra-op threading gives little on this loop; separate devices that each run a
     shard of the batch use every core. Set ``MASCTL_NO_XLA_FLAGS=1`` to keep your own flags.
@@ -20,4 +21,9 @@ def configure_xla() -> None:
         flags += f" --xla_force_host_platform_device_count={max(cores, 1)}"
     if "xla_cpu_prefer_vector_width" not in flags:
         flags += " --xla_cpu_prefer_vector_width=512"  # measured ~12% faster on AVX-512
+    if "xla_cpu_use_fusion_emitters" not in flags:
+        # The new fusion emitters call scalar llvm.sin/cos/exp inside the elementwise loops,
+        # which keeps LLVM from vectorising most of the step's kernels (seen in the IR dump);
+        # the classic emitter vectorises them: measured 22% less CPU time per run-step.
+        flags += " --xla_cpu_use_fusion_emitters=false"
     os.environ["XLA_FLAGS"] = flags.strip()

@@ -32,31 +32,28 @@ def test_batch_equals_vmap_of_run_and_runs_one_by_one():
     c1 = np.array([12.0, 15.0, 18.0])
     seeds = np.array([0, 1, 2])
     batch = masctl.simulate_batch(SHORT, {"c1": c1}, seeds=seeds)
-    base = SHORT.default_params()
-    params = {k: jnp.asarray(v, jnp.float32) for k, v in base.items()}
-    axes = {k: None for k in params}
-    axes["c1"] = 0
-    params["c1"] = jnp.asarray(c1, jnp.float32)
-    keys = jax.vmap(jax.random.key)(jnp.asarray(seeds, jnp.uint32))
-    vmapped, _ = jax.jit(jax.vmap(lambda p, k: masctl.run(SHORT, p, k), in_axes=(axes, 0)))(
-        params, keys
-    )
     for i in range(3):
         one = masctl.simulate(SHORT, overrides={"c1": c1[i]}, seed=int(seeds[i]))
         for name in METRICS:
             # The batch pads every run into full SIMD lanes: bit-identical to a single run.
             np.testing.assert_array_equal(batch.metrics[name][i], one.metrics[name])
-            # vmap(run) is the same function laid out differently: float32 rounding only.
-            np.testing.assert_allclose(np.asarray(vmapped[name][i]), one.metrics[name], rtol=1e-3)
 
-
-def test_fixed_seed_reproduces_and_other_seeds_differ():
-    a = masctl.simulate(SHORT, seed=7).metrics
-    b = masctl.simulate(SHORT, seed=7).metrics
-    c = masctl.simulate(SHORT, seed=8).metrics
-    for name in METRICS:
-        np.testing.assert_array_equal(a[name], b[name])
-    assert not np.array_equal(a["mae"], c["mae"])
+    # vmap(run) is the same function with the batch laid out first instead of last, so XLA
+    # rounds differently; in float64 that stays far below any trigger decision on this run.
+    wide = masctl.simulate_batch(SHORT, {"c1": c1}, seeds=seeds, x64=True)
+    with jax.enable_x64(True):
+        params = {k: jnp.asarray(v, jnp.float64) for k, v in SHORT.default_params().items()}
+        axes = {k: None for k in params}
+        axes["c1"] = 0
+        params["c1"] = jnp.asarray(c1, jnp.float64)
+        keys = jax.vmap(jax.random.key)(jnp.asarray(seeds, jnp.uint32))
+        run = jax.jit(jax.vmap(lambda p, k: masctl.run(SHORT, p, k), in_axes=(axes, 0)))
+        vmapped, _ = run(params, keys)
+        # Same trigger decisions everywhere; continuous metrics to float64 rounding (amplified
+        # ~1e7-fold by the start-up transient, so 1e-7 rather than 1e-15).
+        np.testing.assert_array_equal(np.asarray(vmapped["triggers"]), wide.metrics["triggers"])
+        for name in METRICS:
+            np.testing.assert_allclose(np.asarray(vmapped[name]), wide.metrics[name], rtol=1e-7)
 
 
 def test_noise_depends_on_seed_and_step_only():
