@@ -28,6 +28,8 @@ from typing import Any
 
 import numpy as np
 
+from masctl.jsonutil import json_list
+
 #: The paper's Table 2 (follower 1) and its no-observer MAE (SPEC.md §6). ``None``: not reported.
 PAPER_TABLE2: dict[str, dict[str, float | int | None]] = {
     "FT": {"updates": 1295, "mae": 0.012613},
@@ -511,7 +513,7 @@ def markdown(rows, ratios, scenario, seeds: int) -> str:
 
 def _metrics_json(metrics, scenario, seeds: int) -> dict:
     def clean(a):
-        return [[None if not math.isfinite(x) else x for x in row] for row in a.tolist()]
+        return [json_list(row) for row in np.asarray(a)]
 
     return {
         "scenario": scenario.describe(),

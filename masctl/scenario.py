@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from masctl import params as params_mod
+from masctl.jsonutil import json_list
 from masctl.topology import TopologyMode, paper_modes, switching_tables
 
 
@@ -205,15 +206,11 @@ class Scenario:
             "integrator": self.integrator,
             "noise_amplitude": self.noise_amplitude,
             "topology_switch_times": [mode.start for mode in self.topology],
-            "sensor_fault_onsets": [_json_float(t) for t in self.faults.sensor_onset],
-            "actuator_fault_onsets": [_json_float(t) for t in self.faults.actuator_onset],
+            "sensor_fault_onsets": json_list(self.faults.sensor_onset),
+            "actuator_fault_onsets": json_list(self.faults.actuator_onset),
             "rbf_centers": list(self.rbf_centers),
             "rbf_width": self.rbf_width,
         }
-
-
-def _json_float(x: float) -> float | None:
-    return x if math.isfinite(x) else None
 
 
 #: The paper's initial plant state ι_i(0) [choice: signs lost in the text, taken as printed].

@@ -31,6 +31,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from masctl.jsonutil import json_list
 from masctl.params import ParameterError, check_value, spec_of
 from masctl.scenario import Scenario, scenario_from_mapping
 from masctl.simulation import expand_params, seed_keys, simulate_core
@@ -521,8 +522,8 @@ def evaluate(spec: TuneSpec, points: Sequence[Mapping[str, float]]) -> list[dict
             values = out.metrics[name][rows]
             with np.errstate(all="ignore"), _quiet():
                 summary[name] = {
-                    "mean": _json(np.nanmean(values, axis=0)),
-                    "std": _json(np.nanstd(values, axis=0)),
+                    "mean": json_list(np.nanmean(values, axis=0)),
+                    "std": json_list(np.nanstd(values, axis=0)),
                 }
         summaries.append(summary)
     return summaries
@@ -538,10 +539,6 @@ class _quiet:
 
     def __exit__(self, *exc):
         self._ctx.__exit__(*exc)
-
-
-def _json(values) -> list:
-    return [float(v) if np.isfinite(v) else None for v in np.atleast_1d(values)]
 
 
 def point_of(spec: TuneSpec, summary: dict) -> tuple[float, float]:

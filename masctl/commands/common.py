@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import math
 
 from masctl.params import ParameterError, trigger_H, with_overrides
 from masctl.scenario import Scenario, preset
@@ -86,8 +85,3 @@ def params_from_args(scenario: Scenario, args: argparse.Namespace) -> dict:
     return with_overrides(
         scenario.default_params(), overrides, scenario.n_agents, scenario.n_states
     )
-
-
-def json_number(x: float):
-    """JSON has no NaN/inf: they become null."""
-    return float(x) if math.isfinite(x) else None

@@ -10,10 +10,10 @@ import numpy as np
 from masctl.commands.common import (
     add_parameter_arguments,
     add_scenario_arguments,
-    json_number,
     params_from_args,
     scenario_from_args,
 )
+from masctl.jsonutil import json_number
 
 
 def register(sub) -> None:
