@@ -33,11 +33,12 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     from masctl.params import ParameterError
     from masctl.scenario import ScenarioError
+    from masctl.sweep.spec import SweepError
     from masctl.topology import TopologyError
 
     try:
         return int(args.func(args) or 0)
-    except (ParameterError, ScenarioError, TopologyError) as err:
+    except (ParameterError, ScenarioError, SweepError, TopologyError) as err:
         print(f"masctl {args.command}: error: {err}", file=sys.stderr)
         return 2
 

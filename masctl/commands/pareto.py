@@ -72,7 +72,6 @@ def main(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from masctl.pareto import format_front, run_pareto
-    from masctl.sweep import SweepError
 
     if not (Path(args.dir) / "results.csv").exists():
         print(
@@ -92,7 +91,7 @@ def main(args: argparse.Namespace) -> int:
             ref=args.ref,
             plot=not args.no_plot,
         )
-    except (ValueError, SweepError) as err:
+    except ValueError as err:  # SweepError included; also malformed numbers in results.csv
         print(f"masctl pareto: error: {err}", file=sys.stderr)
         return 2
     for note in report.notes:

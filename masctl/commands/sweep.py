@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import sys
 
 
 def register(sub) -> None:
@@ -77,16 +76,7 @@ def register(sub) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
-    from masctl.sweep import SweepError
-
-    try:
-        return _main(args)
-    except SweepError as err:
-        print(f"masctl sweep: error: {err}", file=sys.stderr)
-        return 2
-
-
-def _main(args: argparse.Namespace) -> int:
+    """Errors are SweepError (a ValueError), reported by masctl.cli.main with exit status 2."""
     from masctl.sweep import DEFAULT_CHUNK_SIZE, SweepError, load_sweep, merge_sweep, run_sweep
 
     if args.merge:
