@@ -287,6 +287,25 @@ def plot_observer(time, D_hat, D_true, scenario, path, title: str | None = None)
     return _finish(fig, path)
 
 
+def _draw_w_and_v(
+    ax,
+    time,
+    w,
+    v,
+    scenario,
+    agent: int,
+    w_label: str,
+    v_label: str,
+    w_width: float = 0.9,
+    v_alpha: float = 0.75,
+):
+    """The continuous law w (agent colour) and the event-held v (black steps) on one axis."""
+    ax.plot(time, w, color=agent_color(agent), linewidth=w_width, label=w_label)
+    ax.step(time, v, where="post", color="black", linewidth=0.8, alpha=v_alpha, label=v_label)
+    mark_events(ax, scenario, time[-1], labels=False)
+    ax.grid(alpha=0.3)
+
+
 def plot_control(time, w, v, scenario, path, agent: int, title: str | None = None) -> Path:
     """Figs. 7-10: continuous control law w_i and the event-held input v_i of one agent.
 
@@ -298,25 +317,17 @@ def plot_control(time, w, v, scenario, path, agent: int, title: str | None = Non
         2, 1, figsize=(12, 7.2), sharex=True, gridspec_kw={"height_ratios": [1, 1.6]}
     )
     for r, ax in enumerate(axes):
-        ax.plot(
+        _draw_w_and_v(
+            ax,
             time,
             w,
-            color=agent_color(agent),
-            linewidth=0.9,
-            label=f"continuous law $w_{agent + 1}$",
-        )
-        ax.step(
-            time,
             v,
-            where="post",
-            color="black",
-            linewidth=0.8,
-            alpha=0.75,
-            label=f"held input $v_{agent + 1}$ (event-triggered)",
+            scenario,
+            agent,
+            f"continuous law $w_{agent + 1}$",
+            f"held input $v_{agent + 1}$ (event-triggered)",
         )
-        mark_events(ax, scenario, time[-1], labels=False)
         ax.set_ylabel("control input [-]")
-        ax.grid(alpha=0.3)
         if r == 0:
             ax.set_title("full range", fontsize=9)
         else:
@@ -655,26 +666,20 @@ def run_figures(result, out_dir) -> list[Path]:
     M = scn.n_agents
     fig, axes = _grid(M, height=2.1)
     for i, ax in enumerate(axes):
-        ax.plot(
+        _draw_w_and_v(
+            ax,
             time,
             tr["w"][:, i],
-            color=agent_color(i),
-            linewidth=0.8,
-            label=f"$w_{i + 1}$ (continuous law)",
-        )
-        ax.step(
-            time,
             tr["v"][:, i],
-            where="post",
-            color="black",
-            linewidth=0.8,
-            alpha=0.8,
-            label=f"$v_{i + 1}$ (held input)",
+            scn,
+            i,
+            f"$w_{i + 1}$ (continuous law)",
+            f"$v_{i + 1}$ (held input)",
+            w_width=0.8,
+            v_alpha=0.8,
         )
-        mark_events(ax, scn, time[-1], labels=False)
         ax.set_ylabel(f"follower {i + 1} [-]")
         _note_clip(ax, _robust_ylim(ax, [tr["w"][:, i], tr["v"][:, i]], time))
-        ax.grid(alpha=0.3)
         ax.legend(fontsize=8, loc="upper right", ncol=2)
     axes[-1].set_xlabel("time t [s]")
     axes[-1].set_xlim(time[0], time[-1])
