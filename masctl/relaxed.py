@@ -13,6 +13,7 @@ import jax
 import jax.numpy as jnp
 
 from masctl import trigger
+from masctl.controller import backstepping
 
 
 def _soft_below(a, b, temperature):
@@ -20,23 +21,23 @@ def _soft_below(a, b, temperature):
     return jax.nn.sigmoid((b - a) / temperature)
 
 
+def _relative_weight(p, v):
+    """Soft version of ``|v| < H`` (exactly 1 for H = ∞, where the sigmoid would give NaN)."""
+    relative = _soft_below(jnp.abs(v), p["H"], p["temperature"])
+    return jnp.where(jnp.isinf(p["H"]), 1.0, relative)
+
+
 def control_input(p, sig, v):
     """w of eq. (11) with the |v| < H switch relaxed."""
-    relative = _soft_below(jnp.abs(v), p["H"], p["temperature"])
-    relative = jnp.where(jnp.isinf(p["H"]), 1.0, relative)
+    relative = _relative_weight(p, v)
     delta_bar = relative * p["Delta0"]
     varpi_bar = relative * p["varpi1"] + (1.0 - relative) * p["varpi2"]
-    alpha_n, z_n, rho_bar = sig.alpha[-1], sig.z[-1], p["rho_bar"]
-    bracket = alpha_n * jnp.tanh(z_n * alpha_n / rho_bar) + varpi_bar * jnp.tanh(
-        z_n * varpi_bar / rho_bar
-    )
-    return -((delta_bar + 1.0) / p["eta_bar"]) * bracket
+    return backstepping.law_with_thresholds(p, sig.alpha[-1], sig.z[-1], delta_bar, varpi_bar)
 
 
 def decide(p, state: trigger.TriggerState, w):
     """Soft trigger: returns the blended state, the fractional trigger and the residual σ."""
-    relative = _soft_below(jnp.abs(state.v), p["H"], p["temperature"])
-    relative = jnp.where(jnp.isinf(p["H"]), 1.0, relative)
+    relative = _relative_weight(p, state.v)
     level = relative * (state.Delta * jnp.abs(state.v) + p["varpi1"]) + (1 - relative) * p["varpi2"]
     sigma = w - state.v
     fired = jax.nn.sigmoid((jnp.abs(sigma) - level) / p["temperature"])

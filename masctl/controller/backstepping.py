@@ -83,6 +83,11 @@ def control_law(p, alpha_n, z_n, v):
     relative = jnp.abs(v) < p["H"]
     delta_bar = jnp.where(relative, p["Delta0"], 0.0)
     varpi_bar = jnp.where(relative, p["varpi1"], p["varpi2"])
+    return law_with_thresholds(p, alpha_n, z_n, delta_bar, varpi_bar)
+
+
+def law_with_thresholds(p, alpha_n, z_n, delta_bar, varpi_bar):
+    """Eq. (11) for given (Δ̄, ϖ̄): -((Δ̄+1)/η̄)[α_n tanh(z_n α_n/ρ̄) + ϖ̄ tanh(z_n ϖ̄/ρ̄)]."""
     rho_bar = p["rho_bar"]
     bracket = alpha_n * jnp.tanh(z_n * alpha_n / rho_bar) + varpi_bar * jnp.tanh(
         z_n * varpi_bar / rho_bar
