@@ -6,14 +6,26 @@ import os
 import sys
 
 
+def _backend_started() -> bool:
+    """Whether JAX has created its backends (XLA reads XLA_FLAGS then, not at ``import jax``)."""
+    if "jax" not in sys.modules:
+        return False
+    try:
+        from jax._src import xla_bridge
+    except ImportError:  # pragma: no cover - a JAX without this module: be conservative
+        return True
+    started = getattr(xla_bridge, "backends_are_initialized", None)
+    return True if started is None else bool(started())
+
+
 def configure_xla() -> None:
     """One host device per core, 512-bit vectors and the classic fusion emitter, unless the user
-    opted out or JAX is already initialised.
+    opted out or JAX's backend already exists (``import jax`` before masctl is fine).
 
     XLA's own intra-op threading gives little on this loop; separate devices that each run a
     shard of the batch use every core. Set ``MASCTL_NO_XLA_FLAGS=1`` to keep your own flags.
     """
-    if os.environ.get("MASCTL_NO_XLA_FLAGS") or "jax" in sys.modules:
+    if os.environ.get("MASCTL_NO_XLA_FLAGS") or _backend_started():
         return
     flags = os.environ.get("XLA_FLAGS", "")
     if "xla_force_host_platform_device_count" not in flags:

@@ -1,23 +1,23 @@
 """The closed loop at one instant: plant + faults + every agent's controller (SPEC §1-§3).
 
-`evaluate` computes all controller signals from the continuous state at time t (nothing in it
-depends on the held input v except through the state); `derivative` assembles the right-hand
-side of every continuous state for a given held v. The trigger's w is `control_law` of those
-signals. Arrays carry the batch as the last axis.
+`evaluate` computes all controller signals from the continuous state and the time-only signals
+of a `masctl.clock.Clock` (nothing in it depends on the held input v except through the state);
+`derivative` assembles the right-hand side of every continuous state for a given held v. The
+trigger's w is `control_law` of those signals. Arrays carry the batch as the last axis.
 """
 
 from __future__ import annotations
 
-from typing import Any, NamedTuple
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 
+from masctl import clock as clock_mod
 from masctl import plant
+from masctl.clock import Clock
 from masctl.controller import backstepping, filter, observer, rbf
 from masctl.scenario import Scenario
-from masctl.topology import switching_tables
 
 
 class ContinuousState(NamedTuple):
@@ -48,55 +48,38 @@ class Signals(NamedTuple):
     y_d: jnp.ndarray
 
 
-class Topology(NamedTuple):
-    """The mode in force: parent indices (leader = M), hierarchical gains a_i, targets κ_i."""
-
-    parents: Any  # static NumPy indices when every mode has the same parents, else traced
-    gains: jnp.ndarray
-    targets: jnp.ndarray
-
-
-def topology_at(scenario: Scenario, t, dtype) -> Topology:
-    """Select the topology mode in force at ``t`` (the last with start <= t) inside the step."""
-    tables = switching_tables(scenario.topology)
-    gains = np.asarray(tables.gains)[..., None]
-    targets = np.asarray(tables.targets)[..., None]
-    if len(scenario.topology) == 1:
-        return Topology(
-            np.asarray(tables.parents[0]),
-            jnp.asarray(gains[0], dtype),
-            jnp.asarray(targets[0], dtype),
-        )
-    mode = jnp.sum(t >= jnp.asarray(tables.starts, dtype)) - 1
-    same_parents = bool((tables.parents == tables.parents[0]).all())
-    parents = np.asarray(tables.parents[0]) if same_parents else jnp.asarray(tables.parents)[mode]
-    return Topology(parents, jnp.asarray(gains, dtype)[mode], jnp.asarray(targets, dtype)[mode])
-
-
-def evaluate(scenario: Scenario, p: dict, x: ContinuousState, t) -> Signals:
-    """Measurements, RBF estimates, observer, references and virtual controls at time ``t``."""
+def evaluate(scenario: Scenario, p: dict, x: ContinuousState, clock: Clock) -> Signals:
+    """Measurements, RBF estimates, observer, references and virtual controls at the clock's t."""
     dtype = x.iota.dtype
-    faults = plant.faults_at(scenario, p, t)
+    faults = plant.faults_at(scenario, p, clock)
     pi = plant.measurements(list(x.iota), faults)
     phi = rbf.basis(pi, scenario.rbf_centers, scenario.rbf_width)
     F = [rbf.approximate(x.theta[k], phi[k]) for k in range(len(pi))]
     D_hat = observer.estimate(list(x.q_hat), pi, p["nu"], p["observer"])
 
     # Reference from the parent (SPEC §3): its measured output and the observer-based rate
-    # estimate ψ_q = π_{q,2} + F_{q,1} + D̂_{q,1}; row M of each source is the leader.
-    y_d, y_d_rate = plant.leader(scenario, t)
-    topo = topology_at(scenario, t, dtype)
+    # estimate ψ_q = π_{q,2} + F_{q,1} + D̂_{q,1}; parent M is the leader.
     psi = pi[1] + F[0] + D_hat[0]
     lead = jnp.ones((1, pi[0].shape[-1]), dtype)
-    source = jnp.concatenate([pi[0], lead * y_d], axis=0)
-    source_rate = jnp.concatenate([psi, lead * y_d_rate], axis=0)
-    rho0 = topo.gains * source[topo.parents]
-    rho0_rate = topo.gains * source_rate[topo.parents]
+    rho0 = _from_parents(scenario, clock, pi[0], lead * clock.y_d)
+    rho0_rate = _from_parents(scenario, clock, psi, lead * clock.y_d_rate)
 
     tau, z = backstepping.tracking_errors(pi, rho0, list(x.rho), list(x.delta))
     reference_rates = [rho0_rate] + filter.rates(list(x.rho_prime), p["filter_a1"])
     alpha = backstepping.virtual_controls(p, F, D_hat, z, tau, reference_rates, x.phi_hat, x.r_hat)
-    return Signals(faults, pi, phi, F, D_hat, tau, z, alpha, topo.targets, y_d)
+    return Signals(faults, pi, phi, F, D_hat, tau, z, alpha, clock.targets, clock.y_d)
+
+
+def _from_parents(scenario: Scenario, clock: Clock, agents, leader):
+    """a_i times the parent's row of ``agents`` ``(M, B)``, or of ``leader`` ``(1, B)`` where the
+    leader is the parent, for the mode in force (see `masctl.clock.MAX_WEIGHTED_PARENTS`)."""
+    if clock.parent_weights is not None:
+        out = clock.leader_weight * leader
+        for j, agent in enumerate(clock_mod.parent_agents(scenario)):
+            out = out + clock.parent_weights[j] * agents[agent : agent + 1]
+        return out
+    parents = clock_mod.static_parents(scenario) if clock.parents is None else clock.parents
+    return clock.gains * jnp.concatenate([agents, leader], axis=0)[parents]
 
 
 def control_input(p: dict, sig: Signals, v):
@@ -105,7 +88,7 @@ def control_input(p: dict, sig: Signals, v):
 
 
 def derivative(
-    scenario: Scenario, p: dict, x: ContinuousState, sig: Signals, v, t, noise
+    scenario: Scenario, p: dict, x: ContinuousState, sig: Signals, v, clock: Clock, noise
 ) -> ContinuousState:
     """d/dt of every continuous state with the held command ``v`` and this step's noise."""
     n = x.iota.shape[0]
@@ -120,7 +103,7 @@ def derivative(
 
     iota = list(x.iota)
     f = plant.nonlinearity(iota)
-    d = plant.disturbance(scenario, t, noise, x.iota.dtype)
+    d = plant.disturbance(scenario, clock, noise)
     d_iota = plant.plant_derivative(iota, plant.applied_input(v, sig.faults), f, d)
     return ContinuousState(
         jnp.stack(d_iota),
@@ -135,13 +118,13 @@ def derivative(
 
 
 def lumped_disturbance(
-    scenario: Scenario, p: dict, x: ContinuousState, sig: Signals, v, t, noise
+    scenario: Scenario, p: dict, x: ContinuousState, sig: Signals, v, clock: Clock, noise
 ) -> jnp.ndarray:
     """What the observer estimates: D_k = dπ_k/dt - π_{k+1} - F_k (π_{n+1} := v), ``(n, M, B)``.
 
     For recording only (Fig. 6); with a sensor fault dπ₁/dt = Γ dι₁/dt + dϕ/dt.
     """
-    d_iota = derivative(scenario, p, x, sig, v, t, noise).iota
+    d_iota = derivative(scenario, p, x, sig, v, clock, noise).iota
     rate = [sig.faults.sensor_gain * d_iota[0] + sig.faults.sensor_bias_rate] + list(d_iota[1:])
     nxt = list(sig.pi[1:]) + [v]
     return jnp.stack([rate[k] - nxt[k] - sig.F[k] for k in range(len(rate))])

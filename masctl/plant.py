@@ -1,19 +1,21 @@
 """The plant (SPEC §1): strict-feedback dynamics, disturbances, sensor and actuator faults.
 
 Arrays carry the batch as their last axis: a per-agent signal is ``(M, B)``, a state is a list of
-``n`` such arrays. Time-only signals (leader, deterministic disturbance) are scalars shared by
-the whole batch, so they cost nothing per run.
+``n`` such arrays. Time-only signals (leader, deterministic disturbance, fault onsets) come in
+a `masctl.clock.Clock` computed ahead of the step for the whole batch.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import jax.numpy as jnp
-import numpy as np
 
 from masctl.scenario import Scenario, Sinusoid
+
+if TYPE_CHECKING:
+    from masctl.clock import Clock
 
 
 def sinusoids(terms: Sequence[Sinusoid], t):
@@ -40,20 +42,18 @@ class FaultState(NamedTuple):
     actuator_bias: jnp.ndarray
 
 
-def faults_at(scenario: Scenario, p: dict, t) -> FaultState:
+def faults_at(scenario: Scenario, p: dict, clock: Clock) -> FaultState:
     """Γ_i(t), ϕ_i(t), η_i(t), ϖ_i(t): healthy up to each onset, faulty strictly after it."""
     dtype = p["sensor_gain"].dtype
-    sensor_on = (t > np.asarray(scenario.faults.sensor_onset))[:, None]
-    actuator_on = (t > np.asarray(scenario.faults.actuator_onset))[:, None]
     omega = scenario.faults.bias_frequency
-    sin_t, cos_t = jnp.sin(omega * t).astype(dtype), jnp.cos(omega * t).astype(dtype)
     zero, one = jnp.zeros((), dtype), jnp.ones((), dtype)
+    sensor_on, actuator_on = clock.sensor_on, clock.actuator_on
     return FaultState(
         sensor_gain=jnp.where(sensor_on, p["sensor_gain"], one),
-        sensor_bias=jnp.where(sensor_on, p["sensor_bias"] * sin_t, zero),
-        sensor_bias_rate=jnp.where(sensor_on, p["sensor_bias"] * omega * cos_t, zero),
+        sensor_bias=jnp.where(sensor_on, p["sensor_bias"] * clock.bias_sin, zero),
+        sensor_bias_rate=jnp.where(sensor_on, p["sensor_bias"] * omega * clock.bias_cos, zero),
         actuator_efficiency=jnp.where(actuator_on, p["actuator_efficiency"], one),
-        actuator_bias=jnp.where(actuator_on, p["actuator_bias"] * sin_t, zero),
+        actuator_bias=jnp.where(actuator_on, p["actuator_bias"] * clock.bias_sin, zero),
     )
 
 
@@ -64,13 +64,11 @@ def nonlinearity(iota: Sequence[jnp.ndarray]) -> list:
     return [zero] * (n - 1) + [-iota[0] * jnp.exp(-iota[0]) - 0.5 * iota[n - 1]]
 
 
-def disturbance(scenario: Scenario, t, noise, dtype) -> list:
+def disturbance(scenario: Scenario, clock: Clock, noise) -> list:
     """d_{i,k}(t) = deterministic sinusoids + amplitude·ξ_{i,k}; ``noise`` is ``(n, M, B)``."""
-    out = []
-    for k in range(scenario.n_states):
-        value, _ = sinusoids(scenario.disturbance_terms(k), t)
-        out.append(jnp.asarray(value, dtype) + scenario.noise_amplitude * noise[k])
-    return out
+    return [
+        clock.disturbance[k] + scenario.noise_amplitude * noise[k] for k in range(scenario.n_states)
+    ]
 
 
 def measurements(iota: Sequence[jnp.ndarray], faults: FaultState) -> list:

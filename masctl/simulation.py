@@ -24,6 +24,7 @@ from jax import lax
 from jax.extend.random import threefry2x32_p
 
 from masctl import dynamics, metrics, trigger
+from masctl.clock import Clock, block_clocks, stage, step_clocks
 from masctl.dynamics import ContinuousState
 from masctl.params import PARAMETERS, parameter_names
 from masctl.scenario import Scenario
@@ -86,33 +87,34 @@ def initial_state(scenario: Scenario, p: dict, batch: int, dtype):
         rho=jnp.zeros((n - 1,) + shape, dtype),
         rho_prime=jnp.zeros((n - 1,) + shape, dtype),
     )
-    t0 = jnp.zeros((), dtype)
+    clock0 = stage(step_clocks(scenario, 0, dtype), 0)
     for k in range(n - 1):  # α_k(0) depends on ρ_{k-1}(0): fill the filter outputs in order
-        sig = dynamics.evaluate(scenario, p, x, t0)
+        sig = dynamics.evaluate(scenario, p, x, clock0)
         x = x._replace(rho=x.rho.at[k].set(sig.alpha[k]))
-    sig = dynamics.evaluate(scenario, p, x, t0)
+    sig = dynamics.evaluate(scenario, p, x, clock0)
     v0 = dynamics.control_input(p, sig, jnp.zeros(shape, dtype))
     Delta0 = jnp.broadcast_to(p["Delta0"], shape).astype(dtype)
     return x, trigger.TriggerState(v0, Delta0)
 
 
-def _euler(scenario, p, x, sig0, v, t, noise):
-    k1 = dynamics.derivative(scenario, p, x, sig0, v, t, noise)
+def _euler(scenario, p, x, sig0, v, clocks, noise):
+    k1 = dynamics.derivative(scenario, p, x, sig0, v, stage(clocks, 0), noise)
     return dynamics.tree_axpy(scenario.dt, k1, x)
 
 
-def _rk4(scenario, p, x, sig0, v, t, noise):
+def _rk4(scenario, p, x, sig0, v, clocks, noise):
     """Classical RK4 with v and the noise held; stage 1 reuses the step-start signals (they do
-    not depend on v) but is assembled with the new v. The stages are written out: measured
-    here, that is 2.3x faster than a `fori_loop` over stages 2-4 (whose carry copies dominate)."""
+    not depend on v) but is assembled with the new v. ``clocks`` holds the step's instants t,
+    t + dt/2, t + dt (`masctl.clock.step_clocks`). The stages are written out: measured here,
+    that is 2.3x faster than a `fori_loop` over stages 2-4 (whose carry copies dominate)."""
     dt = scenario.dt
-    k1 = dynamics.derivative(scenario, p, x, sig0, v, t, noise)
+    k1 = dynamics.derivative(scenario, p, x, sig0, v, stage(clocks, 0), noise)
     total, k_prev = k1, k1
-    for offset, weight in ((0.5, 2.0), (0.5, 2.0), (1.0, 1.0)):
+    for offset, weight, instant in ((0.5, 2.0, 1), (0.5, 2.0, 1), (1.0, 1.0, 2)):
         x_stage = dynamics.tree_axpy(offset * dt, k_prev, x)
-        t_stage = t + offset * dt
-        sig = dynamics.evaluate(scenario, p, x_stage, t_stage)
-        k_prev = dynamics.derivative(scenario, p, x_stage, sig, v, t_stage, noise)
+        clock = stage(clocks, instant)
+        sig = dynamics.evaluate(scenario, p, x_stage, clock)
+        k_prev = dynamics.derivative(scenario, p, x_stage, sig, v, clock, noise)
         total = dynamics.tree_axpy(weight, k_prev, total)
     return dynamics.tree_axpy(dt / 6.0, total, x)
 
@@ -133,18 +135,19 @@ def step(
     carry: Carry,
     s,
     noise,
+    clocks: Clock,
     record: Sequence[str] = (),
     relaxed: bool = False,
 ):
     """One step s (SPEC §5): controller at t_s, trigger and v update, metrics, advance, Δ.
 
-    ``relaxed`` swaps in the smooth trigger of `masctl.relaxed` (for gradients only).
+    ``clocks`` are the step's time-only signals (`masctl.clock.step_clocks`); ``relaxed`` swaps
+    in the smooth trigger of `masctl.relaxed` (for gradients only).
     """
     x, trig, acc = carry
-    dtype = x.iota.dtype
-    t = s.astype(dtype) * scenario.dt
     bad = ~(_largest_magnitude(x, trig) <= scenario.divergence_bound)
-    sig = dynamics.evaluate(scenario, p, x, t)
+    clock = stage(clocks, 0)
+    sig = dynamics.evaluate(scenario, p, x, clock)
     if relaxed:
         from masctl import relaxed as soft
 
@@ -156,13 +159,13 @@ def step(
     valid = s < scenario.n_steps
     abs_true = jnp.abs(x.iota[0] - sig.target * sig.y_d)
     acc = metrics.accumulate(acc, jnp.abs(sig.tau[0]), abs_true, fired, s, valid, bad)
-    out = _record(scenario, p, x, sig, trig, w, fired, t, noise, record)
-    x_next = INTEGRATORS[scenario.integrator](scenario, p, x, sig, trig.v, t, noise)
+    out = _record(scenario, p, x, sig, trig, w, fired, clock, noise, record)
+    x_next = INTEGRATORS[scenario.integrator](scenario, p, x, sig, trig.v, clocks, noise)
     Delta = trigger.advance_threshold(p, trig.Delta, sigma, scenario.dt)
     return Carry(x_next, trig._replace(Delta=Delta), acc), out
 
 
-def _record(scenario, p, x, sig, trig, w, fired, t, noise, record):
+def _record(scenario, p, x, sig, trig, w, fired, clock, noise, record):
     available = {
         "y": lambda: x.iota[0],
         "y_measured": lambda: sig.pi[0],
@@ -175,7 +178,7 @@ def _record(scenario, p, x, sig, trig, w, fired, t, noise, record):
         "Delta": lambda: trig.Delta,
         "triggered": lambda: fired,
         "D_hat": lambda: jnp.stack(sig.D_hat),
-        "D_true": lambda: dynamics.lumped_disturbance(scenario, p, x, sig, trig.v, t, noise),
+        "D_true": lambda: dynamics.lumped_disturbance(scenario, p, x, sig, trig.v, clock, noise),
         "iota": lambda: x.iota,
         "alpha": lambda: jnp.stack(sig.alpha),
     }
@@ -240,9 +243,10 @@ def simulate_core(
     def block(carry: Carry, b):
         steps = b * K + jnp.arange(K, dtype=jnp.int32)
         noise = _noise_block(scenario, key_data, b * K, K, dtype)
+        clocks = block_clocks(scenario, steps, dtype)  # once per block, shared by the batch
         body = functools.partial(_scan_step, scenario, p, record, relaxed, grad_window)
         inner = carry._replace(acc=metrics.clear_sums(carry.acc))
-        inner, out = lax.scan(body, inner, (steps, noise))
+        inner, out = lax.scan(body, inner, (steps, noise, clocks))
         return inner._replace(acc=metrics.merge_sums(carry.acc, inner.acc)), out
 
     block_fn = jax.checkpoint(block) if remat else block
@@ -256,14 +260,14 @@ def simulate_core(
 
 
 def _scan_step(scenario, p, record, relaxed, grad_window, carry, inputs):
-    s, noise = inputs
+    s, noise, clocks = inputs
     if grad_window > 0:
         cut = s % grad_window == 0
         x, trig = jax.tree_util.tree_map(
             lambda a: jnp.where(cut, lax.stop_gradient(a), a), (carry.x, carry.trig)
         )
         carry = carry._replace(x=x, trig=trig)
-    return step(scenario, p, carry, s, noise, record, relaxed)
+    return step(scenario, p, carry, s, noise, clocks, record, relaxed)
 
 
 def _time_batch(value, n_steps, every):

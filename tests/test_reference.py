@@ -120,21 +120,23 @@ def test_paper_start_matches_reference_step_by_step():
 def test_faults_switch_and_mechanisms_match_reference(mechanism, observer, integrator):
     scenario = early_events_scenario(integrator=integrator)
     ours, ref = compare(scenario, {"H": masctl.trigger_H(mechanism), "observer": observer})
-    # Through the actuator fault (0.08 s) up to the sensor-fault onset (0.12 s): step by step.
+    # Through the actuator fault (0.08 s), the sensor fault (0.12 s) and the switch (0.2 s),
+    # every trigger decision is the reference's. The onsets lie on the time grid, so this also
+    # checks that each RK4 stage sees a fault exactly when the reference's float64 instant
+    # s·dt + offset·dt is past the onset (before the switch table, a fused multiply-add in the
+    # compiled time moved one stage and the runs parted by ~1e-3).
+    np.testing.assert_array_equal(ours.trajectory["triggered"], ref["triggered"])
     before = int(0.12 / scenario.dt)
     np.testing.assert_allclose(
-        ours.trajectory["tau1"][:before], ref["tau1"][:before], rtol=0, atol=1e-8
+        ours.trajectory["tau1"][:before], ref["tau1"][:before], rtol=0, atol=1e-9
     )
-    np.testing.assert_array_equal(ours.trajectory["triggered"][:before], ref["triggered"][:before])
-    # The sensor-fault jump is a second violent transient compressed into this short run: it
-    # amplifies rounding ~1e4-fold in one step (measured: |Δτ| 1e-9 -> 1e-5 at step 121), so
-    # whole-run metrics agree to a few 1e-3 here rather than the ~1e-3 of a 30 s paper run.
+    # After the sensor-fault jump the steep w (tanh(z α / ρ̄), |w| ~ 1e2) amplifies rounding
+    # (measured: |Δτ| <= 1e-6 by 0.25 s without the observer).
+    np.testing.assert_allclose(ours.trajectory["tau1"], ref["tau1"], rtol=0, atol=1e-5)
     m, r = ours.metrics, ref["metrics"]
-    np.testing.assert_allclose(m["mae"], r["mae"], rtol=3e-3)
-    np.testing.assert_allclose(m["mae_true"], r["mae_true"], rtol=3e-3)
-    # Update counts agree only to a few percent between faithful implementations (SPEC §5).
-    np.testing.assert_allclose(m["triggers"], r["triggers"], rtol=0.03, atol=2)
-    np.testing.assert_allclose(m["mean_inter_event"], r["mean_inter_event"], rtol=0.03)
+    for name in ("mae", "mae_true", "mean_inter_event", "min_inter_event"):
+        np.testing.assert_allclose(m[name], r[name], rtol=1e-5, err_msg=name)
+    np.testing.assert_array_equal(m["triggers"], r["triggers"])
     assert not ours.diverged
 
 

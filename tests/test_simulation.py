@@ -7,6 +7,7 @@ import pytest
 
 import masctl
 from masctl import dynamics
+from masctl.clock import stage, step_clocks
 from masctl.simulation import _rk4, expand_params, gather_params, initial_state
 
 SHORT = masctl.paper_scenario(horizon=0.12)
@@ -123,8 +124,9 @@ def _held_input_solution(dt, horizon):
 
         @jax.jit
         def advance(x, s):
-            t = s * dt
-            return _rk4(scenario, p, x, dynamics.evaluate(scenario, p, x, t), trig.v, t, noise)
+            clocks = step_clocks(scenario, s, jnp.float64)
+            sig = dynamics.evaluate(scenario, p, x, stage(clocks, 0))
+            return _rk4(scenario, p, x, sig, trig.v, clocks, noise)
 
         for s in range(scenario.n_steps):
             x = advance(x, jnp.float64(s))
@@ -189,3 +191,59 @@ def test_float32_runs_still_work_after_a_float64_run():
     masctl.simulate(SHORT, x64=True)
     run = masctl.simulate(SHORT, record=("v",))
     assert run.metrics["mae"].dtype == np.float32 and run.trajectory["v"].dtype == np.float32
+
+
+def test_weighted_parent_sums_equal_the_gather_of_parent_rows(monkeypatch):
+    """ρ_{i,0} as a_i y_d [leader] + Σ_j a_i [p(i) = j] π_{j,1} (the vectorising form) is the
+    same number as a_i times the gathered parent row, on a scenario whose modes change parents."""
+    import masctl.clock as clock
+    from masctl.topology import TopologyMode
+
+    chain = ((0, 0, 0, 0), (1, 0, 0, 0), (0, -1, 0, 0), (0, 0, 2, 0))  # 1 -> 2 -> 3 -> 4
+    base = SHORT.topology[0]
+    modes = (base, TopologyMode(0.06, chain, (1.0, 0.0, 0.0, 0.0)))
+    scenario = SHORT.replace(topology=modes)
+    assert clock.static_parents(scenario) is None  # the switch changes the tree
+    assert 0 < len(clock.parent_agents(scenario)) <= clock.MAX_WEIGHTED_PARENTS
+    weighted = masctl.simulate(scenario, seed=2, x64=True, record=("tau1", "w"))
+    monkeypatch.setattr(clock, "MAX_WEIGHTED_PARENTS", -1)  # force the gather
+    gathered = masctl.simulate(scenario, seed=2, x64=True, record=("tau1", "w"))
+    for name in ("tau1", "w"):
+        np.testing.assert_allclose(weighted.trajectory[name], gathered.trajectory[name], rtol=1e-12)
+    np.testing.assert_array_equal(weighted.metrics["triggers"], gathered.metrics["triggers"])
+
+
+def test_switch_instants_are_the_float64_grid_instants_of_spec():
+    """A switch on the time grid: each stage's first step is where s·dt + offset·dt (float64)
+    first passes the onset, not where a fused multiply-add would put it."""
+    import masctl.clock as clock
+
+    scenario = masctl.paper_scenario(horizon=0.2)
+    faults = scenario.faults
+    scenario = scenario.replace(
+        faults=type(faults)(**{**faults.__dict__, "sensor_onset": (0.12, 0.1, 0.05, 1.0)})
+    )
+    table = clock.switch_steps(scenario, 300)
+    for row, offset in enumerate(clock.STAGE_OFFSETS):
+        for agent, onset in enumerate(scenario.faults.sensor_onset):
+            expected = next((s for s in range(300) if s * 1e-3 + offset * 1e-3 > onset), 300)
+            assert table.sensor[row, agent] == expected, (offset, onset)
+    assert table.sensor[2, 0] == 119  # 119·dt + dt = 0.12000000000000001 > 0.12 in float64
+    assert table.sensor[0, 0] == 121  # 120·dt = 0.12 exactly: not strictly after the onset
+
+
+def test_import_jax_first_still_gets_masctl_devices():
+    """XLA reads its flags when the backend starts, so `import jax` before masctl is fine."""
+    import os
+    import subprocess
+    import sys
+
+    env = {k: v for k, v in os.environ.items() if k not in ("XLA_FLAGS", "MASCTL_NO_XLA_FLAGS")}
+    env["MASCTL_CPU_DEVICES"] = "3"
+    code = "import jax, masctl, os; print(len(jax.devices()), os.environ['XLA_FLAGS'])"
+    out = subprocess.run(
+        [sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True
+    ).stdout
+    count, flags = out.split(" ", 1)
+    assert count == "3"
+    assert "xla_cpu_use_fusion_emitters=false" in flags
