@@ -25,5 +25,11 @@ def basis(pi: Sequence[jnp.ndarray], centers: Sequence[float], width: float) -> 
 
 
 def approximate(theta_k: jnp.ndarray, phi_k: jnp.ndarray) -> jnp.ndarray:
-    """F_{i,k} = θ̂_{i,k}ᵀ Φ_k(π̄_{i,k}): a sum over the N nodes, ``(N, M, B) -> (M, B)``."""
-    return jnp.sum(theta_k * phi_k, axis=0)
+    """F_{i,k} = θ̂_{i,k}ᵀ Φ_k(π̄_{i,k}): a sum over the N nodes, ``(N, M, B) -> (M, B)``.
+
+    Written out as adds in node order: elementwise code that fuses with its neighbours, where a
+    reduce is a kernel of its own on CPU."""
+    total = theta_k[0] * phi_k[0]
+    for j in range(1, theta_k.shape[0]):
+        total = total + theta_k[j] * phi_k[j]
+    return total
