@@ -43,28 +43,29 @@ def random_scenario(n_agents: int, seed: int = 0, signs_only: bool = True):
     ).validated()
 
 
-def _row_line(r: dict, label: str, value) -> str:
+def _row_line(r: dict) -> str:
     return (
-        f"{value:>{len(label)}} {r['agents']:>6} {r['horizon']:>8g} "
+        f"{r['batch']:>6} {r['agents']:>6} {r['horizon']:>8g} "
         f"{r['runs_per_second']:>10.1f} {r['agent_steps_per_second']:>14.3e} "
         f"{r['seconds_per_call']:>9.3f} {r['compile_seconds']:>11.2f} {r['diverged']:>8}"
     )
 
 
-def _header(label: str) -> str:
+def _header() -> str:
     return (
-        f"{label} {'agents':>6} {'T [s]':>8} {'runs/s':>10} {'agent-steps/s':>14} "
+        f"{'batch':>6} {'agents':>6} {'T [s]':>8} {'runs/s':>10} {'agent-steps/s':>14} "
         f"{'s/batch':>9} {'compile s':>11} {'diverged':>8}"
     )
 
 
-def _table(title: str, label: str, rows: list[tuple], extra=None) -> None:
+def _table(title: str, rows: list[tuple], extra=None) -> None:
+    """One row per measured point; the swept quantity is one of the batch/agents/T columns."""
     print(title)
-    header = _header(label) + (f" {extra[0]:>12}" if extra else "")
+    header = _header() + (f" {extra[0]:>12}" if extra else "")
     print(header)
     print("-" * len(header))
-    for value, r in rows:
-        line = _row_line(r, label, value)
+    for _, r in rows:
+        line = _row_line(r)
         if extra:
             line += f" {extra[1](r):>12}"
         print(line)
@@ -208,17 +209,15 @@ def main(argv: list[str] | None = None) -> int:
         f"{machine['devices']} device(s); float32, RK4, dt = 1e-3, compile excluded\n"
     )
     if "batch" in results:
-        _table(f"vs batch (paper scenario, T = {args.horizon:g} s)", " batch", results["batch"])
+        _table(f"vs batch (paper scenario, T = {args.horizon:g} s)", results["batch"])
     if "agents" in results:
         _table(
             f"vs agents (random signed trees, batch {args.batch}, T = {args.horizon:g} s)",
-            "     M",
             results["agents"],
         )
     if "horizon" in results:
         _table(
             f"vs horizon (paper scenario, batch {args.batch}, one fresh process each)",
-            "T [s]",
             results["horizon"],
             extra=("peak RSS MiB", lambda r: f"{r['peak_rss_mib']:.0f}"),
         )
