@@ -5,6 +5,11 @@ from __future__ import annotations
 import os
 import sys
 
+#: XLA CPU option: while loops whose cost analysis reads and writes fewer bytes than this are
+#: compiled into one function. The paper case's step loop at 32 runs per device measures
+#: 0.6-0.8 MB by it (bisected); at 128 runs per device it stays a runtime loop even so.
+SMALL_LOOP_OPTION = "xla_cpu_small_while_loop_byte_threshold=1000000000"
+
 
 def _backend_started() -> bool:
     """Whether JAX has created its backends (XLA reads XLA_FLAGS then, not at ``import jax``)."""
@@ -19,8 +24,9 @@ def _backend_started() -> bool:
 
 
 def configure_xla() -> None:
-    """One host device per core, 512-bit vectors and the classic fusion emitter, unless the user
-    opted out or JAX's backend already exists (``import jax`` before masctl is fine).
+    """One host device per core, 512-bit vectors, the classic fusion emitter and small loops
+    compiled as one function, unless the user opted out or JAX's backend already exists
+    (``import jax`` before masctl is fine).
 
     XLA's own intra-op threading gives little on this loop; separate devices that each run a
     shard of the batch use every core. Set ``MASCTL_NO_XLA_FLAGS=1`` to keep your own flags.
@@ -38,4 +44,10 @@ def configure_xla() -> None:
         # which keeps LLVM from vectorising most of the step's kernels (seen in the IR dump);
         # the classic emitter vectorises them: measured 22% less CPU time per run-step.
         flags += " --xla_cpu_use_fusion_emitters=false"
+    if "xla_backend_extra_options" not in flags:
+        # Compile small while loops (the step loop at `runner.RUNS_PER_DEVICE` runs per device)
+        # as one function instead of ~60 runtime kernel calls per step: measured 774-793 vs
+        # 1071-1093 ns per run-step on one core. The block loop around it is kept a runtime
+        # loop (`simulation._loop_fence`), which keeps results independent of the device count.
+        flags += f" --xla_backend_extra_options={SMALL_LOOP_OPTION}"
     os.environ["XLA_FLAGS"] = flags.strip()

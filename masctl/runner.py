@@ -22,15 +22,18 @@ from masctl.params import ParameterError, check_value, in_domain, spec_of, with_
 from masctl.scenario import Scenario
 from masctl.simulation import RECORDABLE, expand_params, seed_keys, simulate_core
 
-#: Runs per device are padded to a multiple of this, so every run sits in a full SIMD vector
-#: and gets bit-identical arithmetic whatever the batch size or its position in the batch.
-LANES = 16
+#: Runs per device are padded to a multiple of this, so every run sits in full SIMD vectors
+#: and gets bit-identical arithmetic whatever the batch size or its position in the batch:
+#: 16 float32 lanes of a 512-bit vector, times the 2 that LLVM interleaves in the step loop
+#: compiled as one function (`masctl._xla`); at 16 runs per device that loop runs scalar.
+LANES = 32
 
 
-#: Runs per compiled call: the sweep over 4096 runs measured 48.9 runs/s in calls of 256 and
-#: 42.6 in calls of 1024 (2 cores; smaller working sets stay in cache). Results do not depend
-#: on it (see LANES).
-MAX_BATCH = 256
+#: Runs per device in one compiled call (the default ``max_batch`` is this times the device
+#: count): 32 runs keep the step loop small enough for XLA to compile it as one function,
+#: measured 774-793 ns per run-step on one core against 1040-1058 at 128 runs (where XLA
+#: keeps ~60 runtime kernel calls per step) and 1071-1093 at 256. Results do not depend on it.
+RUNS_PER_DEVICE = 32
 
 
 def _dtype(x64: bool):
@@ -121,7 +124,7 @@ def simulate_batch(
     record: Sequence[str] = (),
     every: int = 1,
     devices: int | None = None,
-    max_batch: int = MAX_BATCH,
+    max_batch: int | None = None,
 ) -> BatchResult:
     """Simulate many parameter sets at once, sharded over the local devices.
 
@@ -133,7 +136,8 @@ def simulate_batch(
         x64: simulate in float64 (enables JAX's x64 mode).
         record: names from `RECORDABLE` to record per step; ``every`` decimates them.
         devices: how many local devices to shard over (default: all that divide evenly).
-        max_batch: runs per compiled call; a larger batch runs as a sequence of such calls.
+        max_batch: runs per compiled call (default: `RUNS_PER_DEVICE` per device); a larger
+            batch runs as a sequence of such calls. Results do not depend on it.
     """
     base = scenario.default_params() if params is None else dict(params)
     batched, size = validate_batched(scenario, batched or {})
@@ -151,6 +155,7 @@ def simulate_batch(
     n_dev = devices or len(jax.local_devices())
     n_dev = max(1, min(n_dev, size))
     lanes = n_dev * LANES
+    max_batch = n_dev * RUNS_PER_DEVICE if max_batch is None else max_batch
     call = -(-min(size, max(max_batch, 1)) // lanes) * lanes  # runs per compiled call
     padded = -(-size // call) * call
     pad = padded - size

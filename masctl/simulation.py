@@ -242,7 +242,7 @@ def simulate_core(
 
     def block(carry: Carry, b):
         steps = b * K + jnp.arange(K, dtype=jnp.int32)
-        noise = _noise_block(scenario, key_data, b * K, K, dtype)
+        noise = _noise_block(scenario, key_data, b * K, K, dtype) * _loop_fence(b, dtype)
         clocks = block_clocks(scenario, steps, dtype)  # once per block, shared by the batch
         body = functools.partial(_scan_step, scenario, p, record, relaxed, grad_window)
         inner = carry._replace(acc=metrics.clear_sums(carry.acc))
@@ -257,6 +257,20 @@ def simulate_core(
     }
     trajectory = {name: _time_batch(value, scenario.n_steps, every) for name, value in out.items()}
     return result, trajectory
+
+
+def _loop_fence(b, dtype):
+    """Exactly 1, from a 1x1 Cholesky factorisation: a LAPACK custom call, which XLA's CPU pass
+    that compiles small while loops as one function never applies to a loop containing one.
+
+    Multiplying each noise block by it keeps the block loop a runtime loop while the step
+    loop inside it is compiled as one function (`masctl._xla`). Measured: with the block loop
+    compiled as one function too, a run's results depend on the device count (three runs
+    over two devices against the same run alone: 3-8 triggers apart after 0.6 s); with the
+    fence they are bit-identical for any batch, call size or device count (tests). ``b``
+    keeps the call inside the loop (a constant operand would be hoisted out of it)."""
+    one = b.astype(dtype) * 0.0 + 1.0
+    return lax.linalg.cholesky(jnp.full((1, 1), one, dtype))[0, 0]
 
 
 def _scan_step(scenario, p, record, relaxed, grad_window, carry, inputs):

@@ -1,5 +1,7 @@
 """Batching, reproducibility, divergence isolation and numerics of the simulation loop."""
 
+import re
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -77,17 +79,35 @@ def test_results_do_not_depend_on_batch_size_or_devices():
         SHORT, {"c1": np.linspace(12, 18, 5)[1:3]}, seeds=seeds[1:3], devices=1
     )
     same = masctl.simulate_batch(SHORT, {"c1": [15.0] * 4}, seeds=[1, 1, 1, 1])
-    c1 = np.linspace(12, 18, 20)
-    one_call = masctl.simulate_batch(SHORT, {"c1": c1}, seeds=np.arange(20), devices=1)
-    two_calls = masctl.simulate_batch(
-        SHORT, {"c1": c1}, seeds=np.arange(20), devices=1, max_batch=16
+    # Calls of 32 runs (the step loop compiled as one function) against one call of 128 (the
+    # step loop as runtime kernel calls): a different program, the same numbers.
+    c1 = np.linspace(12, 18, 100)
+    four_calls = masctl.simulate_batch(SHORT, {"c1": c1}, seeds=np.arange(100), devices=1)
+    one_call = masctl.simulate_batch(
+        SHORT, {"c1": c1}, seeds=np.arange(100), devices=1, max_batch=128
     )
     for name in METRICS:
-        np.testing.assert_array_equal(two_calls.metrics[name], one_call.metrics[name])
+        np.testing.assert_array_equal(four_calls.metrics[name], one_call.metrics[name])
     for name in METRICS:
         assert (same.metrics[name] == same.metrics[name][0]).all()
     for name in METRICS:
         np.testing.assert_array_equal(part.metrics[name], full.metrics[name][1:3])
+
+
+def test_step_loop_is_one_function_and_the_block_loop_is_not():
+    """The speed of `masctl._xla`'s small-loop option and the fence that keeps results
+    independent of the device count, read from the compiled program."""
+    from masctl.runner import RUNS_PER_DEVICE, _compiled
+    from masctl.simulation import seed_keys
+
+    scenario = SHORT.replace(noise_block=40)  # three blocks: a block loop XLA keeps as a loop
+    leaves = expand_params(scenario, scenario.default_params(), RUNS_PER_DEVICE, jnp.float32)
+    keys = seed_keys(np.arange(RUNS_PER_DEVICE))
+    text = _compiled.lower(scenario, leaves, keys, (), 1, 1).compile().as_text()
+    loops = len(re.findall(r"\bwhile\(", text))
+    one_function = len(re.findall(r"\bcall\(.*xla_cpu_small_call", text))
+    assert one_function >= 1  # the step loop (and the noise hash's rounds)
+    assert loops > one_function  # the block loop stays a runtime loop
 
 
 def test_unstable_parameter_set_is_flagged_and_isolated():
