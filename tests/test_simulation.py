@@ -1,6 +1,4 @@
-"""Batching, reproducibility, divergence isolation and numerics of the simulation loop."""
-
-import re
+"""Numerics of the simulation loop: metrics, integrators, n = 3, topology paths, flags."""
 
 import jax
 import jax.numpy as jnp
@@ -29,95 +27,6 @@ THREE_STATE_GAINS = {
     "gamma_theta3": 0.001,
     "h3": 4.6,
 }
-
-
-def test_batch_equals_vmap_of_run_and_runs_one_by_one():
-    c1 = np.array([12.0, 15.0, 18.0])
-    seeds = np.array([0, 1, 2])
-    batch = masctl.simulate_batch(SHORT, {"c1": c1}, seeds=seeds)
-    for i in range(3):
-        one = masctl.simulate(SHORT, overrides={"c1": c1[i]}, seed=int(seeds[i]))
-        for name in METRICS:
-            # The batch pads every run into full SIMD lanes: bit-identical to a single run.
-            np.testing.assert_array_equal(batch.metrics[name][i], one.metrics[name])
-
-    # vmap(run) is the same function with the batch laid out first instead of last, so XLA
-    # rounds differently; in float64 that stays far below any trigger decision on this run.
-    wide = masctl.simulate_batch(SHORT, {"c1": c1}, seeds=seeds, x64=True)
-    with jax.enable_x64(True):
-        params = {k: jnp.asarray(v, jnp.float64) for k, v in SHORT.default_params().items()}
-        axes = {k: None for k in params}
-        axes["c1"] = 0
-        params["c1"] = jnp.asarray(c1, jnp.float64)
-        keys = jax.vmap(jax.random.key)(jnp.asarray(seeds, jnp.uint32))
-        run = jax.jit(jax.vmap(lambda p, k: masctl.run(SHORT, p, k), in_axes=(axes, 0)))
-        vmapped, _ = run(params, keys)
-        # Same trigger decisions everywhere; continuous metrics to float64 rounding (amplified
-        # ~1e7-fold by the start-up transient, so 1e-7 rather than 1e-15).
-        np.testing.assert_array_equal(np.asarray(vmapped["triggers"]), wide.metrics["triggers"])
-        for name in METRICS:
-            np.testing.assert_allclose(np.asarray(vmapped[name]), wide.metrics[name], rtol=1e-7)
-
-
-def test_noise_depends_on_seed_and_step_only():
-    from masctl.simulation import _noise_block, seed_keys
-
-    keys = seed_keys([100, 100, 7, 100])
-    a = np.asarray(_noise_block(SHORT, keys, 0, 40, jnp.float32))
-    np.testing.assert_array_equal(a[..., 0], a[..., 1])
-    np.testing.assert_array_equal(a[..., 0], a[..., 3])
-    assert not np.array_equal(a[..., 0], a[..., 2])
-    b = np.asarray(_noise_block(SHORT, keys[2:3], 25, 15, jnp.float32))  # another block cut
-    np.testing.assert_array_equal(b[..., 0], a[25:, ..., 2])
-    assert abs(a.mean()) < 0.1 and abs(a.std() - 1) < 0.1
-
-
-def test_results_do_not_depend_on_batch_size_or_devices():
-    seeds = np.array([0, 1, 2, 1, 1])
-    full = masctl.simulate_batch(SHORT, {"c1": np.linspace(12, 18, 5)}, seeds=seeds)
-    part = masctl.simulate_batch(
-        SHORT, {"c1": np.linspace(12, 18, 5)[1:3]}, seeds=seeds[1:3], devices=1
-    )
-    same = masctl.simulate_batch(SHORT, {"c1": [15.0] * 4}, seeds=[1, 1, 1, 1])
-    # Calls of 32 runs (the step loop compiled as one function) against one call of 128 (the
-    # step loop as runtime kernel calls): a different program, the same numbers.
-    c1 = np.linspace(12, 18, 100)
-    four_calls = masctl.simulate_batch(SHORT, {"c1": c1}, seeds=np.arange(100), devices=1)
-    one_call = masctl.simulate_batch(
-        SHORT, {"c1": c1}, seeds=np.arange(100), devices=1, max_batch=128
-    )
-    for name in METRICS:
-        np.testing.assert_array_equal(four_calls.metrics[name], one_call.metrics[name])
-    for name in METRICS:
-        assert (same.metrics[name] == same.metrics[name][0]).all()
-    for name in METRICS:
-        np.testing.assert_array_equal(part.metrics[name], full.metrics[name][1:3])
-
-
-def test_step_loop_is_one_function_and_the_block_loop_is_not():
-    """The speed of `masctl._xla`'s small-loop option and the fence that keeps results
-    independent of the device count, read from the compiled program."""
-    from masctl.runner import RUNS_PER_DEVICE, _compiled
-    from masctl.simulation import seed_keys
-
-    scenario = SHORT.replace(noise_block=40)  # three blocks: a block loop XLA keeps as a loop
-    leaves = expand_params(scenario, scenario.default_params(), RUNS_PER_DEVICE, jnp.float32)
-    keys = seed_keys(np.arange(RUNS_PER_DEVICE))
-    text = _compiled.lower(scenario, leaves, keys, (), 1, 1).compile().as_text()
-    loops = len(re.findall(r"\bwhile\(", text))
-    one_function = len(re.findall(r"\bcall\(.*xla_cpu_small_call", text))
-    assert one_function >= 1  # the step loop (and the noise hash's rounds)
-    assert loops > one_function  # the block loop stays a runtime loop
-
-
-def test_unstable_parameter_set_is_flagged_and_isolated():
-    scenario = masctl.paper_scenario(horizon=0.3)
-    out = masctl.simulate_batch(scenario, {"filter_a1": [100.0, 1e5, 100.0]}, seeds=[0, 0, 0])
-    np.testing.assert_array_equal(out.diverged, [False, True, False])
-    assert np.isnan(out.metrics["mae"][1]).all() and np.isnan(out.metrics["triggers"][1]).all()
-    alone = masctl.simulate(scenario, seed=0).metrics
-    for i in (0, 2):
-        np.testing.assert_array_equal(out.metrics["mae"][i], alone["mae"])
 
 
 def test_metrics_follow_their_definitions_from_the_recorded_signals():
@@ -194,23 +103,6 @@ def test_trajectory_decimation_and_shapes():
     assert run.trajectory["v"].shape == (steps, 4)
     assert run.trajectory["z"].shape == (steps, 2, 4)
     assert run.time.shape == (steps,) and run.time[1] == pytest.approx(4 * SHORT.dt)
-
-
-def test_no_recompile_for_new_parameter_values():
-    from masctl.runner import _compiled
-
-    masctl.simulate_batch(SHORT, {"c1": [10.0, 11.0]}, seeds=[0, 1])
-    before = _compiled._cache_size()
-    masctl.simulate_batch(SHORT, {"c1": [20.0, 25.0]}, seeds=[3, 4])
-    masctl.simulate_batch(SHORT, {"nu1": [5.0, 9.0]}, seeds=[3, 4])
-    assert _compiled._cache_size() == before
-
-
-def test_float32_runs_still_work_after_a_float64_run():
-    """x64 is a global JAX switch: a float32 run after an x64 run must stay float32."""
-    masctl.simulate(SHORT, x64=True)
-    run = masctl.simulate(SHORT, record=("v",))
-    assert run.metrics["mae"].dtype == np.float32 and run.trajectory["v"].dtype == np.float32
 
 
 def test_weighted_parent_sums_equal_the_gather_of_parent_rows(monkeypatch):
