@@ -164,18 +164,16 @@ def simulate_batch(
         k: np.concatenate([v, np.repeat(v[-1:], pad, axis=0)]) for k, v in batched.items()
     }
     seeds_padded = np.concatenate([seeds_arr, np.repeat(seeds_arr[-1:], pad)])
-    # Host arrays, built once and sliced per call: each call then only transfers its slice to
-    # the devices (per-call eager JAX ops and re-sharding cost ~20 ms per call).
-    leaves = {
-        k: np.asarray(v)
-        for k, v in expand_params(scenario, base, padded, dtype, batched_padded).items()
-    }
-    keys = np.asarray(seed_keys(seeds_padded))
+    # NumPy leaves, built once and sliced per call: each call then only transfers its slice
+    # (eager JAX broadcasts and re-sharding cost ~20 ms per call; at the whole padded shape
+    # they would compile anew for every batch size). Keys per call: one shape, one compile.
+    leaves = expand_params(scenario, base, padded, dtype, batched_padded, xp=np)
     parts = []
     for start in range(0, padded, call):  # same shape every call: one compilation
         rows = slice(start, start + call)
         call_leaves = {k: v[rows] for k, v in leaves.items()}
-        parts.append(_compiled(scenario, call_leaves, keys[rows], tuple(record), every, n_dev))
+        keys = seed_keys(seeds_padded[rows])
+        parts.append(_compiled(scenario, call_leaves, keys, tuple(record), every, n_dev))
     result = {k: np.concatenate([np.asarray(p[0][k]) for p in parts])[:size] for k in parts[0][0]}
     trajectory = {
         k: np.concatenate([np.asarray(p[1][k]) for p in parts], axis=1)[:, :size]

@@ -296,19 +296,23 @@ def expand_params(
     batch: int,
     dtype,
     batched: Mapping[str, object] | None = None,
+    xp: Any = jnp,
 ) -> dict:
     """Broadcast every leaf to ``(batch, M)``: shared leaves are scalars or ``(M,)``, leaves in
-    ``batched`` have a leading batch axis: ``(batch,)`` or ``(batch, M)``."""
+    ``batched`` have a leading batch axis: ``(batch,)`` or ``(batch, M)``.
+
+    ``xp=numpy`` builds host arrays (no eager JAX ops to compile for each new batch size);
+    the default works on traced values too."""
     M = scenario.n_agents
     out = {}
     batched = dict(batched or {})
     for name in parameter_names(scenario.n_states):
         if name in batched:
-            value = jnp.asarray(batched[name], dtype)
+            value = xp.asarray(batched[name], dtype)
             value = value[:, None] if value.ndim == 1 else value
         else:
-            value = jnp.asarray(params[name], dtype)
-        out[name] = jnp.broadcast_to(value, (batch, M))
+            value = xp.asarray(params[name], dtype)
+        out[name] = xp.broadcast_to(value, (batch, M))
     return out
 
 
