@@ -9,6 +9,7 @@ from masctl._xla import configure_xla as _configure_xla
 
 _configure_xla()
 
+from masctl.compilation_cache import enable_compilation_cache  # noqa: E402
 from masctl.params import (  # noqa: E402
     PARAMETERS,
     ParameterError,
@@ -31,6 +32,7 @@ from masctl.topology import (  # noqa: E402
 __version__ = "0.1.0"
 
 __all__ = [
+    "enable_compilation_cache",
     "PARAMETERS",
     "ParameterError",
     "default_params",

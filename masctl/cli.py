@@ -9,12 +9,19 @@ import sys
 #: Subcommands, each a module of masctl.commands with ``register(subparsers)``.
 COMMANDS = ("simulate", "sweep", "pareto", "tune", "reproduce", "bench")
 
+#: Subcommands run without the persistent compilation cache: ``bench`` reports compile time.
+UNCACHED = ("bench",)
+
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="masctl",
         description="Batched simulator of event-triggered, fault-tolerant bipartite consensus "
         "(see README.md). Run 'masctl COMMAND --help' for each command.",
+        epilog="Compiled programs are cached on disk (every command but bench), so a shape is "
+        "compiled once across invocations: in $MASCTL_CACHE_DIR, else "
+        "$JAX_COMPILATION_CACHE_DIR, else ~/.cache/masctl/xla; MASCTL_CACHE_DIR=off turns "
+        "the cache off.",
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for name in COMMANDS:
@@ -36,6 +43,10 @@ def main(argv: list[str] | None = None) -> int:
     from masctl.sweep.spec import SweepError
     from masctl.topology import TopologyError
 
+    if args.command not in UNCACHED:
+        from masctl.compilation_cache import enable_compilation_cache
+
+        enable_compilation_cache()
     try:
         return int(args.func(args) or 0)
     except (ParameterError, ScenarioError, SweepError, TopologyError) as err:

@@ -1,3 +1,12 @@
-"""Test setup: masctl is imported first so that it configures the CPU devices (2 here)."""
+"""Test setup: masctl is imported first so that it configures the CPU devices (2 here).
 
-import masctl  # noqa: F401  (sets XLA_FLAGS before JAX starts)
+The command line's persistent compilation cache is off in tests (the CLI tests run `main`
+in-process, which would otherwise write to ~/.cache); `test_cli.py` turns it on for its own
+subprocesses.
+"""
+
+import os
+
+os.environ["MASCTL_CACHE_DIR"] = "off"
+
+import masctl  # noqa: E402, F401  (sets XLA_FLAGS before JAX starts)

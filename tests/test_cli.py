@@ -1,6 +1,10 @@
 """``masctl simulate`` from the command line: JSON output, the table, clear errors."""
 
 import json
+import os
+import subprocess
+import sys
+from pathlib import Path
 
 import pytest
 
@@ -70,3 +74,29 @@ def test_bad_set_exits_nonzero_naming_the_parameter(capsys, setting, fragment):
 def test_bad_scenario_value_is_refused(capsys):
     code, _, err = run_cli(capsys, "simulate", "--horizon", "-1")
     assert code == 2 and "horizon = -1.0" in err
+
+
+def test_cache_directory_follows_the_environment(tmp_path):
+    from masctl.compilation_cache import cache_dir
+
+    assert cache_dir({"MASCTL_CACHE_DIR": "off", "JAX_COMPILATION_CACHE_DIR": "/j"}) is None
+    assert cache_dir({"MASCTL_CACHE_DIR": str(tmp_path)}) == tmp_path
+    assert cache_dir({"JAX_COMPILATION_CACHE_DIR": "/j", "XDG_CACHE_HOME": "/x"}) == Path("/j")
+    assert cache_dir({"XDG_CACHE_HOME": "/x"}) == Path("/x/masctl/xla")
+    assert cache_dir({}) == Path("~/.cache/masctl/xla").expanduser()
+
+
+def test_compiled_programs_are_written_once_and_read_back(tmp_path):
+    """Two `masctl simulate` processes on one cache: the second compiles nothing new (every
+    compile is cached here, however short) and prints the same numbers."""
+    cache = tmp_path / "cache"
+    env = dict(
+        os.environ, MASCTL_CACHE_DIR=str(cache), JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS="0"
+    )
+    cmd = [sys.executable, "-m", "masctl.cli", "simulate", "--horizon", "0.2", "--json"]
+    first = subprocess.run(cmd, env=env, capture_output=True, text=True, check=True)
+    written = sorted(path.name for path in cache.iterdir())
+    assert any(name.startswith("jit__compiled") for name in written), written
+    second = subprocess.run(cmd, env=env, capture_output=True, text=True, check=True)
+    assert sorted(path.name for path in cache.iterdir()) == written
+    assert json.loads(second.stdout) == json.loads(first.stdout)
