@@ -100,3 +100,16 @@ def test_compiled_programs_are_written_once_and_read_back(tmp_path):
     second = subprocess.run(cmd, env=env, capture_output=True, text=True, check=True)
     assert sorted(path.name for path in cache.iterdir()) == written
     assert json.loads(second.stdout) == json.loads(first.stdout)
+
+
+def test_an_uncreatable_cache_directory_leaves_the_cache_off(tmp_path, capsys):
+    import jax
+
+    from masctl.compilation_cache import enable_compilation_cache
+
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    before = jax.config.jax_compilation_cache_dir
+    assert enable_compilation_cache(blocker / "cache") is None
+    assert jax.config.jax_compilation_cache_dir == before
+    assert "compilation cache off: cannot create" in capsys.readouterr().err
