@@ -21,7 +21,6 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 from jax import lax
-from jax.extend.random import threefry2x32_p
 
 from masctl import dynamics, metrics, trigger
 from masctl.clock import Clock, block_clocks, stage, step_clocks
@@ -185,6 +184,31 @@ def _record(scenario, p, x, sig, trig, w, fired, clock, noise, record):
     return {name: available[name]() for name in record}
 
 
+#: Threefry-2x32 rotation constants, alternating per group of four rounds (Salmon et al. 2011).
+THREEFRY_ROTATIONS = ((13, 15, 26, 6), (17, 29, 16, 24))
+
+
+def threefry2x32(key0, key1, count0, count1):
+    """The Threefry-2x32 hash with 20 rounds (Salmon et al., SC 2011): the bits of JAX's
+    ``threefry2x32_p``, written out as straight-line uint32 arithmetic (exact, so the same bits).
+
+    JAX lowers its primitive on CPU as a loop of 5 iterations over whole arrays, which XLA runs
+    as a runtime loop copying each ``(K, n*M/2, B)`` operand per iteration; written out, the
+    hash fuses into the kernels that turn its bits into normals: no loop, no copies (the noise
+    of a block of 250 steps x 32 runs: 0.70 vs 1.08 ms on one core).
+    """
+    keys = (key0, key1, key0 ^ key1 ^ np.uint32(0x1BD11BDA))
+    x0, x1 = count0 + keys[0], count1 + keys[1]
+    for group in range(5):
+        for rotation in THREEFRY_ROTATIONS[group % 2]:
+            x0 = x0 + x1
+            x1 = (x1 << np.uint32(rotation)) | (x1 >> np.uint32(32 - rotation))
+            x1 = x0 ^ x1
+        x0 = x0 + keys[(group + 1) % 3]
+        x1 = x1 + keys[(group + 2) % 3] + np.uint32(group + 1)
+    return x0, x1
+
+
 def _noise_block(scenario: Scenario, key_data, first_step, steps: int, dtype):
     """ξ for ``steps`` steps from ``first_step``, ``(steps, n, M, B)``, batch-last.
 
@@ -200,14 +224,19 @@ def _noise_block(scenario: Scenario, key_data, first_step, steps: int, dtype):
     step = (first_step + jnp.arange(steps, dtype=jnp.int32)).astype(jnp.uint32)
     pair = jnp.arange((words + 1) // 2, dtype=jnp.uint32)
     k0, k1 = key_data[:, 0][None, None, :], key_data[:, 1][None, None, :]
-    hi, lo = threefry2x32_p.bind(
-        *jnp.broadcast_arrays(k0, k1, step[:, None, None], pair[None, :, None])
-    )
-    bits = jnp.concatenate([hi, lo], axis=1)[:, :words]
+    hi, lo = threefry2x32(*jnp.broadcast_arrays(k0, k1, step[:, None, None], pair[None, :, None]))
+    # Normals of each half, then joined: joining the bits first put the concatenation inside
+    # the hash's fused kernel, whose per-element operand choice LLVM does not vectorise
+    # (measured 1323 vs 1115 ns per run-step on one core, same bits).
+    normal = jnp.concatenate([_bits_to_normal(hi, dtype), _bits_to_normal(lo, dtype)], axis=1)
+    return normal[:, :words].reshape(steps, n, M, batch)
+
+
+def _bits_to_normal(bits, dtype):
+    """Standard normals from uniform uint32 bits: ``√2 erf⁻¹(u)``, u on a symmetric grid."""
     mantissa = (bits >> 9).astype(dtype) * (2.0**-23)  # [0, 1) on a 2^-23 grid
     u = 2.0 * mantissa - (1.0 - 2.0**-23)  # symmetric in (-1, 1)
-    normal = math.sqrt(2.0) * lax.erf_inv(u)  # a Python float stays weakly typed
-    return normal.reshape(steps, n, M, batch)
+    return math.sqrt(2.0) * lax.erf_inv(u)  # a Python float stays weakly typed
 
 
 def simulate_core(

@@ -55,6 +55,28 @@ def test_noise_depends_on_seed_and_step_only():
     assert abs(a.mean()) < 0.1 and abs(a.std() - 1) < 0.1
 
 
+def test_written_out_threefry_gives_the_bits_of_jax_and_of_random123():
+    from jax.extend.random import threefry2x32_p
+
+    from masctl.simulation import threefry2x32
+
+    rng = np.random.default_rng(0)
+    words = [jnp.asarray(rng.integers(0, 2**32, 4096, dtype=np.uint64), jnp.uint32) for _ in "abcd"]
+    ours, jaxs = jax.jit(threefry2x32)(*words), threefry2x32_p.bind(*words)
+    for mine, theirs in zip(ours, jaxs, strict=True):
+        np.testing.assert_array_equal(np.asarray(mine), np.asarray(theirs))
+    # Known-answer vectors of Random123 (kat_vectors, threefry2x32 with 20 rounds):
+    # counter, key -> output.
+    known = [
+        ((0, 0), (0, 0), (0x6B200159, 0x99BA4EFE)),
+        ((0xFFFFFFFF,) * 2, (0xFFFFFFFF,) * 2, (0x1CB996FC, 0xBB002BE7)),
+        ((0x243F6A88, 0x85A308D3), (0x13198A2E, 0x03707344), (0xC4923A9C, 0x483DF7A0)),
+    ]
+    for counter, key, expected in known:
+        as_u32 = [jnp.asarray([v], jnp.uint32) for v in key + counter]
+        assert tuple(int(x[0]) for x in threefry2x32(*as_u32)) == expected
+
+
 def test_results_do_not_depend_on_batch_size_or_devices():
     seeds = np.array([0, 1, 2, 1, 1])
     full = masctl.simulate_batch(SHORT, {"c1": np.linspace(12, 18, 5)}, seeds=seeds)
