@@ -24,9 +24,9 @@ def _backend_started() -> bool:
 
 
 def configure_xla() -> None:
-    """One host device per core, 512-bit vectors, the classic fusion emitter and small loops
-    compiled as one function, unless the user opted out or JAX's backend already exists
-    (``import jax`` before masctl is fine).
+    """One host device per core, 512-bit vectors, the classic fusion emitter, region-based copy
+    insertion and small loops compiled as one function, unless the user opted out or JAX's
+    backend already exists (``import jax`` before masctl is fine).
 
     XLA's own intra-op threading gives little on this loop; separate devices that each run a
     shard of the batch use every core. Set ``MASCTL_NO_XLA_FLAGS=1`` to keep your own flags.
@@ -44,6 +44,10 @@ def configure_xla() -> None:
         # which keeps LLVM from vectorising most of the step's kernels (seen in the IR dump);
         # the classic emitter vectorises them: measured 22% less CPU time per run-step.
         flags += " --xla_cpu_use_fusion_emitters=false"
+    if "xla_cpu_copy_insertion_use_region_analysis" not in flags:
+        # Finer aliasing analysis when XLA inserts copies of loop-carried buffers: 86 instead
+        # of 98 copies in the paper program, 3-4% less time per run-step, same bits.
+        flags += " --xla_cpu_copy_insertion_use_region_analysis=true"
     if "xla_backend_extra_options" not in flags:
         # Compile small while loops (the step loop at `runner.RUNS_PER_DEVICE` runs per device)
         # as one function instead of ~60 runtime kernel calls per step: measured 774-793 vs
