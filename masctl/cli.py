@@ -20,8 +20,8 @@ def build_parser() -> argparse.ArgumentParser:
         "(see README.md). Run 'masctl COMMAND --help' for each command.",
         epilog="Compiled programs are cached on disk (every command but bench), so a shape is "
         "compiled once across invocations: in $MASCTL_CACHE_DIR, else "
-        "$JAX_COMPILATION_CACHE_DIR, else ~/.cache/masctl/xla; MASCTL_CACHE_DIR=off turns "
-        "the cache off.",
+        "$JAX_COMPILATION_CACHE_DIR, else ~/.cache/masctl/xla; MASCTL_CACHE_DIR=off keeps "
+        "masctl from turning it on.",
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for name in COMMANDS:

@@ -3,12 +3,14 @@ every later process (the ``masctl`` command line turns it on; library users may 
 `enable_compilation_cache` themselves).
 
 A compiled program of the paper scenario takes 5-10 s to build on a 2-core machine and is the
-same program every time: `masctl simulate` measured 11.1 s without the cache and 7.8-8.2 s with a
-warm one (about 3.5 s of that is ``import jax``). JAX keys each entry on the program, the XLA
-flags, the devices and the JAX version, and the executable read back is the one that was
-written, so results are bit-identical with or without the cache.
+same program every time: `masctl simulate` (30 s) measured 11.9-13.9 s without the cache and
+7.9-8.5 s with a warm one (3 interleaved pairs; about 3.5 s of either is ``import jax``).
+JAX keys each entry on the program, the XLA flags, the devices and the JAX version, and the
+executable read back is the one that was written, so results are bit-identical with or
+without the cache.
 
-Where: ``MASCTL_CACHE_DIR`` if set (``off`` disables the cache), else JAX's own
+Where: ``MASCTL_CACHE_DIR`` if set (``off``: masctl does not turn the cache on; a
+``JAX_COMPILATION_CACHE_DIR`` of your own still applies, as JAX reads it itself), else
 ``JAX_COMPILATION_CACHE_DIR`` if set, else ``$XDG_CACHE_HOME/masctl/xla`` (``~/.cache/...``).
 """
 
