@@ -111,8 +111,8 @@ def test_step_loop_is_one_function_and_the_block_loop_is_not():
     text = _compiled.lower(scenario, leaves, keys, (), 1, 1).compile().as_text()
     loops = len(re.findall(r"\bwhile\(", text))
     one_function = len(re.findall(r"\bcall\(.*xla_cpu_small_call", text))
-    assert one_function >= 1  # the step loop (and the noise hash's rounds)
-    assert loops > one_function  # the block loop stays a runtime loop
+    assert one_function == 1  # the step loop (the noise hash is straight-line code)
+    assert loops == 2  # and the block loop around it stays a runtime loop
 
 
 def test_unstable_parameter_set_is_flagged_and_isolated():
