@@ -46,7 +46,8 @@ def configure_xla() -> None:
         flags += " --xla_cpu_use_fusion_emitters=false"
     if "xla_cpu_copy_insertion_use_region_analysis" not in flags:
         # Finer aliasing analysis when XLA inserts copies of loop-carried buffers: 86 instead
-        # of 98 copies in the paper program, 3-4% less time per run-step, same bits.
+        # of 98 copies in the paper program with JAX's Threefry loop (74 instead of 81 with
+        # the written-out hash), 3-4% less time per run-step, same bits.
         flags += " --xla_cpu_copy_insertion_use_region_analysis=true"
     if "xla_backend_extra_options" not in flags:
         # Compile small while loops (the step loop at `runner.RUNS_PER_DEVICE` runs per device)
