@@ -7,7 +7,8 @@ import sys
 
 #: XLA CPU option: while loops whose cost analysis reads and writes fewer bytes than this are
 #: compiled into one function. The paper case's step loop at 32 runs per device measures
-#: 0.6-0.8 MB by it (bisected); at 128 runs per device it stays a runtime loop even so.
+#: 0.6-0.8 MB by it (bisected); from 96 runs per device on it stays a runtime loop even so
+#: (a YNNPACK reduction fusion in the loop makes it ineligible; see `runner.RUNS_PER_DEVICE`).
 SMALL_LOOP_OPTION = "xla_cpu_small_while_loop_byte_threshold=1000000000"
 
 

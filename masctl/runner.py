@@ -30,10 +30,13 @@ LANES = 32
 
 
 #: Runs per device in one compiled call (the default ``max_batch`` is this times the device
-#: count): 32 runs keep the step loop small enough for XLA to compile it as one function,
-#: measured 774-793 ns per run-step on one core against 1040-1058 at 128 runs (where XLA
-#: keeps ~60 runtime kernel calls per step) and 1071-1093 at 256. Results do not depend on it.
-RUNS_PER_DEVICE = 32
+#: count). Up to 64 runs (float32) XLA compiles the step loop as one function; beyond, a
+#: YNNPACK reduction fusion appears in it and it becomes ~60 runtime kernel calls per step
+#: (96 runs: 1667 ns per run-step on one core). Measured on one core, one process alternating
+#: call sizes: 788-805 ns per run-step at 64 runs against 839-881 at 32 (1242 at 128); both
+#: cores, batch 2048, 3 interleaved process pairs: 78.1 / 60.7 / 77.4 against 75.4 / 51.9 /
+#: 66.8 runs/s. A single run is still padded to `LANES` only. Results do not depend on it.
+RUNS_PER_DEVICE = 64
 
 
 def _dtype(x64: bool):

@@ -84,15 +84,16 @@ def test_results_do_not_depend_on_batch_size_or_devices():
         SHORT, {"c1": np.linspace(12, 18, 5)[1:3]}, seeds=seeds[1:3], devices=1
     )
     same = masctl.simulate_batch(SHORT, {"c1": [15.0] * 4}, seeds=[1, 1, 1, 1])
-    # Calls of 32 runs (the step loop compiled as one function) against one call of 128 (the
-    # step loop as runtime kernel calls): a different program, the same numbers.
+    # Calls of 32 and of 64 runs (the step loop compiled as one function) against one call of
+    # 128 (the step loop as runtime kernel calls): different programs, the same numbers.
     c1 = np.linspace(12, 18, 100)
-    four_calls = masctl.simulate_batch(SHORT, {"c1": c1}, seeds=np.arange(100), devices=1)
-    one_call = masctl.simulate_batch(
-        SHORT, {"c1": c1}, seeds=np.arange(100), devices=1, max_batch=128
-    )
+    calls = [
+        masctl.simulate_batch(SHORT, {"c1": c1}, seeds=np.arange(100), devices=1, max_batch=size)
+        for size in (32, 64, 128)
+    ]
     for name in METRICS:
-        np.testing.assert_array_equal(four_calls.metrics[name], one_call.metrics[name])
+        for other in calls[1:]:
+            np.testing.assert_array_equal(calls[0].metrics[name], other.metrics[name])
     for name in METRICS:
         assert (same.metrics[name] == same.metrics[name][0]).all()
     for name in METRICS:
