@@ -30,12 +30,13 @@ LANES = 32
 
 
 #: Runs per device in one compiled call (the default ``max_batch`` is this times the device
-#: count). Up to 64 runs (float32) XLA compiles the step loop as one function; beyond, a
-#: YNNPACK reduction fusion appears in it and it becomes ~60 runtime kernel calls per step
-#: (96 runs: 1667 ns per run-step on one core). Measured on one core, one process alternating
-#: call sizes: 788-805 ns per run-step at 64 runs against 839-881 at 32 (1242 at 128); both
-#: cores, batch 2048, 3 interleaved process pairs: 78.1 / 60.7 / 77.4 against 75.4 / 51.9 /
-#: 66.8 runs/s. A single run is still padded to `LANES` only. Results do not depend on it.
+#: count). Up to 64 runs XLA compiles the step loop as one function (checked in float32 and
+#: float64); beyond, in float32, a YNNPACK reduction fusion appears in it and it becomes ~60
+#: runtime kernel calls per step (96 runs: 1667 ns per run-step on one core). Measured on SKX
+#: (README Performance), one core, one process alternating call sizes: 788-805 ns per run-step
+#: at 64 runs against 839-881 at 32 (1242 at 128); both cores, batch 2048, 3 interleaved process
+#: pairs: 78.1 / 60.7 / 77.4 against 75.4 / 51.9 / 66.8 runs/s. A single run is still padded to
+#: `LANES` only. Results do not depend on it.
 RUNS_PER_DEVICE = 64
 
 
