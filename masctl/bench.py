@@ -2,15 +2,16 @@
 
 `measure_throughput` times `masctl.simulate_batch` on the paper scenario (RK4, dt = 1e-3) for a
 batch of *distinct* parameter sets and seeds, as a user calls it: host-side preparation and the
-transfer of the metrics back are included, compilation is not (it is reported separately as the
-first call's time minus a steady call's).
+transfer of the metrics back are included, compilation is not (it is reported separately: the
+time JAX itself reports spending on tracing, lowering and compiling during the first call).
 """
 
 from __future__ import annotations
 
+import contextlib
 import statistics
 import time
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 from typing import Any
 
 import numpy as np
@@ -27,6 +28,33 @@ def sweep_params(batch: int) -> dict[str, np.ndarray]:
         "nu1": 15.0 + 3.0 * u[::-1],
         "varpi1": 0.08 + 0.02 * u,
     }
+
+
+#: Prefix of the `jax.monitoring` duration events of tracing, lowering to MLIR and XLA's compile.
+COMPILE_EVENTS = "/jax/core/compile/"
+
+
+@contextlib.contextmanager
+def compile_timer() -> Iterator[list[float]]:
+    """Seconds spent compiling inside the block, as ``spent[0]``, summed from JAX's own events.
+
+    Timing the first call against a steady one instead mixes in the run itself: at batch 2048 x
+    30 s, run-to-run noise of several seconds made that difference read 0.0 s for a cold float64
+    compile on a busy machine.
+    """
+    import jax
+
+    spent = [0.0]
+
+    def listener(event: str, duration: float, **_: Any) -> None:
+        if event.startswith(COMPILE_EVENTS):
+            spent[0] += duration
+
+    jax.monitoring.register_event_duration_secs_listener(listener)
+    try:
+        yield spent
+    finally:
+        jax.monitoring.unregister_event_duration_listener(listener)
 
 
 def measure_throughput(
@@ -53,8 +81,9 @@ def measure_throughput(
             `sweep_params`, per-run values shared by the agents of a run).
         devices: local devices to shard over (default: all).
 
-    Returns ``runs_per_second`` (median), ``compile_seconds`` (first call minus the median
-    steady call, >= 0), ``seconds_per_call`` (median), ``times`` (every steady call),
+    Returns ``runs_per_second`` (median), ``compile_seconds`` (tracing, lowering and compiling
+    in the first call, `compile_timer`; 0 where the program was compiled earlier in this
+    process), ``first_call_seconds``, ``seconds_per_call`` (median), ``times`` (every steady call),
     ``batch``, ``horizon``, ``steps``, ``agents``, ``agent_steps_per_second``, ``dtype``,
     ``integrator`` and ``diverged`` (runs flagged diverged in the last call).
     """
@@ -76,9 +105,10 @@ def measure_throughput(
             scenario, batched, params=params, seeds=seeds, x64=x64, devices=devices
         )
 
-    start = time.perf_counter()
-    call()
-    first = time.perf_counter() - start
+    with compile_timer() as compiling:
+        start = time.perf_counter()
+        call()
+        first = time.perf_counter() - start
     times = []
     for _ in range(repeats):
         start = time.perf_counter()
@@ -88,7 +118,8 @@ def measure_throughput(
     runs_per_second = batch / steady
     return {
         "runs_per_second": runs_per_second,
-        "compile_seconds": max(first - steady, 0.0),
+        "compile_seconds": compiling[0],
+        "first_call_seconds": first,
         "seconds_per_call": steady,
         "times": times,
         "batch": int(batch),

@@ -35,3 +35,14 @@ def test_measure_throughput_positive():
     assert r["seconds_per_call"] > 0 and len(r["times"]) == 2
     assert r["steps"] == 50 and r["agents"] == 4 and r["diverged"] == 0
     assert r["agent_steps_per_second"] == pytest.approx(r["runs_per_second"] * 4 * 50)
+
+
+def test_compile_seconds_counts_compiling_only():
+    """A new shape compiles inside its first call; the same shape again compiles nothing.
+
+    (The old first-minus-steady estimate would read ~0 for a cold compile whenever the steady
+    calls were slower than the first, and never exactly 0 for a warm one.)"""
+    cold = measure_throughput(3, 0.07, repeats=1)  # a shape no other test uses
+    assert 0 < cold["compile_seconds"] <= cold["first_call_seconds"]
+    warm = measure_throughput(3, 0.07, repeats=1)
+    assert warm["compile_seconds"] == 0.0 and warm["first_call_seconds"] > 0
