@@ -592,7 +592,7 @@ def main(argv: list[str] | None = None) -> int:
     batches = [int(b) for b in args.batches.split(",")]
 
     import masctl
-    from masctl.bench import sweep_params  # the same distinct parameter sets as masctl bench
+    from masctl.bench import compile_timer, sweep_params  # the same parameter sets as masctl bench
 
     noise = not args.no_noise
     scenario = masctl.paper_scenario(
@@ -606,9 +606,8 @@ def main(argv: list[str] | None = None) -> int:
         def run_masctl(params=params, seeds=seeds):
             masctl.simulate_batch(scenario, params, seeds=seeds, x64=args.x64)
 
-        start = time.perf_counter()
-        run_masctl()
-        first = time.perf_counter() - start
+        with compile_timer() as compiling:
+            run_masctl()
         t_masctl = _timed(run_masctl, args.repeats)
         start = time.perf_counter()
         simulate_numpy(params, args.horizon, noise=noise)
@@ -618,7 +617,7 @@ def main(argv: list[str] | None = None) -> int:
                 "batch": batch,
                 "numpy_s": t_numpy,
                 "masctl_s": t_masctl,
-                "masctl_compile_s": max(first - t_masctl, 0.0),
+                "masctl_compile_s": compiling[0],
                 "numpy_runs_per_s": batch / t_numpy,
                 "masctl_runs_per_s": batch / t_masctl,
                 "speedup": t_numpy / t_masctl,

@@ -2,8 +2,8 @@
 
 Each batch holds distinct parameter sets (`masctl.bench.sweep_params`) and seeds; RK4, dt = 1e-3,
 T = 30 s unless --horizon says otherwise. runs/s is the median over --repeats steady calls;
-compile time (first call minus a steady call) is reported separately. float64 runs in a child
-process (JAX's x64 mode is a global switch)::
+compile time (what JAX reports compiling in the first call, `masctl.bench.compile_timer`) is
+reported separately. float64 runs in a child process (JAX's x64 mode is a global switch)::
 
     python benchmarks/throughput.py                  # the full table (minutes)
     python benchmarks/throughput.py --quick          # smoke test
