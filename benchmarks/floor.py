@@ -79,16 +79,15 @@ def step_cost(horizon: float, batch: int, x64: bool = False) -> dict:
 
     import masctl
     from masctl import runner
-    from masctl.simulation import expand_params
+    from masctl.noise import seed_keys
+    from masctl.params import expand_params
 
     if x64:
         jax.config.update("jax_enable_x64", True)
     dtype = jnp.float64 if x64 else jnp.float32
     scenario = masctl.paper_scenario(horizon=horizon)
     leaves = expand_params(scenario, scenario.default_params(), batch, dtype)
-    keys = jax.vmap(lambda s: jax.random.key_data(jax.random.key(s)))(
-        jnp.arange(batch, dtype=jnp.uint32)
-    )
+    keys = seed_keys(np.arange(batch))
     closed = runner._compiled.trace(scenario, leaves, keys, (), 1, 1).jaxpr
     raw_f, raw_t = _xla_cost(closed)
     flops, trans = true_cost(closed)
@@ -182,6 +181,9 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     args = parser.parse_args(argv)
+    import masctl
+
+    masctl.configure_cpu()  # the command line's XLA CPU settings, before JAX starts
     if args.quick:
         args.batch, args.horizon, args.matmul, args.repeats = 64, 0.5, 512, 1
 

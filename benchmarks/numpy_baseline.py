@@ -587,6 +587,9 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--json", action="store_true", help="print the rows as one JSON object")
     args = parser.parse_args(argv)
+    import masctl
+
+    masctl.configure_cpu()  # the command line's XLA CPU settings, before JAX starts
     if args.quick:
         args.batches, args.horizon, args.repeats = "1,8", 0.05, 1
     batches = [int(b) for b in args.batches.split(",")]

@@ -87,6 +87,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--x64", action="store_true", help=argparse.SUPPRESS)
     parser.add_argument("--integrator", default="rk4", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
+    import masctl
+
+    masctl.configure_cpu()  # the command line's XLA CPU settings, before JAX starts
     if args.quick:
         args.horizon, args.seeds, args.batch, args.repeats = 0.5, 2, 16, 1
 

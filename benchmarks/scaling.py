@@ -167,6 +167,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     parser.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
+    import masctl
+
+    masctl.configure_cpu()  # the command line's XLA CPU settings, before JAX starts
     if args.quick:
         args.batches, args.agents, args.horizons = "1,16,64", "4,16", "0.2,0.8"
         args.horizon, args.batch, args.repeats = 0.2, 16, 1

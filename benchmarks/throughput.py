@@ -100,6 +100,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     parser.add_argument("--x64", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
+    import masctl
+
+    masctl.configure_cpu()  # the command line's XLA CPU settings, before JAX starts
     if args.quick:
         args.batches, args.horizon, args.repeats = "1,64", 0.5, 1
     batches = [int(b) for b in args.batches.split(",")]

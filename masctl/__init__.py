@@ -1,27 +1,25 @@
 """masctl: batched JAX simulator of observer-based, event-triggered, fault-tolerant bipartite
 consensus of nonlinear multi-agent systems.
 
-Importing masctl before JAX splits the CPU into one XLA device per core (so a batch runs on all
-cores, see `masctl.runner.simulate_batch`) unless ``MASCTL_NO_XLA_FLAGS`` is set.
+Importing masctl changes nothing in the process. For the speed and the rounding of the command
+line, call `masctl.configure_cpu()` before the first JAX computation (one XLA device per core
+and masctl's code-generation flags; see `masctl.cpu`).
 """
 
-from masctl._xla import configure_xla as _configure_xla
-
-_configure_xla()
-
-from masctl.compilation_cache import enable_compilation_cache  # noqa: E402
-from masctl.params import (  # noqa: E402
+from masctl.compilation_cache import enable_compilation_cache
+from masctl.cpu import configure_cpu
+from masctl.paper import mechanism_H
+from masctl.params import (
     PARAMETERS,
     ParameterError,
     default_params,
     parameter_names,
-    trigger_H,
     with_overrides,
 )
-from masctl.runner import BatchResult, RunResult, run, simulate, simulate_batch  # noqa: E402
-from masctl.scenario import Faults, Scenario, ScenarioError, paper_scenario, preset  # noqa: E402
-from masctl.simulation import RECORDABLE  # noqa: E402
-from masctl.topology import (  # noqa: E402
+from masctl.runner import BatchResult, RunResult, run, simulate, simulate_batch
+from masctl.scenario import Faults, Scenario, ScenarioError, paper_scenario, preset
+from masctl.simulation import RECORDABLE
+from masctl.topology import (
     TopologyError,
     TopologyMode,
     hierarchy,
@@ -32,12 +30,13 @@ from masctl.topology import (  # noqa: E402
 __version__ = "0.1.0"
 
 __all__ = [
+    "configure_cpu",
     "enable_compilation_cache",
+    "mechanism_H",
     "PARAMETERS",
     "ParameterError",
     "default_params",
     "parameter_names",
-    "trigger_H",
     "with_overrides",
     "BatchResult",
     "RunResult",

@@ -38,6 +38,9 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    from masctl.cpu import configure_cpu
+
+    configure_cpu()  # before anything starts JAX's backend (docs/performance.md)
     from masctl.params import ParameterError
     from masctl.scenario import ScenarioError
     from masctl.sweep.spec import SweepError

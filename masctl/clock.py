@@ -1,4 +1,4 @@
-"""Everything in the loop that depends on time only (SPEC §1-§2), computed ahead of the steps.
+"""Everything in the loop that depends on time only (docs/model.md §1-§2), computed ahead of the steps.
 
 The leader y_d(t), the deterministic disturbance, the fault biases' sin/cos, the fault onsets
 and the topology mode in force are the same for every run of a batch. Computed inside the step
@@ -7,7 +7,7 @@ sin/cos calls that keep XLA's CPU loops from vectorising); so the simulation com
 a whole block of steps at once, at the instants the integrator needs, and the step reads them.
 
 Switching instants (fault onsets, topology modes) are decided on the host, in float64, with
-SPEC's literal instant ``t = s·dt + offset·dt``: inside compiled code XLA may contract that into
+the literal instant of docs/model.md §5 ``t = s·dt + offset·dt``: inside compiled code XLA may contract that into
 one fused multiply-add, which rounds differently and, when an onset falls on the time grid (the
 paper's 10 s and 15 s do), moves a switch by a whole RK4 stage. The compiled step only compares
 integer step indices against the host's table, so the switch instants are exactly the
@@ -19,13 +19,28 @@ from __future__ import annotations
 import functools
 from typing import Any, NamedTuple
 
+from collections.abc import Sequence
+
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from masctl import plant
-from masctl.scenario import Scenario
+from masctl.scenario import Scenario, Sinusoid
 from masctl.topology import switching_tables
+
+def sinusoids(terms: Sequence[Sinusoid], t):
+    """``Σ A sin(ω t + φ)`` and its time derivative, for a time ``t`` (scalar or array)."""
+    value = sum(term.amplitude * jnp.sin(term.frequency * t + term.phase) for term in terms)
+    rate = sum(
+        term.amplitude * term.frequency * jnp.cos(term.frequency * t + term.phase) for term in terms
+    )
+    return value, rate
+
+
+def leader(scenario: Scenario, t):
+    """Leader output y_d(t) and its analytic derivative ẏ_d(t) (docs/model.md §1)."""
+    return sinusoids(scenario.leader, t)
+
 
 #: Fractions of dt at which one step evaluates the loop: RK4 needs t, t + dt/2 and t + dt
 #: (stages 2 and 3 share t + dt/2); Euler reads only the first.
@@ -86,7 +101,7 @@ def switch_steps(scenario: Scenario, steps: int) -> SwitchSteps:
     starts = np.asarray(switching_tables(scenario.topology).starts, dtype=np.float64)
     sensor, actuator, modes = [], [], []
     for offset in STAGE_OFFSETS:
-        t = (s * scenario.dt + offset * scenario.dt)[:, None]  # SPEC §5: s·dt + offset, in f64
+        t = (s * scenario.dt + offset * scenario.dt)[:, None]  # docs/model.md §5: s·dt + offset, in f64
 
         def first(past):
             return np.where(past.any(axis=0), past.argmax(axis=0), steps).astype(np.int32)
@@ -110,9 +125,9 @@ def step_clocks(scenario: Scenario, s, dtype, horizon_steps: int | None = None) 
     s = jnp.asarray(s, jnp.int32)
     dt = scenario.dt
     t = jnp.stack([s.astype(dtype) * dt + offset * dt for offset in STAGE_OFFSETS])
-    y_d, y_d_rate = plant.leader(scenario, t)
+    y_d, y_d_rate = leader(scenario, t)
     disturbance = jnp.stack(
-        [plant.sinusoids(scenario.disturbance_terms(k), t)[0] for k in range(scenario.n_states)],
+        [sinusoids(scenario.disturbance_terms(k), t)[0] for k in range(scenario.n_states)],
         axis=-1,
     )
     omega = scenario.faults.bias_frequency

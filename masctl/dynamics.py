@@ -1,4 +1,4 @@
-"""The closed loop at one instant: plant + faults + every agent's controller (SPEC §1-§3).
+"""The closed loop at one instant: plant + faults + every agent's controller (docs/model.md §1-§3).
 
 `evaluate` computes all controller signals from the continuous state and the time-only signals
 of a `masctl.clock.Clock` (nothing in it depends on the held input v except through the state);
@@ -17,6 +17,7 @@ from masctl import clock as clock_mod
 from masctl import plant
 from masctl.clock import Clock
 from masctl.controller import backstepping, filter, observer, rbf
+from masctl.params import LoopParams
 from masctl.scenario import Scenario
 
 
@@ -48,16 +49,16 @@ class Signals(NamedTuple):
     y_d: jnp.ndarray
 
 
-def evaluate(scenario: Scenario, p: dict, x: ContinuousState, clock: Clock) -> Signals:
+def evaluate(scenario: Scenario, p: LoopParams, x: ContinuousState, clock: Clock) -> Signals:
     """Measurements, RBF estimates, observer, references and virtual controls at the clock's t."""
     dtype = x.iota.dtype
     faults = plant.faults_at(scenario, p, clock)
     pi = plant.measurements(list(x.iota), faults)
     phi = rbf.basis(pi, scenario.rbf_centers, scenario.rbf_width)
     F = [rbf.approximate(x.theta[k], phi[k]) for k in range(len(pi))]
-    D_hat = observer.estimate(list(x.q_hat), pi, p["nu"], p["observer"])
+    D_hat = observer.estimate(list(x.q_hat), pi, p.nu, p.observer)
 
-    # Reference from the parent (SPEC §3): its measured output and the observer-based rate
+    # Reference from the parent (docs/model.md §3): its measured output and the observer-based rate
     # estimate ψ_q = π_{q,2} + F_{q,1} + D̂_{q,1}; parent M is the leader.
     psi = pi[1] + F[0] + D_hat[0]
     lead = jnp.ones((1, pi[0].shape[-1]), dtype)
@@ -65,7 +66,7 @@ def evaluate(scenario: Scenario, p: dict, x: ContinuousState, clock: Clock) -> S
     rho0_rate = _from_parents(scenario, clock, psi, lead * clock.y_d_rate)
 
     tau, z = backstepping.tracking_errors(pi, rho0, list(x.rho), list(x.delta))
-    reference_rates = [rho0_rate] + filter.rates(list(x.rho_prime), p["filter_a1"])
+    reference_rates = [rho0_rate] + filter.rates(list(x.rho_prime), p.filter_a1)
     alpha = backstepping.virtual_controls(p, F, D_hat, z, tau, reference_rates, x.phi_hat, x.r_hat)
     return Signals(faults, pi, phi, F, D_hat, tau, z, alpha, clock.targets, clock.y_d)
 
@@ -82,24 +83,24 @@ def _from_parents(scenario: Scenario, clock: Clock, agents, leader):
     return clock.gains * jnp.concatenate([agents, leader], axis=0)[parents]
 
 
-def control_input(p: dict, sig: Signals, v):
+def control_input(p: LoopParams, sig: Signals, v):
     """The continuous law w_i, eq. (11), evaluated with the currently held v_i."""
     return backstepping.control_law(p, sig.alpha[-1], sig.z[-1], v)
 
 
 def derivative(
-    scenario: Scenario, p: dict, x: ContinuousState, sig: Signals, v, clock: Clock, noise
+    scenario: Scenario, p: LoopParams, x: ContinuousState, sig: Signals, v, clock: Clock, noise
 ) -> ContinuousState:
     """d/dt of every continuous state with the held command ``v`` and this step's noise."""
     n = x.iota.shape[0]
     rho, rho_prime = list(x.rho), list(x.rho_prime)
     e = filter.errors(sig.alpha[: n - 1], rho)
-    d_rho, d_rho_prime = filter.derivative(rho_prime, e, p["filter_a1"], p["filter_a2"])
+    d_rho, d_rho_prime = filter.derivative(rho_prime, e, p.filter_a1, p.filter_a2)
     d_delta = backstepping.compensation_derivative(p, list(x.delta), e)
     d_theta, d_phi_hat, d_r_hat = backstepping.adaptive_derivatives(
         p, list(x.theta), sig.phi, sig.z, x.phi_hat, x.r_hat
     )
-    d_q_hat = observer.derivative(list(x.q_hat), sig.pi, sig.F, p["nu"], v)
+    d_q_hat = observer.derivative(list(x.q_hat), sig.pi, sig.F, p.nu, v)
 
     iota = list(x.iota)
     f = plant.nonlinearity(iota)
@@ -118,7 +119,7 @@ def derivative(
 
 
 def lumped_disturbance(
-    scenario: Scenario, p: dict, x: ContinuousState, sig: Signals, v, clock: Clock, noise
+    scenario: Scenario, p: LoopParams, x: ContinuousState, sig: Signals, v, clock: Clock, noise
 ) -> jnp.ndarray:
     """What the observer estimates: D_k = dπ_k/dt - π_{k+1} - F_k (π_{n+1} := v), ``(n, M, B)``.
 

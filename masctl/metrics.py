@@ -1,4 +1,4 @@
-"""Per-agent metrics accumulated in the scan carry (SPEC §5): memory flat in the horizon."""
+"""Per-agent metrics accumulated in the scan carry (docs/model.md §5): memory flat in the horizon."""
 
 from __future__ import annotations
 

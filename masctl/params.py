@@ -1,18 +1,20 @@
-"""Traced parameters: every number a user may sweep, as one flat pytree of canonical names.
+"""Traced parameters: every number a user may sweep, and the one place that owns their forms.
 
-A parameter set is a plain ``dict[str, array]``; each leaf is a scalar (shared by all agents) or
-a per-agent vector of length M. Per-state gains have one name per state (``c1``, ``c2``, ...,
-``cn``), so the flat names are the CLI's and the sweep files' vocabulary. `PARAMETERS` is the
-registry (symbol, equation, default, domain) that drives validation, help text and the README.
+At the boundary (CLI ``--set``, sweep and tuning files, `masctl.simulate_batch`) a parameter set
+is a flat ``dict[str, array]`` of canonical names; each leaf is a scalar (shared by all agents)
+or a per-agent vector of length M, and per-state gains have one name per state (``c1``, ``c2``,
+..., ``cn``). For a batch every leaf is broadcast to ``(B, M)`` (`expand_params`). Inside the
+compiled loop the same numbers travel as one typed `LoopParams` (per-state gains as tuples over
+k, every array batch-last). `PARAMETERS` is the registry (symbol, equation, default, domain) that
+drives validation, help text and docs/model.md's parameter table.
 """
 
 from __future__ import annotations
 
 import difflib
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple, Protocol
 
 import numpy as np
 
@@ -26,9 +28,10 @@ class ParamSpec:
     """One traced parameter: paper symbol, equation, domain and the paper's value.
 
     ``per_state`` parameters exist once per state k (name + k); ``default`` is then a tuple
-    indexed by k (the last entry repeats for larger n). ``domain`` is one of ``positive``,
-    ``nonnegative``, ``nonnegative_or_inf``, ``unit_open`` (0 < x < 1), ``nonzero``, ``flag``
-    (0 or 1), ``real``.
+    indexed by k (the last entry repeats for larger n). ``per_agent_default``: ``default`` is a
+    tuple indexed by agent instead (the last entry repeats for the remaining agents). ``domain``
+    is one of ``positive``, ``nonnegative``, ``nonnegative_or_inf``, ``unit_open`` (0 < x < 1),
+    ``nonzero``, ``flag`` (0 or 1), ``real``.
     """
 
     name: str
@@ -39,6 +42,7 @@ class ParamSpec:
     domain: str = "positive"
     per_state: bool = False
     paper: bool = True
+    per_agent_default: bool = False
 
 
 # fmt: off
@@ -69,7 +73,7 @@ PARAMETERS: tuple[ParamSpec, ...] = (
               domain="unit_open"),
     ParamSpec("Gamma_bar", "Γ̄_i", "(15), (17)",
               "known sensor-gain bound per agent [choice: read as a known constant]",
-              (0.34, 1.0), domain="nonzero"),
+              (0.34, 1.0), domain="nonzero", per_agent_default=True),
     ParamSpec("eta_bar", "η̄", "(11)",
               "known lower bound of actuator efficiency [choice: known constant]", 0.5),
     ParamSpec("observer", "—", "(9)", "disturbance observer on (1) or off (0, D̂ ≡ 0)", 1.0,
@@ -124,18 +128,17 @@ def spec_of(name: str, n_states: int) -> ParamSpec:
 
 
 def _default_value(spec: ParamSpec, name: str, n_agents: int) -> np.ndarray:
+    values = spec.default
     if spec.per_state:
         k = int(name[len(spec.name) :])
-        values = spec.default
         return np.asarray(values[min(k, len(values)) - 1], dtype=np.float64)
-    if spec.name == "Gamma_bar":  # agent 1 has the sensor fault in the paper scenario
-        first, rest = spec.default
-        return np.asarray([first] + [rest] * (n_agents - 1), dtype=np.float64)
-    return np.asarray(spec.default, dtype=np.float64)
+    if spec.per_agent_default:
+        return np.asarray([values[min(i, len(values) - 1)] for i in range(n_agents)], np.float64)
+    return np.asarray(values, dtype=np.float64)
 
 
 def default_params(n_agents: int, n_states: int) -> dict[str, np.ndarray]:
-    """The paper's gains (SPEC.md §5) for every canonical name; fault magnitudes neutral."""
+    """The paper's gains (docs/model.md §5) for every canonical name; fault magnitudes neutral."""
     return {
         name: _default_value(spec_of(name, n_states), name, n_agents)
         for name in parameter_names(n_states)
@@ -212,10 +215,113 @@ def with_overrides(
     return out
 
 
-def trigger_H(mechanism: str, paper_H: float = 0.6) -> float:
-    """``H`` for a named mechanism: ST = the paper's switching level, FT = 0, RT = inf (eq. 10)."""
-    table = {"ST": paper_H, "FT": 0.0, "RT": math.inf}
-    key = mechanism.upper()
-    if key not in table:
-        raise ParameterError(f"trigger {mechanism!r}: allowed values are ST, FT, RT")
-    return table[key]
+# --- the parameter set inside the compiled loop -----------------------------------------------
+
+
+class LoopParams(NamedTuple):
+    """Every traced parameter as the compiled loop reads it (arrays batch-last, ``(M, B)`` or
+    broadcastable to it); per-state gains are tuples over k = 1..n. Fields follow `PARAMETERS`
+    (checked below), plus the relaxed trigger's ``temperature`` (`masctl.relaxed` only)."""
+
+    c: tuple
+    nu: tuple
+    filter_a1: Any
+    filter_a2: Any
+    rho_bar: Any
+    h: tuple
+    h_phi: Any
+    h_r: Any
+    gamma_theta: tuple
+    gamma_phi: Any
+    gamma_r: Any
+    varpi1: Any
+    varpi2: Any
+    H: Any
+    g: Any
+    Delta0: Any
+    Gamma_bar: Any
+    eta_bar: Any
+    observer: Any
+    sensor_gain: Any
+    sensor_bias: Any
+    actuator_efficiency: Any
+    actuator_bias: Any
+    temperature: Any = None
+
+
+if LoopParams._fields[:-1] != tuple(spec.name for spec in PARAMETERS):  # one list of names
+    raise ImportError("masctl.params: LoopParams fields must follow PARAMETERS")
+
+
+def loop_params(leaves: Mapping[str, Any], n_states: int, temperature: Any = None) -> LoopParams:
+    """Group flat leaves (already batch-last) into `LoopParams`: ``c1 .. cn`` become ``c``."""
+    values = {}
+    for spec in PARAMETERS:
+        if spec.per_state:
+            values[spec.name] = tuple(leaves[f"{spec.name}{k}"] for k in range(1, n_states + 1))
+        else:
+            values[spec.name] = leaves[spec.name]
+    return LoopParams(**values, temperature=temperature)
+
+
+class Shape(Protocol):
+    """What the parameter set needs to know of a scenario (`masctl.Scenario` has both)."""
+
+    @property
+    def n_agents(self) -> int: ...
+
+    @property
+    def n_states(self) -> int: ...
+
+
+def expand_params(
+    scenario: Shape,
+    params: Mapping[str, Any],
+    batch: int,
+    dtype,
+    batched: Mapping[str, Any] | None = None,
+    xp: Any = None,
+) -> dict:
+    """Broadcast every leaf to ``(batch, M)``: shared leaves are scalars or ``(M,)``, leaves in
+    ``batched`` have a leading batch axis: ``(batch,)`` or ``(batch, M)``.
+
+    ``xp=numpy`` builds host arrays (no eager JAX ops to compile for each new batch size);
+    the default, ``jax.numpy``, works on traced values too."""
+    if xp is None:
+        import jax.numpy as xp
+    out = {}
+    batched = dict(batched or {})
+    n_agents = scenario.n_agents
+    for name in parameter_names(scenario.n_states):
+        if name in batched:
+            value = xp.asarray(batched[name], dtype)
+            value = value[:, None] if value.ndim == 1 else value
+        else:
+            value = xp.asarray(params[name], dtype)
+        out[name] = xp.broadcast_to(value, (batch, n_agents))
+    return out
+
+
+def validate_batched(
+    scenario: Shape, batched: Mapping[str, Any]
+) -> tuple[dict[str, np.ndarray], int]:
+    """Check names, shapes and domains of batched leaves; returns them and the batch size."""
+    M, n = scenario.n_agents, scenario.n_states
+    out, size = {}, None
+    for name, value in batched.items():
+        arr = np.asarray(value, dtype=np.float64)
+        if arr.ndim not in (1, 2) or (arr.ndim == 2 and arr.shape[1] != M):
+            raise ParameterError(
+                f"batched parameter {name!r}: shape {arr.shape}; allowed: (batch,) or (batch, {M})"
+            )
+        if size is not None and arr.shape[0] != size:
+            raise ParameterError(
+                f"batched parameter {name!r}: batch size {arr.shape[0]} != {size} of the others"
+            )
+        size = arr.shape[0]
+        spec = spec_of(name, n)
+        if not in_domain(arr, spec.domain):  # one vectorised check; name the first bad run
+            bad = next(i for i in range(size) if not in_domain(arr[i], spec.domain))
+            check_value(name, arr[bad] if arr.ndim == 2 else arr[bad].item(), M, n)
+        out[name] = arr
+    return out, size or 0

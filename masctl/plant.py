@@ -1,35 +1,21 @@
-"""The plant (SPEC §1): strict-feedback dynamics, disturbances, sensor and actuator faults.
+"""The plant (docs/model.md §1): strict-feedback dynamics, disturbances, sensor and actuator faults.
 
 Arrays carry the batch as their last axis: a per-agent signal is ``(M, B)``, a state is a list of
 ``n`` such arrays. Time-only signals (leader, deterministic disturbance, fault onsets) come in
-a `masctl.clock.Clock` computed ahead of the step for the whole batch.
+a `masctl.clock.Clock` computed ahead of the step for the whole batch (the leader and the
+deterministic disturbance are generated there).
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import TYPE_CHECKING, NamedTuple
+from typing import NamedTuple
 
 import jax.numpy as jnp
 
-from masctl.scenario import Scenario, Sinusoid
-
-if TYPE_CHECKING:
-    from masctl.clock import Clock
-
-
-def sinusoids(terms: Sequence[Sinusoid], t):
-    """``Σ A sin(ω t + φ)`` and its time derivative, for a scalar time ``t``."""
-    value = sum(term.amplitude * jnp.sin(term.frequency * t + term.phase) for term in terms)
-    rate = sum(
-        term.amplitude * term.frequency * jnp.cos(term.frequency * t + term.phase) for term in terms
-    )
-    return value, rate
-
-
-def leader(scenario: Scenario, t):
-    """Leader output y_d(t) and its analytic derivative ẏ_d(t) (SPEC §1)."""
-    return sinusoids(scenario.leader, t)
+from masctl.clock import Clock
+from masctl.params import LoopParams
+from masctl.scenario import Scenario
 
 
 class FaultState(NamedTuple):
@@ -42,18 +28,18 @@ class FaultState(NamedTuple):
     actuator_bias: jnp.ndarray
 
 
-def faults_at(scenario: Scenario, p: dict, clock: Clock) -> FaultState:
+def faults_at(scenario: Scenario, p: LoopParams, clock: Clock) -> FaultState:
     """Γ_i(t), ϕ_i(t), η_i(t), ϖ_i(t): healthy up to each onset, faulty strictly after it."""
-    dtype = p["sensor_gain"].dtype
+    dtype = p.sensor_gain.dtype
     omega = scenario.faults.bias_frequency
     zero, one = jnp.zeros((), dtype), jnp.ones((), dtype)
     sensor_on, actuator_on = clock.sensor_on, clock.actuator_on
     return FaultState(
-        sensor_gain=jnp.where(sensor_on, p["sensor_gain"], one),
-        sensor_bias=jnp.where(sensor_on, p["sensor_bias"] * clock.bias_sin, zero),
-        sensor_bias_rate=jnp.where(sensor_on, p["sensor_bias"] * omega * clock.bias_cos, zero),
-        actuator_efficiency=jnp.where(actuator_on, p["actuator_efficiency"], one),
-        actuator_bias=jnp.where(actuator_on, p["actuator_bias"] * clock.bias_sin, zero),
+        sensor_gain=jnp.where(sensor_on, p.sensor_gain, one),
+        sensor_bias=jnp.where(sensor_on, p.sensor_bias * clock.bias_sin, zero),
+        sensor_bias_rate=jnp.where(sensor_on, p.sensor_bias * omega * clock.bias_cos, zero),
+        actuator_efficiency=jnp.where(actuator_on, p.actuator_efficiency, one),
+        actuator_bias=jnp.where(actuator_on, p.actuator_bias * clock.bias_sin, zero),
     )
 
 
@@ -77,7 +63,7 @@ def measurements(iota: Sequence[jnp.ndarray], faults: FaultState) -> list:
 
 
 def plant_derivative(iota, applied_input, f, d) -> list:
-    """dι_k/dt = ι_{k+1} + f_k + d_k (k < n),  dι_n/dt = u + f_n + d_n (SPEC §1)."""
+    """dι_k/dt = ι_{k+1} + f_k + d_k (k < n),  dι_n/dt = u + f_n + d_n (docs/model.md §1)."""
     n = len(iota)
     return [iota[k + 1] + f[k] + d[k] for k in range(n - 1)] + [applied_input + f[n - 1] + d[n - 1]]
 
@@ -88,13 +74,11 @@ def applied_input(v, faults: FaultState):
 
 
 __all__ = [
-    "leader",
     "faults_at",
     "nonlinearity",
     "disturbance",
     "measurements",
     "plant_derivative",
     "applied_input",
-    "sinusoids",
     "FaultState",
 ]

@@ -10,7 +10,7 @@ Two layers:
 
 Every figure has a title, axis labels with units and a legend; the actuator-fault onset, the
 sensor-fault onset and the topology switches of the scenario are drawn as vertical lines. The
-start-up transient of w, v and D̂ (|w(0)| in the hundreds, SPEC §3) would flatten everything
+start-up transient of w, v and D̂ (|w(0)| in the hundreds, docs/model.md §3) would flatten everything
 else, so those axes are scaled to the signal after `STARTUP` seconds and the clipped peak is
 written on the axes.
 """
@@ -345,7 +345,7 @@ def plot_control(time, w, v, scenario, path, agent: int, title: str | None = Non
 
 def trigger_times(triggered, dt: float, every: int = 1) -> np.ndarray:
     """Update instants [s] from a recorded boolean ``triggered`` (steps,) (needs every = 1 for
-    exact instants). The initial transmission at t = 0 is always an update (SPEC §5)."""
+    exact instants). The initial transmission at t = 0 is always an update (docs/model.md §5)."""
     steps = np.flatnonzero(np.asarray(triggered)) * every
     return np.unique(np.concatenate([[0.0], steps * dt]))
 

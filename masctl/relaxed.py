@@ -2,7 +2,7 @@
 
 The two discontinuities of the loop, the trigger decision ``|σ| >= threshold`` (eq. 10) and the
 ``|v| < H`` switch of (Δ̄, ϖ̄) (eq. 11), are replaced by logistic sigmoids of their margins with
-temperature ``T = p["temperature"]`` (same units as the margin): a soft decision
+temperature ``T = p.temperature`` (same units as the margin): a soft decision
 ``q = sigmoid((|σ| - threshold) / T)`` blends the held input, ``v ← v + q (w - v)``, and counts
 ``q`` as a fractional trigger. As ``T → 0`` both tend to the hard model.
 """
@@ -23,23 +23,23 @@ def _soft_below(a, b, temperature):
 
 def _relative_weight(p, v):
     """Soft version of ``|v| < H`` (exactly 1 for H = ∞, where the sigmoid would give NaN)."""
-    relative = _soft_below(jnp.abs(v), p["H"], p["temperature"])
-    return jnp.where(jnp.isinf(p["H"]), 1.0, relative)
+    relative = _soft_below(jnp.abs(v), p.H, p.temperature)
+    return jnp.where(jnp.isinf(p.H), 1.0, relative)
 
 
 def control_input(p, sig, v):
     """w of eq. (11) with the |v| < H switch relaxed."""
     relative = _relative_weight(p, v)
-    delta_bar = relative * p["Delta0"]
-    varpi_bar = relative * p["varpi1"] + (1.0 - relative) * p["varpi2"]
+    delta_bar = relative * p.Delta0
+    varpi_bar = relative * p.varpi1 + (1.0 - relative) * p.varpi2
     return backstepping.law_with_thresholds(p, sig.alpha[-1], sig.z[-1], delta_bar, varpi_bar)
 
 
 def decide(p, state: trigger.TriggerState, w):
     """Soft trigger: returns the blended state, the fractional trigger and the residual σ."""
     relative = _relative_weight(p, state.v)
-    level = relative * (state.Delta * jnp.abs(state.v) + p["varpi1"]) + (1 - relative) * p["varpi2"]
+    level = relative * (state.Delta * jnp.abs(state.v) + p.varpi1) + (1 - relative) * p.varpi2
     sigma = w - state.v
-    fired = jax.nn.sigmoid((jnp.abs(sigma) - level) / p["temperature"])
+    fired = jax.nn.sigmoid((jnp.abs(sigma) - level) / p.temperature)
     v = state.v + fired * sigma
     return trigger.TriggerState(v, state.Delta), fired, w - v

@@ -5,7 +5,7 @@ ST without the disturbance observer, over K noise seeds each, and writes, into `
 
 * ``table2.csv``: one row per design and follower: updates, MAE and ``mae_true``, mean and
   standard deviation over the seeds, inter-event times, and for follower 1 the paper's reported
-  values (SPEC.md §6, unchanged) and our relative difference to them;
+  values (docs/model.md §6, unchanged) and our relative difference to them;
 * ``table2_ratios.csv``: the paper's headline ratios as it states them, as they follow from its
   own Table 2, and as we measure them (ratio of the seed means, and mean ± std of the per-seed
   paired ratios: runs with the same seed share their noise);
@@ -30,7 +30,7 @@ import numpy as np
 
 from masctl.jsonutil import json_list
 
-#: The paper's Table 2 (follower 1) and its no-observer MAE (SPEC.md §6). ``None``: not reported.
+#: The paper's Table 2 (follower 1) and its no-observer MAE (docs/model.md §6). ``None``: not reported.
 PAPER_TABLE2: dict[str, dict[str, float | int | None]] = {
     "FT": {"updates": 1295, "mae": 0.012613},
     "RT": {"updates": 2339, "mae": 0.012056},
@@ -70,7 +70,7 @@ class Ratio:
     source: str
 
 
-#: The three headline ratios (SPEC.md §6 reading: Section 4 and Table 2) and the abstract's
+#: The three headline ratios (docs/model.md §6 reading: Section 4 and Table 2) and the abstract's
 #: wording, which swaps FT and RT (and so contradicts the paper's own table).
 RATIOS = (
     Ratio(

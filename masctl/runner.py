@@ -1,7 +1,7 @@
 """Public entry points: one run (`run`, pure and vmappable), a host-side run (`simulate`) and a
 batch of parameter sets sharded over every local device (`simulate_batch`).
 
-Keys: a run's noise key is ``jax.random.key(seed)`` (`masctl.simulation.seed_keys`). Runs that
+Keys: a run's noise key is ``jax.random.key(seed)`` (`masctl.noise.seed_keys`). Runs that
 share a seed share their noise (common random numbers), so two parameter sets are compared on
 the same disturbance; the key never depends on where a run sits in a batch, chunk or device.
 """
@@ -18,25 +18,25 @@ import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, PartitionSpec
 
-from masctl.params import ParameterError, check_value, in_domain, spec_of, with_overrides
+from masctl.cpu import warn_if_unconfigured
+from masctl.metrics import METRIC_NAMES
+from masctl.noise import seed_keys
+from masctl.params import ParameterError, expand_params, validate_batched, with_overrides
 from masctl.scenario import Scenario
-from masctl.simulation import RECORDABLE, expand_params, seed_keys, simulate_core
+from masctl.simulation import RECORDABLE, simulate_core
 
 #: Runs per device are padded to a multiple of this, so every run sits in full SIMD vectors
 #: and gets bit-identical arithmetic whatever the batch size or its position in the batch:
 #: 16 float32 lanes of a 512-bit vector, times the 2 that LLVM interleaves in the step loop
-#: compiled as one function (`masctl._xla`); at 16 runs per device that loop runs scalar.
+#: compiled as one function (`masctl.cpu`); at 16 runs per device that loop runs scalar.
 LANES = 32
 
 
 #: Runs per device in one compiled call (the default ``max_batch`` is this times the device
-#: count). Up to 64 runs XLA compiles the step loop as one function (checked in float32 and
-#: float64); beyond, in float32, a YNNPACK reduction fusion appears in it and it becomes ~60
-#: runtime kernel calls per step (96 runs: 1667 ns per run-step on one core). Measured on SKX
-#: (README Performance), one core, one process alternating call sizes: 788-805 ns per run-step
-#: at 64 runs against 839-881 at 32 (1242 at 128); both cores, batch 2048, 3 interleaved process
-#: pairs: 78.1 / 60.7 / 77.4 against 75.4 / 51.9 / 66.8 runs/s. A single run is still padded to
-#: `LANES` only. Results do not depend on it.
+#: count). Up to 64 runs XLA compiles the step loop as one function (float32 and float64); beyond,
+#: in float32, a reduction fusion appears in it and the loop falls back to ~60 runtime kernel
+#: calls per step, which is slower per run. Verdict: 64 is the fastest call size measured
+#: (docs/performance.md); results do not depend on it. A single run is padded to `LANES` only.
 RUNS_PER_DEVICE = 64
 
 
@@ -95,29 +95,6 @@ class BatchResult:
         return self.metrics["diverged"]
 
 
-def validate_batched(scenario: Scenario, batched: Mapping[str, Any]) -> tuple[dict, int]:
-    """Check names, shapes and domains of batched leaves; returns them and the batch size."""
-    M, n = scenario.n_agents, scenario.n_states
-    out, size = {}, None
-    for name, value in batched.items():
-        arr = np.asarray(value, dtype=np.float64)
-        if arr.ndim not in (1, 2) or (arr.ndim == 2 and arr.shape[1] != M):
-            raise ParameterError(
-                f"batched parameter {name!r}: shape {arr.shape}; allowed: (batch,) or (batch, {M})"
-            )
-        if size is not None and arr.shape[0] != size:
-            raise ParameterError(
-                f"batched parameter {name!r}: batch size {arr.shape[0]} != {size} of the others"
-            )
-        size = arr.shape[0]
-        spec = spec_of(name, n)
-        if not in_domain(arr, spec.domain):  # one vectorised check; name the first bad run
-            bad = next(i for i in range(size) if not in_domain(arr[i], spec.domain))
-            check_value(name, arr[bad] if arr.ndim == 2 else arr[bad].item(), M, n)
-        out[name] = arr
-    return out, size or 0
-
-
 def simulate_batch(
     scenario: Scenario,
     batched: Mapping[str, Any] | None = None,
@@ -143,6 +120,7 @@ def simulate_batch(
         max_batch: runs per compiled call (default: `RUNS_PER_DEVICE` per device); a larger
             batch runs as a sequence of such calls. Results do not depend on it.
     """
+    warn_if_unconfigured()
     base = scenario.default_params() if params is None else dict(params)
     batched, size = validate_batched(scenario, batched or {})
     seeds_arr = np.atleast_1d(np.asarray(seeds, dtype=np.int64))
@@ -204,7 +182,7 @@ class RunResult:
         rows = []
         for i in range(self.scenario.n_agents):
             row: dict[str, Any] = {"agent": i + 1}
-            for name in ("mae", "mae_true", "triggers", "min_inter_event", "mean_inter_event"):
+            for name in METRIC_NAMES:
                 value = float(self.metrics[name][i])
                 row[name] = int(value) if name == "triggers" and np.isfinite(value) else value
             rows.append(row)

@@ -1,4 +1,4 @@
-"""Signed topologies and the hierarchical algorithm (SPEC §2), host side, pure NumPy.
+"""Signed topologies and the hierarchical algorithm (docs/model.md §2), host side, pure NumPy.
 
 A topology mode is a signed adjacency ``A = [a_ij]`` (agent ``i`` receives from agent ``j``) plus
 leader weights ``l`` (agent ``i`` receives the leader ``y_d``). The hierarchical algorithm turns a
@@ -84,7 +84,7 @@ def _validate(adjacency, leader_weights) -> tuple[np.ndarray, np.ndarray]:
 
 
 def hierarchy(adjacency, leader_weights) -> Hierarchy:
-    """Hierarchical algorithm of SPEC §2 on one mode ``(A, l)``; raises :class:`TopologyError`.
+    """Hierarchical algorithm of docs/model.md §2 on one mode ``(A, l)``; raises :class:`TopologyError`.
 
     ``A[i, j] != 0``: agent ``i`` receives from agent ``j`` with signed weight ``a_ij``;
     ``l[i] != 0``: agent ``i`` receives the leader with weight ``l_i``. Parent ties go to the

@@ -1,4 +1,4 @@
-"""Switching-threshold event trigger, eq. (10) (SPEC §4).
+"""Switching-threshold event trigger, eq. (10) (docs/model.md §4).
 
 FT (H = 0), RT (H = ∞) and ST (0 < H < ∞) are one code path: the held input's magnitude picks
 the relative rule ``|σ| >= Δ|v| + ϖ̄₁`` while ``|v| < H`` and the fixed rule ``|σ| >= ϖ̄₂`` after.
@@ -20,7 +20,7 @@ class TriggerState(NamedTuple):
 
 def threshold(p, v, Delta):
     """The right-hand side of eq. (10) for the currently held input ``v``."""
-    return jnp.where(jnp.abs(v) < p["H"], Delta * jnp.abs(v) + p["varpi1"], p["varpi2"])
+    return jnp.where(jnp.abs(v) < p.H, Delta * jnp.abs(v) + p.varpi1, p.varpi2)
 
 
 def decide(p, state: TriggerState, w) -> tuple[TriggerState, jnp.ndarray, jnp.ndarray]:
@@ -43,5 +43,5 @@ def advance_threshold(p, Delta, sigma, dt):
     capped at the largest finite number so that g = 0 with an overflowing σ leaves Δ alone.
     """
     sigma_sq = jnp.minimum(jnp.square(sigma), jnp.finfo(Delta.dtype).max)
-    decayed = Delta * jnp.exp(-p["g"] * sigma_sq * dt)
+    decayed = Delta * jnp.exp(-p.g * sigma_sq * dt)
     return jnp.maximum(decayed, jnp.finfo(decayed.dtype).tiny)

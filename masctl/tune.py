@@ -34,7 +34,9 @@ import numpy as np
 from masctl.jsonutil import json_list
 from masctl.params import ParameterError, check_value, spec_of
 from masctl.scenario import Scenario, scenario_from_mapping
-from masctl.simulation import expand_params, seed_keys, simulate_core
+from masctl.noise import seed_keys
+from masctl.params import expand_params
+from masctl.simulation import simulate_core
 
 
 class TuneError(ParameterError):

@@ -7,7 +7,7 @@ import pytest
 from reference import reference_run
 
 import masctl
-from masctl.simulation import draw_noise
+from masctl.noise import draw_noise
 from masctl.topology import TopologyMode, switching_tables
 
 RECORD = ("tau1", "v", "w", "Delta", "triggered", "iota", "D_hat")
@@ -119,7 +119,7 @@ def test_paper_start_matches_reference_step_by_step():
 )
 def test_faults_switch_and_mechanisms_match_reference(mechanism, observer, integrator):
     scenario = early_events_scenario(integrator=integrator)
-    ours, ref = compare(scenario, {"H": masctl.trigger_H(mechanism), "observer": observer})
+    ours, ref = compare(scenario, {"H": masctl.mechanism_H(mechanism), "observer": observer})
     # Through the actuator fault (0.08 s), the sensor fault (0.12 s) and the switch (0.2 s),
     # every trigger decision is the reference's. The onsets lie on the time grid, so this also
     # checks that each RK4 stage sees a fault exactly when the reference's float64 instant

@@ -8,7 +8,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import masctl
-from masctl.simulation import expand_params
+from masctl.params import expand_params
 
 SHORT = masctl.paper_scenario(horizon=0.12)
 METRICS = ("mae", "mae_true", "triggers", "min_inter_event", "mean_inter_event")
@@ -43,14 +43,14 @@ def test_batch_equals_vmap_of_run_and_runs_one_by_one():
 
 
 def test_noise_depends_on_seed_and_step_only():
-    from masctl.simulation import _noise_block, seed_keys
+    from masctl.noise import noise_block, seed_keys
 
     keys = seed_keys([100, 100, 7, 100])
-    a = np.asarray(_noise_block(SHORT, keys, 0, 40, jnp.float32))
+    a = np.asarray(noise_block(SHORT, keys, 0, 40, jnp.float32))
     np.testing.assert_array_equal(a[..., 0], a[..., 1])
     np.testing.assert_array_equal(a[..., 0], a[..., 3])
     assert not np.array_equal(a[..., 0], a[..., 2])
-    b = np.asarray(_noise_block(SHORT, keys[2:3], 25, 15, jnp.float32))  # another block cut
+    b = np.asarray(noise_block(SHORT, keys[2:3], 25, 15, jnp.float32))  # another block cut
     np.testing.assert_array_equal(b[..., 0], a[25:, ..., 2])
     assert abs(a.mean()) < 0.1 and abs(a.std() - 1) < 0.1
 
@@ -58,7 +58,7 @@ def test_noise_depends_on_seed_and_step_only():
 def test_written_out_threefry_gives_the_bits_of_jax_and_of_random123():
     from jax.extend.random import threefry2x32_p
 
-    from masctl.simulation import threefry2x32
+    from masctl.noise import threefry2x32
 
     rng = np.random.default_rng(0)
     words = [jnp.asarray(rng.integers(0, 2**32, 4096, dtype=np.uint64), jnp.uint32) for _ in "abcd"]
@@ -101,10 +101,10 @@ def test_results_do_not_depend_on_batch_size_or_devices():
 
 
 def test_step_loop_is_one_function_and_the_block_loop_is_not():
-    """The speed of `masctl._xla`'s small-loop option and the fence that keeps results
+    """The speed of `masctl.cpu`'s small-loop option and the fence that keeps results
     independent of the device count, read from the compiled program."""
     from masctl.runner import RUNS_PER_DEVICE, _compiled
-    from masctl.simulation import seed_keys
+    from masctl.noise import seed_keys
 
     scenario = SHORT.replace(noise_block=40)  # three blocks: a block loop XLA keeps as a loop
     leaves = expand_params(scenario, scenario.default_params(), RUNS_PER_DEVICE, jnp.float32)

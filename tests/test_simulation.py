@@ -8,7 +8,9 @@ import pytest
 import masctl
 from masctl import dynamics
 from masctl.clock import stage, step_clocks
-from masctl.simulation import _rk4, expand_params, gather_params, initial_state
+from masctl.integrators import rk4
+from masctl.params import expand_params, loop_params
+from masctl.simulation import initial_state
 
 SHORT = masctl.paper_scenario(horizon=0.12)
 METRICS = ("mae", "mae_true", "triggers", "min_inter_event", "mean_inter_event")
@@ -47,7 +49,7 @@ def _held_input_solution(dt, horizon):
     scenario = masctl.paper_scenario(dt=dt, horizon=horizon, noise_amplitude=0.0)
     with jax.enable_x64(True):
         leaves = expand_params(scenario, scenario.default_params(), 1, jnp.float64)
-        p = gather_params(scenario, {k: v.T for k, v in leaves.items()})
+        p = loop_params({k: v.T for k, v in leaves.items()}, scenario.n_states)
         x, trig = initial_state(scenario, p, 1, jnp.float64)
         noise = jnp.zeros((2, 4, 1))
 
@@ -55,7 +57,7 @@ def _held_input_solution(dt, horizon):
         def advance(x, s):
             clocks = step_clocks(scenario, s, jnp.float64)
             sig = dynamics.evaluate(scenario, p, x, stage(clocks, 0))
-            return _rk4(scenario, p, x, sig, trig.v, clocks, noise)
+            return rk4(scenario, p, x, sig, trig.v, clocks, noise)
 
         for s in range(scenario.n_steps):
             x = advance(x, jnp.float64(s))
@@ -144,18 +146,39 @@ def test_switch_instants_are_the_float64_grid_instants_of_spec():
     assert table.sensor[0, 0] == 121  # 120·dt = 0.12 exactly: not strictly after the onset
 
 
-def test_import_jax_first_still_gets_masctl_devices():
-    """XLA reads its flags when the backend starts, so `import jax` before masctl is fine."""
+def test_import_changes_nothing_and_configure_cpu_applies_the_settings():
+    """Importing masctl leaves XLA_FLAGS alone; `configure_cpu` sets them, and since XLA reads
+    them when its backend starts, `import jax` before it is fine; after the backend started it
+    warns instead; a library user who never calls it is told once."""
     import os
     import subprocess
     import sys
 
     env = {k: v for k, v in os.environ.items() if k not in ("XLA_FLAGS", "MASCTL_NO_XLA_FLAGS")}
     env["MASCTL_CPU_DEVICES"] = "3"
-    code = "import jax, masctl, os; print(len(jax.devices()), os.environ['XLA_FLAGS'])"
-    out = subprocess.run(
-        [sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True
-    ).stdout
-    count, flags = out.split(" ", 1)
+
+    def run(code):
+        return subprocess.run(
+            [sys.executable, "-W", "always", "-c", code],
+            env=env,
+            capture_output=True,
+            text=True,
+            check=True,
+        )
+
+    out = run("import jax, masctl, os; print(os.environ.get('XLA_FLAGS'), len(jax.devices()))")
+    assert out.stdout.split() == ["None", "1"]
+    out = run(
+        "import jax, masctl, os; masctl.configure_cpu(); "
+        "print(len(jax.devices()), os.environ['XLA_FLAGS'])"
+    )
+    count, flags = out.stdout.split(" ", 1)
     assert count == "3"
     assert "xla_cpu_use_fusion_emitters=false" in flags
+    late = run("import jax, masctl; jax.devices(); print(masctl.configure_cpu())")
+    assert late.stdout.strip() == "False" and "already running" in late.stderr
+    unset = run(
+        "import masctl; s = masctl.paper_scenario(horizon=0.01); "
+        "masctl.simulate(s); masctl.simulate(s)"
+    )
+    assert unset.stderr.count("configure_cpu()") == 1

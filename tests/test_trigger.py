@@ -1,5 +1,7 @@
 """The trigger family of eq. (10): FT, RT and ST through one code path; the exact Δ update."""
 
+from types import SimpleNamespace
+
 import jax.numpy as jnp
 import numpy as np
 from hypothesis import given, settings
@@ -8,6 +10,11 @@ from hypothesis import strategies as st
 from masctl import trigger
 
 P = {"varpi1": jnp.asarray(0.08), "varpi2": jnp.asarray(0.15), "g": jnp.asarray(0.005)}
+
+
+def params(**changes):
+    """The fields of `masctl.params.LoopParams` the trigger reads."""
+    return SimpleNamespace(**{**P, **changes})
 rng = np.random.default_rng(0)
 V = jnp.asarray(rng.normal(0, 2, 2000))
 W = V + jnp.asarray(rng.normal(0, 0.3, 2000))
@@ -15,7 +22,7 @@ DELTA = jnp.asarray(rng.uniform(0.01, 0.5, 2000))
 
 
 def fired(H):
-    _, out, _ = trigger.decide(dict(P, H=jnp.asarray(H)), trigger.TriggerState(V, DELTA), W)
+    _, out, _ = trigger.decide(params(H=jnp.asarray(H)), trigger.TriggerState(V, DELTA), W)
     return np.asarray(out)
 
 
@@ -35,7 +42,7 @@ def test_finite_H_switches_on_the_held_input():
 
 
 def test_trigger_holds_or_takes_w_and_reports_post_decision_sigma():
-    p = dict(P, H=jnp.asarray(0.6))
+    p = params(H=jnp.asarray(0.6))
     state, hit, sigma = trigger.decide(p, trigger.TriggerState(V, DELTA), W)
     np.testing.assert_array_equal(np.asarray(state.v), np.where(np.asarray(hit), W, V))
     np.testing.assert_array_equal(np.asarray(sigma)[np.asarray(hit)], 0.0)
@@ -54,7 +61,7 @@ def test_dynamic_threshold_stays_in_zero_delta0(sigma, delta, g, dt):
         d = jnp.asarray(delta, dtype)
         out = float(
             trigger.advance_threshold(
-                {"g": jnp.asarray(g, dtype)}, d, jnp.asarray(sigma, dtype), dt
+                params(g=jnp.asarray(g, dtype)), d, jnp.asarray(sigma, dtype), dt
             )
         )
         assert 0.0 < out <= float(d)
@@ -62,6 +69,6 @@ def test_dynamic_threshold_stays_in_zero_delta0(sigma, delta, g, dt):
 
 def test_dynamic_threshold_is_the_exact_exponential_step():
     d = trigger.advance_threshold(
-        {"g": 0.5}, jnp.asarray(0.4, jnp.float32), jnp.asarray(2.0, jnp.float32), 0.1
+        params(g=0.5), jnp.asarray(0.4, jnp.float32), jnp.asarray(2.0, jnp.float32), 0.1
     )
     np.testing.assert_allclose(float(d), 0.4 * np.exp(-0.5 * 4.0 * 0.1), rtol=1e-6)

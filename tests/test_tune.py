@@ -14,7 +14,9 @@ import pytest
 from masctl import tune
 from masctl.runner import simulate_batch
 from masctl.scenario import paper_scenario
-from masctl.simulation import expand_params, seed_keys, simulate_core
+from masctl.noise import seed_keys
+from masctl.params import expand_params
+from masctl.simulation import simulate_core
 
 DOC = {
     "scenario": {"preset": "paper", "horizon": 0.1, "integrator": "euler"},

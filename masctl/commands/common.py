@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import argparse
 
-from masctl.params import ParameterError, trigger_H, with_overrides
+from masctl.paper import mechanism_H
+from masctl.params import ParameterError, with_overrides
 from masctl.scenario import Scenario, preset
 
 
@@ -78,7 +79,7 @@ def parse_sets(items: list[str]) -> dict[str, str]:
 def params_from_args(scenario: Scenario, args: argparse.Namespace) -> dict:
     overrides: dict = {}
     if args.trigger is not None:
-        overrides["H"] = trigger_H(args.trigger)
+        overrides["H"] = mechanism_H(args.trigger)
     if args.no_observer:
         overrides["observer"] = 0.0
     overrides.update(parse_sets(args.set))

@@ -1,4 +1,4 @@
-"""Backstepping design (SPEC §3): errors (16), compensation (15), virtual controls (17),
+"""Backstepping design (docs/model.md §3): errors (16), compensation (15), virtual controls (17),
 adaptive laws (18)-(20) and the continuous control law (11).
 
 Every function works state by state on lists of ``(M, B)`` arrays (k = 1..n as list index
@@ -19,15 +19,15 @@ def tracking_errors(pi, rho0, rho, delta) -> tuple[list, list]:
 
 
 def virtual_controls(p, F, D_hat, z, tau, reference_rates, phi_hat, r_hat) -> list:
-    """α_{i,k}, eq. (17), with Λ, μ, G, m, b from SPEC §3 written out per k (no ×0 terms).
+    """α_{i,k}, eq. (17), with Λ, μ, G, m, b from docs/model.md §3 written out per k (no ×0 terms).
 
     α_k = (1/Λ_k)[-Λ_k F_k - (μ_k/2) z_k - Λ_k D̂_k + ρ̇_{k-1} - c_k τ_k - G_k τ_{k-1}
                    - (m_k/2) z_k ϕ̂ - (b_k/2) z_k r̂]
     """
-    gamma_bar = p["Gamma_bar"]
+    gamma_bar = p.Gamma_bar
     alpha = []
     for k in range(len(z)):
-        c_k = p["c"][k]
+        c_k = p.c[k]
         if k == 0:  # Λ₁ = Γ̄, μ₁ = Γ̄², G₁ = 0, m₁ = 1, b₁ = 0
             lam = gamma_bar
             inner = (
@@ -54,7 +54,7 @@ def virtual_controls(p, F, D_hat, z, tau, reference_rates, phi_hat, r_hat) -> li
 
 def compensation_derivative(p, delta, e) -> list:
     """dδ/dt, eq. (15): δ₁ couples through Λ₁ = Γ̄, the middle states to both neighbours."""
-    n, c, lam = len(delta), p["c"], p["Gamma_bar"]
+    n, c, lam = len(delta), p.c, p.Gamma_bar
     out = [-c[0] * delta[0] + lam * delta[1] - lam * e[0]]
     for k in range(1, n - 1):
         out.append(-c[k] * delta[k] + delta[k + 1] - e[k] - delta[k - 1])
@@ -68,28 +68,28 @@ def adaptive_derivatives(p, theta, phi, z, phi_hat, r_hat) -> tuple[list, jnp.nd
     n = len(z)
     d_theta = []
     for k in range(n):
-        drive = p["gamma_theta"][k] * z[k]
+        drive = p.gamma_theta[k] * z[k]
         if k == 0:
-            drive = drive * p["Gamma_bar"]
-        d_theta.append(drive[None] * phi[k] - p["h"][k][None] * theta[k])
-    d_phi_hat = (p["gamma_phi"] / 2.0) * jnp.square(z[0]) - p["h_phi"] * phi_hat
-    d_r_hat = (p["gamma_r"] / 2.0) * jnp.square(z[n - 1]) - p["h_r"] * r_hat
+            drive = drive * p.Gamma_bar
+        d_theta.append(drive[None] * phi[k] - p.h[k][None] * theta[k])
+    d_phi_hat = (p.gamma_phi / 2.0) * jnp.square(z[0]) - p.h_phi * phi_hat
+    d_r_hat = (p.gamma_r / 2.0) * jnp.square(z[n - 1]) - p.h_r * r_hat
     return d_theta, d_phi_hat, d_r_hat
 
 
 def control_law(p, alpha_n, z_n, v):
     """w_i, eq. (11) [choice: sign and ϖ̄ reading], with (Δ̄, ϖ̄) = (Δ₀, ϖ̄₁) if |v| < H else
     (0, ϖ̄₂), decided by the currently held input v."""
-    relative = jnp.abs(v) < p["H"]
-    delta_bar = jnp.where(relative, p["Delta0"], 0.0)
-    varpi_bar = jnp.where(relative, p["varpi1"], p["varpi2"])
+    relative = jnp.abs(v) < p.H
+    delta_bar = jnp.where(relative, p.Delta0, 0.0)
+    varpi_bar = jnp.where(relative, p.varpi1, p.varpi2)
     return law_with_thresholds(p, alpha_n, z_n, delta_bar, varpi_bar)
 
 
 def law_with_thresholds(p, alpha_n, z_n, delta_bar, varpi_bar):
     """Eq. (11) for given (Δ̄, ϖ̄): -((Δ̄+1)/η̄)[α_n tanh(z_n α_n/ρ̄) + ϖ̄ tanh(z_n ϖ̄/ρ̄)]."""
-    rho_bar = p["rho_bar"]
+    rho_bar = p.rho_bar
     bracket = alpha_n * jnp.tanh(z_n * alpha_n / rho_bar) + varpi_bar * jnp.tanh(
         z_n * varpi_bar / rho_bar
     )
-    return -((delta_bar + 1.0) / p["eta_bar"]) * bracket
+    return -((delta_bar + 1.0) / p.eta_bar) * bracket

@@ -1,4 +1,4 @@
-"""RBF neural networks (SPEC §3): Φ_k(x) = [exp(-‖x - ς_j 1_k‖² / ζ²)]_j and F = θ̂ᵀ Φ."""
+"""RBF neural networks (docs/model.md §3): Φ_k(x) = [exp(-‖x - ς_j 1_k‖² / ζ²)]_j and F = θ̂ᵀ Φ."""
 
 from __future__ import annotations
 

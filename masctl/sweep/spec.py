@@ -22,7 +22,8 @@ from typing import Any
 
 import numpy as np
 
-from masctl.params import ParameterError, check_value, spec_of, trigger_H
+from masctl.paper import mechanism_H
+from masctl.params import ParameterError, check_value, spec_of
 from masctl.scenario import Scenario, ScenarioError, scenario_from_mapping
 from masctl.sweep.sobol import MAX_DIMENSIONS, sobol
 
@@ -207,7 +208,7 @@ def _design(spec: SweepSpec, points: np.ndarray) -> Design:
             if H is None
             else H.copy()
         )
-        fixed = {m: trigger_H(m) for m in ("FT", "RT")}
+        fixed = {m: mechanism_H(m) for m in ("FT", "RT")}
         for mech, value in fixed.items():
             mask = trigger == mech
             if H.ndim == 2:
