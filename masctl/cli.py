@@ -41,9 +41,9 @@ def main(argv: list[str] | None = None) -> int:
     from masctl.cpu import configure_cpu
 
     configure_cpu()  # before anything starts JAX's backend (docs/performance.md)
+    from masctl.config import ConfigError
     from masctl.params import ParameterError
     from masctl.scenario import ScenarioError
-    from masctl.sweep.spec import SweepError
     from masctl.topology import TopologyError
 
     if args.command not in UNCACHED:
@@ -52,7 +52,7 @@ def main(argv: list[str] | None = None) -> int:
         enable_compilation_cache()
     try:
         return int(args.func(args) or 0)
-    except (ParameterError, ScenarioError, SweepError, TopologyError) as err:
+    except (ConfigError, ParameterError, ScenarioError, TopologyError) as err:
         print(f"masctl {args.command}: error: {err}", file=sys.stderr)
         return 2
 

@@ -1,4 +1,5 @@
-"""Everything in the loop that depends on time only (docs/model.md §1-§2), computed ahead of the steps.
+"""Everything in the loop that depends on time only (docs/model.md §1-§2), computed ahead of
+the steps.
 
 The leader y_d(t), the deterministic disturbance, the fault biases' sin/cos, the fault onsets
 and the topology mode in force are the same for every run of a batch. Computed inside the step
@@ -7,19 +8,18 @@ sin/cos calls that keep XLA's CPU loops from vectorising); so the simulation com
 a whole block of steps at once, at the instants the integrator needs, and the step reads them.
 
 Switching instants (fault onsets, topology modes) are decided on the host, in float64, with
-the literal instant of docs/model.md §5 ``t = s·dt + offset·dt``: inside compiled code XLA may contract that into
-one fused multiply-add, which rounds differently and, when an onset falls on the time grid (the
-paper's 10 s and 15 s do), moves a switch by a whole RK4 stage. The compiled step only compares
-integer step indices against the host's table, so the switch instants are exactly the
-reference's, whatever the dtype or the compiler.
+the literal instant ``t = s·dt + offset·dt`` of docs/model.md §5: inside compiled code XLA may
+contract that into one fused multiply-add, which rounds differently and, when an onset falls on
+the time grid (the paper's 10 s and 15 s do), moves a switch by a whole RK4 stage. The compiled
+step only compares integer step indices against the host's table, so the switch instants are
+exactly the reference's, whatever the dtype or the compiler.
 """
 
 from __future__ import annotations
 
 import functools
-from typing import Any, NamedTuple
-
 from collections.abc import Sequence
+from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -27,6 +27,7 @@ import numpy as np
 
 from masctl.scenario import Scenario, Sinusoid
 from masctl.topology import switching_tables
+
 
 def sinusoids(terms: Sequence[Sinusoid], t):
     """``Σ A sin(ω t + φ)`` and its time derivative, for a time ``t`` (scalar or array)."""
@@ -101,7 +102,7 @@ def switch_steps(scenario: Scenario, steps: int) -> SwitchSteps:
     starts = np.asarray(switching_tables(scenario.topology).starts, dtype=np.float64)
     sensor, actuator, modes = [], [], []
     for offset in STAGE_OFFSETS:
-        t = (s * scenario.dt + offset * scenario.dt)[:, None]  # docs/model.md §5: s·dt + offset, in f64
+        t = (s * scenario.dt + offset * scenario.dt)[:, None]  # s·dt + offset·dt, in float64
 
         def first(past):
             return np.where(past.any(axis=0), past.argmax(axis=0), steps).astype(np.int32)

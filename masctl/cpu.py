@@ -67,8 +67,9 @@ def configure_cpu(devices: int | None = None) -> bool:
     Arguments:
         devices: CPU devices to create (default: ``MASCTL_CPU_DEVICES``, else one per core).
 
-    Returns True when the flags are in place, False when nothing was changed: ``MASCTL_NO_XLA_FLAGS``
-    is set, or JAX's backend already exists (then a `RuntimeWarning` says so).
+    Returns True when the flags are in place, False when nothing was changed:
+    ``MASCTL_NO_XLA_FLAGS`` is set, or JAX's backend already exists (then a `RuntimeWarning`
+    says so).
     """
     if os.environ.get(OPT_OUT):
         return False

@@ -1,4 +1,5 @@
-"""Per-agent metrics accumulated in the scan carry (docs/model.md §5): memory flat in the horizon."""
+"""Per-agent metrics accumulated in the scan carry (docs/model.md §5): memory flat in the
+horizon."""
 
 from __future__ import annotations
 
@@ -6,7 +7,14 @@ from typing import NamedTuple
 
 import jax.numpy as jnp
 
+#: Every per-agent metric of a run, in the order tables and outputs list them. ``triggers`` is
+#: the update count (the initial transmission included); tables for people may label it
+#: "updates", machine-readable outputs always use this name.
 METRIC_NAMES = ("mae", "mae_true", "triggers", "min_inter_event", "mean_inter_event")
+
+#: The metrics a communication-accuracy front can put on its axes (`masctl pareto --x / --y`).
+COMMUNICATION = ("triggers",)
+ACCURACY = ("mae", "mae_true")
 
 #: Larger than any gap in steps, so the first real gap always replaces it.
 _NO_GAP = 2**31 - 1

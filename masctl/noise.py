@@ -85,4 +85,3 @@ def draw_noise(scenario: Scenario, seed: int, n_steps: int | None = None, dtype=
     unit = scenario.replace(noise_amplitude=1.0)
     block = noise_block(unit, seed_keys([seed]), 0, n_steps, dtype)[..., 0]
     return np.asarray(block).transpose(0, 2, 1)
-

@@ -25,9 +25,7 @@ def mechanism_H(mechanism: str) -> float:
     """``H`` for a named mechanism (FT, RT or ST; case-insensitive), eq. (10)."""
     key = mechanism.upper()
     if key not in MECHANISM_H:
-        raise ParameterError(
-            f"trigger {mechanism!r}: allowed values are {', '.join(MECHANISM_H)}"
-        )
+        raise ParameterError(f"trigger {mechanism!r}: allowed values are {', '.join(MECHANISM_H)}")
     return MECHANISM_H[key]
 
 
@@ -113,4 +111,13 @@ RATIOS = (
     ),
 )
 
-__all__ = ["HORIZON", "MECHANISM_H", "mechanism_H", "Design", "DESIGNS", "TABLE2", "Ratio", "RATIOS"]
+__all__ = [
+    "HORIZON",
+    "MECHANISM_H",
+    "mechanism_H",
+    "Design",
+    "DESIGNS",
+    "TABLE2",
+    "Ratio",
+    "RATIOS",
+]

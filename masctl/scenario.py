@@ -38,8 +38,8 @@ _COS = math.pi / 2  # cos(x) = sin(x + pi/2)
 #: Leader y_d(t) = 0.8 sin t + 0.2 sin 3t (docs/model.md §1); its derivative is taken analytically.
 PAPER_LEADER = (Sinusoid(0.8, 1.0), Sinusoid(0.2, 3.0))
 
-#: Deterministic part of d_{i,k}(t), per state (docs/model.md §1). For n > 2 states the pattern repeats
-#: (odd states like d_1, even states like d_2).
+#: Deterministic part of d_{i,k}(t), per state (docs/model.md §1). For n > 2 states the pattern
+#: repeats (odd states like d_1, even states like d_2).
 PAPER_DISTURBANCE = (
     (Sinusoid(0.8, 2.0), Sinusoid(0.1, 5.0)),
     (Sinusoid(0.4, 1.2, _COS), Sinusoid(0.1, 4.0, _COS)),
@@ -48,7 +48,8 @@ PAPER_DISTURBANCE = (
 
 @dataclass(frozen=True)
 class Faults:
-    """Fault schedule (docs/model.md §1): onsets per agent (s, ``inf`` = never) and default magnitudes.
+    """Fault schedule (docs/model.md §1): onsets per agent (s, ``inf`` = never) and default
+    magnitudes.
 
     Before its onset an agent's sensor is healthy (Γ = 1, ϕ = 0) and its actuator too (η = 1,
     ϖ = 0); strictly after it, Γ_i, ϕ_i(t) = bias·sin(ω t), η_i, ϖ_i(t) = bias·sin(ω t) take the
@@ -98,7 +99,7 @@ class Scenario:
     integrator: str = "rk4"
     leader: tuple[Sinusoid, ...] = PAPER_LEADER
     disturbance: tuple[tuple[Sinusoid, ...], ...] = PAPER_DISTURBANCE
-    #: Amplitude of the white noise ξ added to every d_{i,k} (docs/model.md §1); 0 switches noise off.
+    #: Amplitude of the white noise ξ added to every d_{i,k} (docs/model.md §1); 0: no noise.
     noise_amplitude: float = 0.05
     #: RBF centres ς_j [choice: the symmetric grid -3..3; the text's centres are garbled].
     rbf_centers: tuple[float, ...] = (-3.0, -2.0, -1.0, 0.0, 1.0, 2.0, 3.0)

@@ -22,7 +22,8 @@ import jax.numpy as jnp
 import numpy as np
 from jax import lax
 
-from masctl import dynamics, metrics, relaxed as soft, trigger
+from masctl import dynamics, metrics, trigger
+from masctl import relaxed as soft
 from masctl.clock import Clock, block_clocks, stage, step_clocks
 from masctl.dynamics import ContinuousState
 from masctl.integrators import INTEGRATORS
@@ -56,7 +57,8 @@ class Carry(NamedTuple):
 
 
 def initial_state(scenario: Scenario, p: LoopParams, batch: int, dtype):
-    """x(0), v(0) and Δ(0) (docs/model.md §5): ρ(0) = α(0) in order k = 1..n-1, v(0) = w(0) with v = 0."""
+    """x(0), v(0) and Δ(0) (docs/model.md §5): ρ(0) = α(0) in order k = 1..n-1, then
+    v(0) = w(0) evaluated with v = 0."""
     M, n, N = scenario.n_agents, scenario.n_states, len(scenario.rbf_centers)
     shape = (M, batch)
     iota0 = jnp.asarray(np.asarray(scenario.initial_state).T[:, :, None], dtype)

@@ -84,7 +84,7 @@ def _validate(adjacency, leader_weights) -> tuple[np.ndarray, np.ndarray]:
 
 
 def hierarchy(adjacency, leader_weights) -> Hierarchy:
-    """Hierarchical algorithm of docs/model.md §2 on one mode ``(A, l)``; raises :class:`TopologyError`.
+    """Hierarchical algorithm (docs/model.md §2) on one mode ``(A, l)``; raises `TopologyError`.
 
     ``A[i, j] != 0``: agent ``i`` receives from agent ``j`` with signed weight ``a_ij``;
     ``l[i] != 0``: agent ``i`` receives the leader with weight ``l_i``. Parent ties go to the

@@ -1,5 +1,5 @@
-"""Non-dominated filter, hypervolume, aggregation over seeds, and the end-to-end sweep + pareto
-commands (masctl.pareto)."""
+"""Non-dominated filter and hypervolume (masctl.pareto), aggregation over seeds and the
+end-to-end sweep + pareto commands (masctl.fronts)."""
 
 from __future__ import annotations
 
@@ -10,16 +10,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from masctl.pareto import (
-    PAPER_TABLE2,
-    Points,
-    aggregate,
-    default_reference,
-    hypervolume,
-    paper_labels,
-    pareto_front,
-    plot_front,
-)
+from masctl.fronts import Points, aggregate, paper_labels, reported_points
+from masctl.pareto import default_reference, hypervolume, pareto_front
+from masctl.plots import plot_front
 from masctl.sweep import parse_sweep
 
 coords = st.lists(st.tuples(st.integers(0, 6), st.integers(0, 6)), min_size=0, max_size=40)
@@ -130,7 +123,7 @@ def test_plot_with_paper_values(tmp_path):
     y = rng.uniform(0.0115, 0.013, 50)
     points = Points(np.arange(50), x, y, np.ones(50), {}, labels={"FT": 3, "ST": 7})
     path = plot_front(
-        points, pareto_front(x, y), tmp_path / "f.png", horizon=30.0, paper=PAPER_TABLE2
+        points, pareto_front(x, y), tmp_path / "f.png", horizon=30.0, paper=reported_points()
     )
     assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 

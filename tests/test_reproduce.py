@@ -8,7 +8,8 @@ import math
 import pytest
 
 from masctl import cli
-from masctl.reproduce import DESIGNS, FIGURES, PAPER_TABLE2, RATIOS, TABLE_FILES, reproduce
+from masctl.paper import DESIGNS, RATIOS, TABLE2
+from masctl.reproduce import FIGURES, TABLE_FILES, reproduce
 
 SEEDS = 2
 
@@ -26,7 +27,7 @@ def _rows(path):
 
 def test_writes_every_file(summary):
     out = summary["out_dir"]
-    for name in TABLE_FILES + FIGURES:
+    for name in TABLE_FILES + tuple(FIGURES.values()):
         path = out / name
         assert path.is_file() and path.stat().st_size > 0, name
     pngs = [p for p in summary["files"] if p.suffix == ".png"]
@@ -40,14 +41,14 @@ def test_table_csv_parses_with_paper_values_unchanged(summary):
     assert len(rows) == len(DESIGNS) * 4
     assert {r["design"] for r in rows} == {d.name for d in DESIGNS}
     first = {r["design"]: r for r in rows if r["follower"] == "1"}
-    assert first["FT"]["paper_updates"] == "1295" and first["FT"]["paper_mae"] == "0.012613"
-    assert first["RT"]["paper_updates"] == "2339" and first["RT"]["paper_mae"] == "0.012056"
-    assert first["ST"]["paper_updates"] == "1407" and first["ST"]["paper_mae"] == "0.011986"
+    assert first["FT"]["paper_triggers"] == "1295" and first["FT"]["paper_mae"] == "0.012613"
+    assert first["RT"]["paper_triggers"] == "2339" and first["RT"]["paper_mae"] == "0.012056"
+    assert first["ST"]["paper_triggers"] == "1407" and first["ST"]["paper_mae"] == "0.011986"
     assert first["ST-no-observer"]["paper_mae"] == "0.014141"
-    assert first["ST-no-observer"]["paper_updates"] == ""
+    assert first["ST-no-observer"]["paper_triggers"] == ""
     for r in rows:
         assert r["seeds"] == str(SEEDS)
-        for key in ("updates_mean", "mae_mean", "mae_true_mean", "mae_std"):
+        for key in ("triggers_mean", "mae_mean", "mae_true_mean", "mae_std"):
             assert math.isfinite(float(r[key])), (key, r)
         if r["follower"] != "1":
             assert r["paper_mae"] == "" and r["mae_rel_diff_pct"] == ""
@@ -60,7 +61,7 @@ def test_table_matches_the_returned_metrics(summary):
     m = summary["metrics"]["RT"]
     rows = _rows(summary["out_dir"] / "table2.csv")
     rt1 = next(r for r in rows if r["design"] == "RT" and r["follower"] == "1")
-    assert float(rt1["updates_mean"]) == pytest.approx(m["updates"][:, 0].mean())
+    assert float(rt1["triggers_mean"]) == pytest.approx(m["triggers"][:, 0].mean())
     assert m["mae"].shape == (SEEDS, 4)
     # the seed-0 trajectory batch reproduces the seed-0 metrics of the metrics batches
     assert summary["trajectory_check"] < 1e-3
@@ -70,11 +71,11 @@ def test_ratios_csv(summary):
     rows = _rows(summary["out_dir"] / "table2_ratios.csv")
     assert [r["ratio"] for r in rows] == [r.key for r in RATIOS]
     stated = {r["ratio"]: r["paper_stated_pct"] for r in rows}
-    assert stated["st_vs_rt_updates"] == "39.8"
+    assert stated["st_vs_rt_triggers"] == "39.8"
     assert stated["st_vs_ft_mae"] == "5.0"
     assert stated["observer_vs_none_mae"] == "15.2"
     table = {r["ratio"]: float(r["from_paper_table2_pct"]) for r in rows}
-    assert table["st_vs_rt_updates"] == pytest.approx(100 * (2339 - 1407) / 2339)
+    assert table["st_vs_rt_triggers"] == pytest.approx(100 * (2339 - 1407) / 2339)
     assert table["st_vs_ft_mae"] == pytest.approx(100 * (0.012613 - 0.011986) / 0.012613)
     assert table["observer_vs_none_mae"] == pytest.approx(100 * (0.014141 - 0.011986) / 0.014141)
     for r in rows:
@@ -108,7 +109,7 @@ def test_markdown_is_well_formed(summary):
         widths = {line.count("|") for line in table}
         assert len(widths) == 1, table  # every row has the header's number of cells
         assert set(table[1].replace("|", "")) == {"-"}
-    assert len(tables[0]) == 2 + len(PAPER_TABLE2)
+    assert len(tables[0]) == 2 + len(TABLE2)
     assert len(tables[1]) == 2 + len(DESIGNS) * 4
     assert len(tables[2]) == 2 + len(RATIOS)
 

@@ -103,8 +103,8 @@ def test_results_do_not_depend_on_batch_size_or_devices():
 def test_step_loop_is_one_function_and_the_block_loop_is_not():
     """The speed of `masctl.cpu`'s small-loop option and the fence that keeps results
     independent of the device count, read from the compiled program."""
-    from masctl.runner import RUNS_PER_DEVICE, _compiled
     from masctl.noise import seed_keys
+    from masctl.runner import RUNS_PER_DEVICE, _compiled
 
     scenario = SHORT.replace(noise_block=40)  # three blocks: a block loop XLA keeps as a loop
     leaves = expand_params(scenario, scenario.default_params(), RUNS_PER_DEVICE, jnp.float32)

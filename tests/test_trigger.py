@@ -15,6 +15,8 @@ P = {"varpi1": jnp.asarray(0.08), "varpi2": jnp.asarray(0.15), "g": jnp.asarray(
 def params(**changes):
     """The fields of `masctl.params.LoopParams` the trigger reads."""
     return SimpleNamespace(**{**P, **changes})
+
+
 rng = np.random.default_rng(0)
 V = jnp.asarray(rng.normal(0, 2, 2000))
 W = V + jnp.asarray(rng.normal(0, 0.3, 2000))

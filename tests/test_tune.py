@@ -12,10 +12,10 @@ import numpy as np
 import pytest
 
 from masctl import tune
-from masctl.runner import simulate_batch
-from masctl.scenario import paper_scenario
 from masctl.noise import seed_keys
 from masctl.params import expand_params
+from masctl.runner import simulate_batch
+from masctl.scenario import paper_scenario
 from masctl.simulation import simulate_core
 
 DOC = {
@@ -224,34 +224,35 @@ def test_invalid_tuning_files(change, message):
 
 
 def test_shipped_file_and_overrides(tmp_path):
-    spec = tune.load_spec("sweeps/tune_paper.toml")
+    spec = tune.load_spec("sweeps/paper.tune.toml")
     assert spec.scenario.horizon == 30.0 and spec.eval_scenario.horizon == 30.0
     assert set(spec.seeds).isdisjoint(spec.eval_seeds)
-    quick = tune.load_spec("sweeps/tune_paper.toml", horizon=0.2, eval_horizon=0.3, steps=2)
+    quick = tune.load_spec("sweeps/paper.tune.toml", horizon=0.2, eval_horizon=0.3, steps=2)
     assert (quick.scenario.horizon, quick.eval_scenario.horizon, quick.steps) == (0.2, 0.3, 2)
     with pytest.raises(tune.TuneError, match="does not exist"):
         tune.load_spec(tmp_path / "missing.toml")
     bad = tmp_path / "bad.toml"
     bad.write_text("[objective\n")
-    with pytest.raises(tune.TuneError, match="not valid TOML"):
+    with pytest.raises(tune.TuneError, match="malformed TOML"):
         tune.load_spec(bad)
 
 
 # --- fronts -------------------------------------------------------------------------------------
 
 
-def test_hypervolume_and_front(tmp_path):
-    assert tune.hypervolume([(1.0, 1.0)], (2.0, 2.0)) == pytest.approx(1.0)
-    assert tune.hypervolume([(1.0, 1.0), (0.5, 1.5), (1.5, 1.8)], (2.0, 2.0)) == pytest.approx(
-        1.0 + 0.5 * 0.5
-    )
-    assert tune.hypervolume([(3.0, 0.5)], (2.0, 2.0)) == 0.0
-    points, message = tune.read_front(tmp_path)
-    assert points is None and "no front.csv" in message
-    text = "c1,triggers_1,mae_true_1,mae_1\n1,10,0.5,0.2\n2,5,0.4,0.3\n"
-    (tmp_path / "front.csv").write_text(text)
-    points, message = tune.read_front(tmp_path)
-    assert points == [(10.0, 0.2), (5.0, 0.3)] and "mae_1" in message
+def test_front_for_the_plot_is_read_from_front_csv(tmp_path):
+    """``--front DIR`` reads DIR/front.csv by its own column names, before any work."""
+    from masctl.tune.report import _front_points
+
+    with pytest.raises(tune.TuneError, match="cannot read"):
+        _front_points(tmp_path)
+    (tmp_path / "front.csv").write_text("point,c1,triggers,mae,runs\n3,1,10,0.2,2\n4,2,5,0.3,2\n")
+    xs, ys = _front_points(tmp_path)
+    np.testing.assert_array_equal(xs, [10.0, 5.0])
+    np.testing.assert_array_equal(ys, [0.2, 0.3])
+    (tmp_path / "front.csv").write_text("c1,triggers_1,mae_1\n1,10,0.2\n")
+    with pytest.raises(tune.TuneError, match="not a front.csv"):
+        _front_points(tmp_path)
 
 
 @pytest.mark.slow

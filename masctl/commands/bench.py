@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 
 
 def register(sub) -> None:
@@ -45,6 +44,7 @@ def register(sub) -> None:
 
 def main(args: argparse.Namespace) -> int:
     from masctl.bench import measure_throughput
+    from masctl.jsonutil import dumps
     from masctl.params import ParameterError
 
     if args.batch < 1:
@@ -55,14 +55,8 @@ def main(args: argparse.Namespace) -> int:
         raise ParameterError(f"--horizon {args.horizon}: allowed: a number > 0")
     r = measure_throughput(args.batch, args.horizon, x64=args.x64, repeats=args.repeats)
     if args.json:
-        print(
-            json.dumps(
-                {
-                    key: r[key]
-                    for key in ("runs_per_second", "compile_seconds", "batch", "horizon", "dtype")
-                }
-            )
-        )
+        keys = ("runs_per_second", "compile_seconds", "batch", "horizon", "dtype")
+        print(dumps({key: r[key] for key in keys}))
     else:
         print(
             f"masctl bench: {r['batch']} runs x {r['horizon']:g} s ({r['steps']} steps, "

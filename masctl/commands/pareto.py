@@ -71,7 +71,7 @@ def register(sub) -> None:
 def main(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from masctl.pareto import format_front, run_pareto
+    from masctl.fronts import format_front, run_pareto
 
     if not (Path(args.dir) / "results.csv").exists():
         print(

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 
 import numpy as np
 
@@ -13,7 +12,7 @@ from masctl.commands.common import (
     params_from_args,
     scenario_from_args,
 )
-from masctl.jsonutil import json_number
+from masctl.jsonutil import dumps
 
 
 def register(sub) -> None:
@@ -52,29 +51,18 @@ def main(args: argparse.Namespace) -> int:
         if not args.json:
             print(f"figures: {', '.join(str(p) for p in written)}")
     if args.json:
-        print(json.dumps(result_json(result)))
+        print(dumps(result_json(result)))
     else:
         print_table(result)
     return 0
 
 
 def result_json(result) -> dict:
-    agents = [
-        {k: (json_number(v) if isinstance(v, float) else v) for k, v in row.items()}
-        for row in result.agents()
-    ]
-    parameters = {
-        name: (
-            json_number(float(v))
-            if np.ndim(v) == 0
-            else [json_number(float(x)) for x in np.asarray(v)]
-        )
-        for name, v in result.parameters.items()
-    }
+    """The ``--json`` document (non-finite numbers become null when written)."""
     return {
-        "agents": agents,
+        "agents": result.agents(),
         "diverged": result.diverged,
-        "parameters": parameters,
+        "parameters": result.parameters,
         "scenario": result.scenario.describe(),
         "seed": result.seed,
     }

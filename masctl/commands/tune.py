@@ -9,7 +9,7 @@ def register(sub) -> None:
     parser = sub.add_parser(
         "tune",
         help="tune gains by gradient descent on the relaxed (smooth-trigger) model",
-        description="Tune the parameters listed in a TOML file (see sweeps/tune_paper.toml) with "
+        description="Tune the parameters listed in a TOML file (see sweeps/paper.tune.toml) with "
         "an optax optimiser on J = mae + lambda * triggers / N_steps of the relaxed "
         "model, then re-simulate start and result with the hard trigger on "
         "held-out seeds. Writes DIR/tuned.json, DIR/history.csv, DIR/tuning.png.",
@@ -21,7 +21,7 @@ def register(sub) -> None:
         type=float,
         default=None,
         metavar="T",
-        help="tuning horizon in seconds (default: the file's, 30 s for tune_paper.toml)",
+        help="tuning horizon in seconds (default: the file's, 30 s for paper.tune.toml)",
     )
     parser.add_argument(
         "--eval-horizon",

@@ -1,4 +1,5 @@
-"""The controller of every agent (docs/model.md §3): it sees measurements π only, never the plant ι."""
+"""The controller of every agent (docs/model.md §3): it sees measurements π only, never the
+plant ι."""
 
 from masctl.controller import backstepping, filter, observer, rbf
 

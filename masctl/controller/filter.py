@@ -1,4 +1,5 @@
-"""Second-order command filter, eq. (14) (docs/model.md §3), states ρ_{i,k} and ρ'_{i,k}, k = 1..n-1."""
+"""Second-order command filter, eq. (14) (docs/model.md §3): states ρ_{i,k} and ρ'_{i,k},
+k = 1..n-1."""
 
 from __future__ import annotations
 

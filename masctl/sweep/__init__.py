@@ -1,5 +1,5 @@
 """Sweeps: TOML sweep files (`spec`), chunked sharded execution (`execute`) and the crash-safe
-results directory (`store`). The README ("Sweeps") has the file schema and the results
+results directory (`store`). docs/sweeps.md has the file schema and the results
 columns."""
 
 from masctl.sweep.execute import (
@@ -19,7 +19,7 @@ from masctl.sweep.spec import (
     load_sweep,
     parse_sweep,
 )
-from masctl.sweep.store import SweepStore, read_table
+from masctl.sweep.store import SweepStore
 
 __all__ = [
     "DEFAULT_CHUNK_SIZE",
@@ -36,5 +36,4 @@ __all__ = [
     "load_sweep",
     "parse_sweep",
     "SweepStore",
-    "read_table",
 ]

@@ -19,8 +19,9 @@ from pathlib import Path
 import numpy as np
 
 from masctl.progress import Progress
+from masctl.results import result_rows, results_header
 from masctl.sweep.spec import SweepError, SweepSpec, load_sweep
-from masctl.sweep.store import SweepStore, _now, format_rows, header
+from masctl.sweep.store import SweepStore, _now
 
 DEFAULT_CHUNK_SIZE = 256
 
@@ -137,7 +138,7 @@ def run_sweep(
         todo = todo[:max_chunks]
     local = jax.local_devices()
     n_dev = max(1, min(devices or len(local), len(local)))
-    head = header(spec)
+    head = results_header(spec.columns(), spec.scenario.n_agents)
     start, t0, runs_run = _now(), time.perf_counter(), 0
     runs_todo = sum(min(chunk_size, spec.n_runs - c * chunk_size) for c in todo)
     label = f"sweep {Path(spec.source).name} " + (f"[{pid}/{nproc}] " if nproc > 1 else "")
@@ -159,7 +160,10 @@ def run_sweep(
             )
             metrics = {k: v[: len(run)] for k, v in out.metrics.items()}
             columns = {k: v[: len(run)] for k, v in design.columns.items()}
-            store.write_part(chunk, head, format_rows(spec, run, point, seed, columns, metrics))
+            rows = result_rows(
+                run, point, seed, spec.columns(), columns, metrics, spec.scenario.n_agents
+            )
+            store.write_part(chunk, head, rows)
             runs_run += len(run)
             bar.update(len(run), extra=f"chunk {chunk + 1}/{n_chunks}")
     seconds = time.perf_counter() - t0

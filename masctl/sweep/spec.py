@@ -14,7 +14,6 @@ import hashlib
 import itertools
 import math
 import re
-import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -22,13 +21,14 @@ from typing import Any
 
 import numpy as np
 
+from masctl.config import Checker, ConfigError, parse_toml, read_toml
 from masctl.paper import mechanism_H
 from masctl.params import ParameterError, check_value, spec_of
 from masctl.scenario import Scenario, ScenarioError, scenario_from_mapping
 from masctl.sweep.sobol import MAX_DIMENSIONS, sobol
 
 
-class SweepError(ValueError):
+class SweepError(ConfigError):
     """A sweep file, design or results directory that masctl refuses."""
 
 
@@ -224,35 +224,18 @@ def _design(spec: SweepSpec, points: np.ndarray) -> Design:
 
 def load_sweep(path: str | Path) -> SweepSpec:
     """Read and validate a sweep file; raises `SweepError` naming the file and the key."""
-    path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as err:
-        raise SweepError(f"{path}: cannot read the sweep file ({err.strerror})") from None
-    return parse_sweep(text, source=str(path))
+    text, doc = read_toml(path, SweepError, "sweep file")
+    return _Parser(str(path)).parse(doc, text)
 
 
 def parse_sweep(text: str, source: str = "<string>") -> SweepSpec:
     """Validate sweep-file text (TOML) into a `SweepSpec`; ``source`` names it in errors."""
-    try:
-        doc = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as err:
-        raise SweepError(f"{source}: malformed TOML: {err}") from None
-    return _Parser(source).parse(doc, text)
+    return _Parser(source).parse(parse_toml(text, source, SweepError), text)
 
 
-class _Parser:
+class _Parser(Checker):
     def __init__(self, source: str):
-        self.source = source
-
-    def fail(self, key: str, message: str):
-        raise SweepError(f"{self.source}: {key}: {message}")
-
-    def table(self, doc: Mapping, name: str) -> dict:
-        value = doc.get(name, {})
-        if not isinstance(value, dict):
-            self.fail(name, f"must be a table ([{name}]), got {type(value).__name__}")
-        return value
+        super().__init__(source, SweepError)
 
     def parse(self, doc: Mapping, text: str) -> SweepSpec:
         for key in doc:
@@ -327,11 +310,6 @@ class _Parser:
             seeds,
             base_seed,
         )
-
-    def integer(self, key: str, value: Any, low: int) -> int:
-        if isinstance(value, bool) or not isinstance(value, int) or value < low:
-            self.fail(key, f"{value!r}; allowed: an integer >= {low}")
-        return value
 
     def check(self, key: str, name: str, value: Any, agent: int | None = None) -> np.ndarray:
         try:

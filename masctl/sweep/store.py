@@ -15,85 +15,17 @@ in flight; ``--resume`` recomputes exactly the missing ones.
 
 from __future__ import annotations
 
-import csv
-import io
 import json
-import os
 import platform
 import time
-import uuid
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
 
-import numpy as np
-
+from masctl.jsonutil import dumps
+from masctl.results import atomic_write, read_csv, write_csv
 from masctl.sweep.spec import SweepError, SweepSpec
 
-METRICS = ("mae", "mae_true", "triggers", "min_inter_event", "mean_inter_event")
 FORMAT = 1
-
-
-def atomic_write(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` so that readers see the old file or the whole new one."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp")
-    with open(tmp, "w", newline="") as f:
-        f.write(text)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
-
-
-def header(spec: SweepSpec) -> list[str]:
-    """Results columns: ids, swept parameters, per-agent metrics (agents from 1), diverged."""
-    M = spec.scenario.n_agents
-    metric_cols = [f"{m}_{i}" for m in METRICS for i in range(1, M + 1)]
-    return ["run", "point", "seed", *spec.columns(), *metric_cols, "diverged"]
-
-
-def _text(value: Any) -> str:
-    if isinstance(value, str):
-        return value
-    return repr(float(value))
-
-
-def format_rows(
-    spec: SweepSpec,
-    run: np.ndarray,
-    point: np.ndarray,
-    seed: np.ndarray,
-    columns: dict[str, np.ndarray],
-    metrics: dict[str, np.ndarray],
-) -> list[list]:
-    """Table rows of one chunk; metrics print with 9 significant digits (exact for float32)."""
-    M = spec.scenario.n_agents
-    names = spec.columns()
-    rows = []
-    for r in range(len(run)):
-        row = [str(int(run[r])), str(int(point[r])), str(int(seed[r]))]
-        row += [_text(columns[name][r]) for name in names]
-        for m in METRICS:
-            row += [f"{float(metrics[m][r, i]):.9g}" for i in range(M)]
-        row.append("1" if bool(metrics["diverged"][r]) else "0")
-        rows.append(row)
-    return rows
-
-
-def csv_text(head: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
-    buf = io.StringIO()
-    writer = csv.writer(buf, lineterminator="\n")
-    writer.writerow(head)
-    writer.writerows(rows)
-    return buf.getvalue()
-
-
-def read_table(path: str | Path) -> tuple[list[str], list[list[str]]]:
-    """Header and rows (strings) of a CSV file."""
-    with open(path, newline="") as f:
-        reader = csv.reader(f)
-        head = next(reader)
-        return head, list(reader)
 
 
 class SweepStore:
@@ -152,7 +84,7 @@ class SweepStore:
             "n_chunks": n_chunks,
         }
         atomic_write(self.root / "sweep.toml", spec.text)
-        atomic_write(self.meta_path, json.dumps(meta, indent=1) + "\n")
+        atomic_write(self.meta_path, dumps(meta, indent=1) + "\n")
         return chunk_size, note
 
     def finished(self) -> set[int]:
@@ -162,14 +94,14 @@ class SweepStore:
         return {int(p.stem.split("-")[1]) for p in self.parts.glob("part-*.csv")}
 
     def write_part(self, chunk: int, head: Sequence[str], rows: Sequence[Sequence[str]]) -> None:
-        atomic_write(self.part_path(chunk), csv_text(head, rows))
+        write_csv(self.part_path(chunk), head, rows)
 
     def record_session(self, process_id: int, session: dict) -> None:
         """Append one session's timing to this process's log (one writer per file)."""
         path = self.parts / f"process-{process_id}.json"
         sessions = json.loads(path.read_text()) if path.exists() else []
         sessions.append(session)
-        atomic_write(path, json.dumps(sessions, indent=1) + "\n")
+        atomic_write(path, dumps(sessions, indent=1) + "\n")
 
     def sessions(self) -> list[dict]:
         out = []
@@ -193,7 +125,7 @@ class SweepStore:
             )
         head, rows = None, []
         for chunk in range(meta["n_chunks"]):
-            part_head, part_rows = read_table(self.part_path(chunk))
+            part_head, part_rows = read_csv(self.part_path(chunk))
             if head is None:
                 head = part_head
             elif part_head != head:
@@ -205,7 +137,7 @@ class SweepStore:
                 f"{self.root}: part files do not hold runs 0..{meta['n_runs'] - 1} "
                 f"exactly once; delete {self.parts} and run again"
             )
-        atomic_write(self.results, csv_text(head, rows))
+        write_csv(self.results, head, rows)
         self.write_manifest(meta, rows, head)
         return self.results
 
@@ -241,7 +173,7 @@ class SweepStore:
             "runs_per_second": rate,
             "sessions": sessions,
         }
-        atomic_write(self.manifest, json.dumps(manifest, indent=1) + "\n")
+        atomic_write(self.manifest, dumps(manifest, indent=1) + "\n")
 
 
 def _now() -> str:

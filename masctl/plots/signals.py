@@ -1,4 +1,4 @@
-"""Figures of runs and topologies (PNG, matplotlib's Agg backend: no display needed).
+"""Figures of recorded run signals (PNG): outputs, errors, observer, control, inter-event times.
 
 Two layers:
 
@@ -21,15 +21,9 @@ import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
-
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib.patches import FancyArrowPatch  # noqa: E402
-
-from masctl.topology import LEADER, hierarchy  # noqa: E402
+from masctl.plots.canvas import AGENT_COLORS, agent_color, save, subplots
 
 #: Signals `run_figures` needs; pass as ``record=`` to `masctl.simulate`.
 RUN_SIGNALS = ("y", "target", "y_d", "tau1", "w", "v", "triggered")
@@ -37,26 +31,11 @@ RUN_SIGNALS = ("y", "target", "y_d", "tau1", "w", "v", "triggered")
 #: Seconds of start-up transient left out of the automatic y-range of w, v and D̂.
 STARTUP = 1.0
 
-DPI = 110
-AGENT_COLORS = (
-    "tab:blue",
-    "tab:orange",
-    "tab:green",
-    "tab:purple",
-    "tab:brown",
-    "tab:pink",
-    "tab:olive",
-    "tab:cyan",
-)
 EVENT_STYLES = {
     "actuator": dict(color="tab:red", linestyle=":", linewidth=1.3),
     "sensor": dict(color="tab:purple", linestyle="-.", linewidth=1.3),
     "switch": dict(color="0.35", linestyle="--", linewidth=1.3),
 }
-
-
-def agent_color(i: int) -> str:
-    return AGENT_COLORS[i % len(AGENT_COLORS)]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -128,15 +107,11 @@ def _note_clip(ax, peak: float | None) -> None:
 
 
 def _finish(fig, path: Path | str) -> Path:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=DPI)
-    plt.close(fig)
-    return path
+    return save(fig, path)
 
 
 def _grid(n: int, width: float = 12.0, height: float = 2.6, sharex: bool = True):
-    fig, axes = plt.subplots(n, 1, figsize=(width, 1.2 + height * n), sharex=sharex, squeeze=False)
+    fig, axes = subplots(n, 1, figsize=(width, 1.2 + height * n), sharex=sharex, squeeze=False)
     return fig, axes[:, 0]
 
 
@@ -174,7 +149,7 @@ def plot_outputs(
     """Fig. 4: every follower's output ι_{i,1} against ±y_d; with ``y_measured``, also the
     measured output of every agent whose sensor fails (what its controller tracks)."""
     time, y, target = np.asarray(time), np.asarray(y), np.asarray(target)
-    fig, ax = plt.subplots(figsize=(12, 5.8))
+    fig, ax = subplots(figsize=(12, 5.8))
     if y_d is not None:
         y_d = np.asarray(y_d)
         ax.plot(time, y_d, color="black", linewidth=1.6, label="leader $y_d$")
@@ -249,7 +224,7 @@ def plot_observer(time, D_hat, D_true, scenario, path, title: str | None = None)
     """
     time, D_hat, D_true = np.asarray(time), np.asarray(D_hat), np.asarray(D_true)
     _, n, M = D_hat.shape
-    fig, axes = plt.subplots(M, n, figsize=(13, 1.4 + 2.1 * M), sharex=True, squeeze=False)
+    fig, axes = subplots(M, n, figsize=(13, 1.4 + 2.1 * M), sharex=True, squeeze=False)
     for i in range(M):
         for k in range(n):
             ax = axes[i, k]
@@ -313,7 +288,7 @@ def plot_control(time, w, v, scenario, path, agent: int, title: str | None = Non
     fault transients); bottom: the same with the y-range cut to the 0.5-99.5 percentiles.
     """
     time, w, v = np.asarray(time), np.asarray(w), np.asarray(v)
-    fig, axes = plt.subplots(
+    fig, axes = subplots(
         2, 1, figsize=(12, 7.2), sharex=True, gridspec_kw={"height_ratios": [1, 1.6]}
     )
     for r, ax in enumerate(axes):
@@ -370,7 +345,7 @@ def plot_inter_event(
     since the previous update), as in the paper. ``triggered``: ``(steps,)`` bool, every = 1."""
     instants, gaps = inter_event_times(triggered, dt)
     count = updates if updates is not None else len(instants) + 1
-    fig, ax = plt.subplots(figsize=(12, 4.4))
+    fig, ax = subplots(figsize=(12, 4.4))
     color = color or agent_color(agent)
     if instants.size:
         ax.vlines(
@@ -413,7 +388,7 @@ def plot_compare(
     first one (for curves that lie on top of each other)."""
     time = np.asarray(time)
     rows = 2 if (zoom or difference) else 1
-    fig, axes = plt.subplots(rows, 1, figsize=(12, 1.6 + 3.1 * rows), squeeze=False)
+    fig, axes = subplots(rows, 1, figsize=(12, 1.6 + 3.1 * rows), squeeze=False)
     axes = axes[:, 0]
     styles = ("-", "--", "-.", ":")
     labels = list(curves)
@@ -459,168 +434,6 @@ def plot_compare(
         ax.legend(fontsize=8, loc="upper right")
     _title_layout(fig, title)
     return _finish(fig, path)
-
-
-# ---------------------------------------------------------------------------------------------
-# topology: layered signed graphs
-
-
-def _layout(h) -> dict[int, tuple[float, float]]:
-    """Node positions: layer ℓ at y = -ℓ; within a layer ordered by the parent's x, then index.
-    Node ``LEADER`` is the leader."""
-    pos = {LEADER: (0.0, 0.0)}
-    for layer in range(1, int(h.layers.max()) + 1):
-        members = [int(i) for i in np.flatnonzero(h.layers == layer)]
-        members.sort(key=lambda i: (pos[int(h.parents[i])][0], i))
-        width = len(members)
-        for rank, i in enumerate(members):
-            pos[i] = (rank - (width - 1) / 2.0, -float(layer))
-    return pos
-
-
-def draw_topology(ax, adjacency, leader_weights, title: str = "") -> None:
-    """Draw one mode as a layered signed graph on ``ax``.
-
-    Nodes are placed in the BFS layers of the hierarchical algorithm (leader on top); every
-    edge ``j -> i`` (agent i receives from j, weight ``a_ij``; the leader's ``l_i``) is drawn
-    solid green if positive and dashed red if negative, with its weight; the spanning-tree
-    edges (``i``'s parent) are thick, the others thin and faded. Node colour = group X1 (tracks
-    y_d) or X2 (tracks -y_d); the hierarchical gain a_i and target κ_i are written beside.
-    """
-    A, lw = np.asarray(adjacency, dtype=float), np.asarray(leader_weights, dtype=float)
-    h = hierarchy(A, lw)
-    pos = _layout(h)
-    M = A.shape[0]
-    edges = [(LEADER, i, lw[i]) for i in range(M) if lw[i] != 0]
-    edges += [(j, i, A[i, j]) for i in range(M) for j in range(M) if A[i, j] != 0]
-    radius = 0.2
-    for src, dst, weight in edges:
-        tree = int(h.parents[dst]) == src
-        (x0, y0), (x1, y1) = pos[src], pos[dst]
-        same_layer_or_up = y1 >= y0
-        rad = 0.0 if tree else (0.35 if same_layer_or_up else 0.18)
-        color = "tab:green" if weight > 0 else "tab:red"
-        arrow = FancyArrowPatch(
-            (x0, y0),
-            (x1, y1),
-            arrowstyle="-|>",
-            mutation_scale=16 if tree else 11,
-            connectionstyle=f"arc3,rad={rad}",
-            color=color,
-            linewidth=3.0 if tree else 1.2,
-            linestyle="-" if weight > 0 else (0, (5, 3)),
-            alpha=1.0 if tree else 0.45,
-            shrinkA=radius * 95,
-            shrinkB=radius * 95,
-            zorder=2 if tree else 1,
-        )
-        ax.add_patch(arrow)
-        # label near the middle, pushed sideways for curved edges
-        mx, my = (x0 + x1) / 2.0, (y0 + y1) / 2.0
-        dx, dy = x1 - x0, y1 - y0
-        norm = math.hypot(dx, dy) or 1.0
-        off = rad * norm / 2.0 + 0.09
-        lx, ly = mx - dy / norm * off, my + dx / norm * off
-        ax.text(
-            lx,
-            ly,
-            f"{weight:+g}",
-            color=color,
-            fontsize=9,
-            ha="center",
-            va="center",
-            fontweight="bold" if tree else "normal",
-            alpha=1.0 if tree else 0.7,
-            bbox=dict(boxstyle="round,pad=0.12", fc="white", ec="none", alpha=0.8),
-            zorder=4,
-        )
-    group_color = {1: "#cfe2ff", -1: "#ffd9c2"}
-    for node, (x, y) in pos.items():
-        if node == LEADER:
-            fc, text = "#e0e0e0", "$y_d$"
-        else:
-            fc, text = group_color[int(h.signs[node])], f"$x_{node + 1}$"
-        ax.add_patch(plt.Circle((x, y), radius, fc=fc, ec="black", linewidth=1.2, zorder=3))
-        ax.text(x, y, text, ha="center", va="center", fontsize=12, zorder=5)
-        if node != LEADER:
-            ax.text(
-                x + radius * 1.15,
-                y - radius * 0.9,
-                f"$a_{{{node + 1}}}$={h.gains[node]:+g}, $\\kappa$={h.targets[node]:+g}",
-                fontsize=7.5,
-                ha="left",
-                va="top",
-                color="0.2",
-                zorder=5,
-            )
-    xs = [p[0] for p in pos.values()]
-    layers = int(h.layers.max())
-    ax.set_xlim(min(xs) - 0.9, max(xs) + 1.3)
-    ax.set_ylim(-layers - 0.6, 0.55)
-    ax.set_yticks([-ell for ell in range(layers + 1)])
-    ax.set_yticklabels([f"layer {ell}" for ell in range(layers + 1)])
-    ax.set_xticks([])
-    ax.set_aspect("equal", adjustable="box")
-    for side in ("top", "right", "bottom"):
-        ax.spines[side].set_visible(False)
-    x1, x2 = h.groups
-    group_text = (
-        "X1 = {y_d"
-        + "".join(f", x{i + 1}" for i in x1)
-        + "},  X2 = {"
-        + ", ".join(f"x{i + 1}" for i in x2)
-        + "}"
-    )
-    ax.set_title(f"{title}\n{group_text}" if title else group_text, fontsize=10)
-
-
-def _topology_legend(fig) -> None:
-    from matplotlib.lines import Line2D
-    from matplotlib.patches import Patch
-
-    handles = [
-        Line2D([], [], color="tab:green", linewidth=2, label="cooperative edge (+)"),
-        Line2D(
-            [],
-            [],
-            color="tab:red",
-            linewidth=2,
-            linestyle=(0, (5, 3)),
-            label="antagonistic edge (−)",
-        ),
-        Line2D([], [], color="0.3", linewidth=3.0, label="spanning-tree edge (parent)"),
-        Line2D([], [], color="0.3", linewidth=1.0, alpha=0.45, label="other edge"),
-        Patch(fc="#cfe2ff", ec="black", label="X1: tracks $y_d$"),
-        Patch(fc="#ffd9c2", ec="black", label="X2: tracks $-y_d$"),
-    ]
-    fig.legend(handles=handles, loc="lower center", ncol=3, fontsize=8, frameon=False)
-
-
-def plot_topologies(
-    panels: Sequence[tuple[str, object, object]],
-    path,
-    title: str = "Hierarchical decomposition of the signed topology",
-) -> Path:
-    """Figs. 1 and 3: one layered-graph panel per ``(panel title, A, l)``, side by side."""
-    fig, axes = plt.subplots(1, len(panels), figsize=(5.6 * len(panels), 5.6), squeeze=False)
-    for ax, (label, A, lw) in zip(axes[0], panels):
-        draw_topology(ax, A, lw, label)
-    _topology_legend(fig)
-    fig.suptitle(title, fontsize=12)
-    fig.tight_layout(rect=(0, 0.1, 1, 0.96))
-    return _finish(fig, path)
-
-
-def topology_panels(scenario) -> list[tuple[str, np.ndarray, np.ndarray]]:
-    """One ``(title, A, l)`` per mode of a scenario's switching topology."""
-    modes = scenario.topology
-    out = []
-    for k, mode in enumerate(modes):
-        end = modes[k + 1].start if k + 1 < len(modes) else None
-        span = f"{mode.start:g} s <= t < {end:g} s" if end is not None else f"t >= {mode.start:g} s"
-        A, lw = mode.arrays()
-        out.append((f"mode {k + 1}: {span}", A, lw))
-    return out
 
 
 # ---------------------------------------------------------------------------------------------

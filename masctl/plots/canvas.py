@@ -1,0 +1,55 @@
+"""The figure canvas every masctl plot draws on: matplotlib's Agg canvas, used directly.
+
+Figures are `matplotlib.figure.Figure` objects with an Agg canvas attached, never pyplot's
+global figure manager, so that masctl neither selects nor changes the process's matplotlib
+backend (a notebook keeps its own) and no figure is left open. Colours and resolution shared by
+all figures live here too.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+#: Resolution of the PNG files.
+DPI = 110
+
+AGENT_COLORS = (
+    "tab:blue",
+    "tab:orange",
+    "tab:green",
+    "tab:purple",
+    "tab:brown",
+    "tab:pink",
+    "tab:olive",
+    "tab:cyan",
+)
+
+
+def agent_color(i: int) -> str:
+    """The colour of agent ``i`` (0-based) in every figure."""
+    return AGENT_COLORS[i % len(AGENT_COLORS)]
+
+
+def new_figure(**kwargs: Any) -> Figure:
+    """A figure on its own Agg canvas (``kwargs`` as for `matplotlib.figure.Figure`)."""
+    fig = Figure(**kwargs)
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def subplots(nrows: int = 1, ncols: int = 1, *, figsize=None, dpi=None, **kwargs: Any):
+    """``(figure, axes)`` like ``pyplot.subplots``, without pyplot."""
+    fig = new_figure(figsize=figsize, dpi=dpi)
+    return fig, fig.subplots(nrows, ncols, **kwargs)
+
+
+def save(fig: Figure, path: Path | str, dpi: float | None = DPI) -> Path:
+    """Write ``fig`` as PNG to ``path`` (parent folders created); returns the path."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=dpi)
+    return path

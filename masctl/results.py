@@ -1,0 +1,206 @@
+"""The CSV tables masctl writes and reads, in one place: sweep results, fronts, tuning histories
+and reproduction tables. Every file is written atomically (a reader sees the old file or the
+whole new one).
+
+Per-agent metric columns are ``{metric}_{agent}`` with agents numbered from 1, in the order of
+`masctl.metrics.METRIC_NAMES`; a results table is ``run, point, seed``, the swept columns, those
+metric columns and ``diverged`` (docs/sweeps.md, "Results").
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+import os
+import uuid
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from masctl.metrics import ACCURACY, COMMUNICATION, METRIC_NAMES
+
+
+def atomic_write(path: str | os.PathLike, text: str) -> None:
+    """Write ``text`` to ``path`` so that readers see the old file or the whole new one."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp")
+    with open(tmp, "w", newline="") as f:
+        f.write(text)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+
+
+def csv_text(head: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
+    """A header and rows of strings as CSV text (``\\n`` line ends)."""
+    buf = io.StringIO()
+    writer = csv.writer(buf, lineterminator="\n")
+    writer.writerow(head)
+    writer.writerows(rows)
+    return buf.getvalue()
+
+
+def write_csv(path: str | os.PathLike, head: Sequence[str], rows: Sequence[Sequence[str]]) -> Path:
+    """`csv_text`, written atomically; returns the path."""
+    atomic_write(path, csv_text(head, rows))
+    return Path(path)
+
+
+def cell(value: Any, digits: int | None = None) -> str:
+    """One CSV cell: ``None`` is empty, a bool ``yes`` / ``no``, a float in full precision
+    (``repr``) or with ``digits`` significant digits, anything else ``str``."""
+    if value is None:
+        return ""
+    if isinstance(value, bool | np.bool_):
+        return "yes" if value else "no"
+    if isinstance(value, float | np.floating):
+        if math.isnan(value):
+            return "nan"
+        return f"{float(value):.{digits}g}" if digits else repr(float(value))
+    return str(value)
+
+
+def write_records(
+    path: str | os.PathLike, records: Sequence[Mapping[str, Any]], digits: int | None = None
+) -> Path:
+    """Rows of dicts with the same keys as CSV (`cell` for each value); an empty list writes an
+    empty file."""
+    if not records:
+        atomic_write(path, "")
+        return Path(path)
+    head = list(records[0])
+    return write_csv(path, head, [[cell(r[k], digits) for k in head] for r in records])
+
+
+def read_csv(path: str | os.PathLike) -> tuple[list[str], list[list[str]]]:
+    """Header and rows (strings) of a CSV file."""
+    with open(path, newline="") as f:
+        reader = csv.reader(f)
+        head = next(reader)
+        return head, list(reader)
+
+
+# --- sweep results ------------------------------------------------------------------------------
+
+
+def metric_column(metric: str, agent: int) -> str:
+    """Column of one agent's metric (agents from 1), e.g. ``triggers_1``."""
+    return f"{metric}_{agent}"
+
+
+def metric_columns(n_agents: int) -> list[str]:
+    """Every per-agent metric column, metric-major."""
+    return [metric_column(m, i) for m in METRIC_NAMES for i in range(1, n_agents + 1)]
+
+
+def results_header(swept: Sequence[str], n_agents: int) -> list[str]:
+    """Columns of a results table: ids, swept columns, per-agent metrics, diverged."""
+    return ["run", "point", "seed", *swept, *metric_columns(n_agents), "diverged"]
+
+
+def result_rows(
+    run: np.ndarray,
+    point: np.ndarray,
+    seed: np.ndarray,
+    swept: Sequence[str],
+    columns: Mapping[str, np.ndarray],
+    metrics: Mapping[str, np.ndarray],
+    n_agents: int,
+) -> list[list[str]]:
+    """Rows of `results_header`: swept values in full precision, metrics with 9 significant
+    digits (exact for float32), ``diverged`` as 0 / 1."""
+    rows = []
+    for r in range(len(run)):
+        row = [str(int(run[r])), str(int(point[r])), str(int(seed[r]))]
+        row += [_swept_text(columns[name][r]) for name in swept]
+        for m in METRIC_NAMES:
+            row += [f"{float(metrics[m][r, i]):.9g}" for i in range(n_agents)]
+        row.append("1" if bool(metrics["diverged"][r]) else "0")
+        rows.append(row)
+    return rows
+
+
+def _swept_text(value: Any) -> str:
+    return value if isinstance(value, str) else repr(float(value))
+
+
+def load_results(path: str | os.PathLike) -> dict[str, np.ndarray]:
+    """A results table (``DIR/results.csv``, or the file itself) as columns: numbers as float
+    arrays, text columns (``trigger``) as object arrays."""
+    path = Path(path)
+    head, rows = read_csv(path / "results.csv" if path.is_dir() else path)
+    table = {}
+    for j, name in enumerate(head):
+        col = [row[j] for row in rows]
+        try:
+            table[name] = np.asarray(col, dtype=np.float64)
+        except ValueError:
+            table[name] = np.asarray(col, dtype=object)
+    return table
+
+
+def n_agents_of(table: Mapping[str, Any]) -> int:
+    """How many agents a results table has (its ``mae_i`` columns)."""
+    return sum(1 for i in range(1, len(table) + 1) if metric_column("mae", i) in table)
+
+
+# --- fronts -------------------------------------------------------------------------------------
+
+
+@dataclass
+class FrontTable:
+    """The rows of a ``front.csv``: point ids, swept columns, the two objectives and how many
+    runs each point aggregates."""
+
+    point: np.ndarray
+    columns: dict[str, np.ndarray]
+    x_name: str
+    x: np.ndarray
+    y_name: str
+    y: np.ndarray
+    runs: np.ndarray
+
+
+def write_front(path: str | os.PathLike, front: FrontTable) -> Path:
+    """``front.csv``: ``point``, the swept columns, x, y (9 significant digits), ``runs``."""
+    names = list(front.columns)
+    rows = []
+    for i in range(len(front.point)):
+        cells = [str(int(front.point[i]))]
+        cells += [str(front.columns[n][i]) for n in names]
+        cells += [f"{front.x[i]:.9g}", f"{front.y[i]:.9g}", str(int(front.runs[i]))]
+        rows.append(cells)
+    return write_csv(path, ["point", *names, front.x_name, front.y_name, "runs"], rows)
+
+
+def read_front(path: str | os.PathLike) -> FrontTable:
+    """A ``front.csv`` written by `write_front`; raises ValueError naming the file when it is
+    not one (no objective columns, or numbers that do not parse)."""
+    head, rows = read_csv(path)
+    x_name = next((c for c in head if c in COMMUNICATION), None)
+    y_name = next((c for c in head if c in ACCURACY), None)
+    if head[:1] != ["point"] or head[-1:] != ["runs"] or x_name is None or y_name is None:
+        raise ValueError(
+            f"{path}: not a front.csv of masctl pareto (columns {head}; expected point, the "
+            f"swept columns, one of {COMMUNICATION}, one of {ACCURACY}, runs)"
+        )
+    cols = {name: [row[j] for row in rows] for j, name in enumerate(head)}
+    try:
+        numbers = {k: np.asarray(cols[k], np.float64) for k in ("point", x_name, y_name, "runs")}
+    except ValueError as err:
+        raise ValueError(f"{path}: {err}") from None
+    swept = {k: np.asarray(v, dtype=object) for k, v in cols.items() if k in head[1:-3]}
+    return FrontTable(
+        numbers["point"].astype(np.int64),
+        swept,
+        x_name,
+        numbers[x_name],
+        y_name,
+        numbers[y_name],
+        numbers["runs"].astype(np.int64),
+    )
