@@ -38,17 +38,16 @@ COMPILE_EVENTS = "/jax/core/compile/"
 def compile_timer() -> Iterator[list[float]]:
     """Seconds spent compiling inside the block, as ``spent[0]``, summed from JAX's own events.
 
-    Timing the first call against a steady one instead mixes in the run itself: at batch 2048 x
-    30 s, run-to-run noise of several seconds made that difference read 0.0 s for a cold float64
-    compile on a busy machine.
+    Timing the first call against a steady one instead mixes in the run itself, whose
+    run-to-run noise at large batches exceeds the compile time.
     """
     import jax
 
     spent = [0.0]
 
-    def listener(event: str, duration: float, **_: Any) -> None:
+    def listener(event: str, duration_secs: float, **_: str | int) -> None:
         if event.startswith(COMPILE_EVENTS):
-            spent[0] += duration
+            spent[0] += duration_secs
 
     jax.monitoring.register_event_duration_secs_listener(listener)
     try:

@@ -17,7 +17,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="masctl",
         description="Batched simulator of event-triggered, fault-tolerant bipartite consensus "
-        "(see README.md). Run 'masctl COMMAND --help' for each command.",
+        "(see README.md and docs/). Run 'masctl COMMAND --help' for each command.",
         epilog="Compiled programs are cached on disk (every command but bench), so a shape is "
         "compiled once across invocations: in $MASCTL_CACHE_DIR, else "
         "$JAX_COMPILATION_CACHE_DIR, else ~/.cache/masctl/xla; MASCTL_CACHE_DIR=off keeps "

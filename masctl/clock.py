@@ -85,7 +85,7 @@ def static_parents(scenario: Scenario) -> np.ndarray | None:
 #: Up to this many distinct parent agents (over all modes), a reference ρ_{i,0} is assembled as
 #: a_i y_d [leader] + Σ_j a_i [p(i) = j] π_{j,1}: plain arithmetic that XLA's loop fusion
 #: vectorises (a gather or a row-wise concatenate puts a branch in the loop and keeps LLVM from
-#: vectorising the whole fused kernel; measured on the paper case). Beyond it, one gather.
+#: vectorising the whole fused kernel). Beyond it, one gather.
 MAX_WEIGHTED_PARENTS = 16
 
 

@@ -2,10 +2,9 @@
 every later process (the ``masctl`` command line turns it on; library users may call
 `enable_compilation_cache` themselves).
 
-A compiled program of the paper scenario takes 5-10 s to build on a 2-core machine and is the
-same program every time: `masctl simulate` (30 s) measured 11.9-13.9 s without the cache and
-7.9-8.5 s with a warm one (3 interleaved pairs; about 3.5 s of either is ``import jax``).
-JAX keys each entry on the program, the XLA flags, the devices and the JAX version, and the
+A compiled program of the paper scenario takes seconds to build and is the same program every
+time, so a warm cache saves most of a short command's wall time (docs/performance.md). JAX
+keys each entry on the program, the XLA flags, the devices and the JAX version, and the
 executable read back is the one that was written, so results are bit-identical with or
 without the cache.
 

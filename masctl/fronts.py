@@ -196,7 +196,7 @@ def run_pareto(
             paper=reported_points() if show_paper else None,
             worst_case=worst_case,
         )
-    return ParetoReport(points, front, reference, hv, front_csv, figure, notes)
+    return ParetoReport(points, front, (reference[0], reference[1]), hv, front_csv, figure, notes)
 
 
 def _write_front(path: Path, points: Points, front: np.ndarray, x: str, y: str) -> None:

@@ -20,7 +20,7 @@ def euler(scenario, p, x, sig0, v, clocks, noise):
 def rk4(scenario, p, x, sig0, v, clocks, noise):
     """Classical RK4 with v and the noise held; ``clocks`` holds the step's instants t,
     t + dt/2, t + dt (`masctl.clock.step_clocks`). The stages are written out: a `fori_loop`
-    over stages 2-4 measured 2.3x slower (its carry copies dominate)."""
+    over stages 2-4 is slower (its carry copies dominate)."""
     dt = scenario.dt
     k1 = dynamics.derivative(scenario, p, x, sig0, v, stage(clocks, 0), noise)
     total, k_prev = k1, k1

@@ -34,8 +34,8 @@ def threefry2x32(key0, key1, count0, count1):
 
     JAX lowers its primitive on CPU as a loop of 5 iterations over whole arrays, which XLA runs
     as a runtime loop copying each ``(K, n*M/2, B)`` operand per iteration; written out, the
-    hash fuses into the kernels that turn its bits into normals: no loop, no copies (the noise
-    of a block of 250 steps x 32 runs: 0.70 vs 1.08 ms on one core).
+    hash fuses into the kernels that turn its bits into normals: no loop, no copies (about a
+    third less time per noise block).
     """
     keys = (key0, key1, key0 ^ key1 ^ np.uint32(0x1BD11BDA))
     x0, x1 = count0 + keys[0], count1 + keys[1]
@@ -65,9 +65,9 @@ def noise_block(scenario: Scenario, key_data, first_step, steps: int, dtype):
     pair = jnp.arange((words + 1) // 2, dtype=jnp.uint32)
     k0, k1 = key_data[:, 0][None, None, :], key_data[:, 1][None, None, :]
     hi, lo = threefry2x32(*jnp.broadcast_arrays(k0, k1, step[:, None, None], pair[None, :, None]))
-    # Normals of each half, then joined: joining the bits first put the concatenation inside
-    # the hash's fused kernel, whose per-element operand choice LLVM does not vectorise
-    # (measured 1323 vs 1115 ns per run-step on one core, same bits).
+    # Normals of each half, then joined: joining the bits first puts the concatenation inside
+    # the hash's fused kernel, whose per-element operand choice LLVM does not vectorise (same
+    # bits either way; this order is the faster one).
     normal = jnp.concatenate([bits_to_normal(hi, dtype), bits_to_normal(lo, dtype)], axis=1)
     return normal[:, :words].reshape(steps, n, M, batch)
 

@@ -147,7 +147,7 @@ def simulate_batch(
     }
     seeds_padded = np.concatenate([seeds_arr, np.repeat(seeds_arr[-1:], pad)])
     # NumPy leaves, built once and sliced per call: each call then only transfers its slice
-    # (eager JAX broadcasts and re-sharding cost ~20 ms per call; at the whole padded shape
+    # (eager JAX broadcasts and re-sharding cost time per call, and at the whole padded shape
     # they would compile anew for every batch size). Keys per call: one shape, one compile.
     leaves = expand_params(scenario, base, padded, dtype, batched_padded, xp=np)
     parts = []

@@ -196,11 +196,11 @@ def _loop_fence(b, dtype):
     that compiles small while loops as one function never applies to a loop containing one.
 
     Multiplying each noise block by it keeps the block loop a runtime loop while the step
-    loop inside it is compiled as one function (`masctl.cpu`). Measured: with the block loop
-    compiled as one function too, a run's results depend on the device count (three runs
-    over two devices against the same run alone: 3-8 triggers apart after 0.6 s); with the
-    fence they are bit-identical for any batch, call size or device count (tests). ``b``
-    keeps the call inside the loop (a constant operand would be hoisted out of it)."""
+    loop inside it is compiled as one function (`masctl.cpu`). With the block loop compiled as
+    one function too, a run's rounding depends on the device count (a moved trigger instant
+    within a second); with the fence results are bit-identical for any batch, call size or
+    device count (tests/test_runner.py). ``b`` keeps the call inside the loop (a constant
+    operand would be hoisted out of it)."""
     one = b.astype(dtype) * 0.0 + 1.0
     return lax.linalg.cholesky(jnp.full((1, 1), one, dtype))[0, 0]
 

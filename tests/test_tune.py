@@ -1,4 +1,4 @@
-"""Tests for gradient tuning (issue 4): relaxed gradients, the T -> 0 limit, the optax loop,
+"""Tests for gradient tuning: relaxed gradients, the T -> 0 limit, the optax loop,
 bounds and log space, the tuning file's validation, fronts. Horizons are 0.05-0.3 s."""
 
 from __future__ import annotations

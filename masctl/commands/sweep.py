@@ -1,4 +1,4 @@
-"""``masctl sweep``: run a TOML sweep file into a results directory (README, "Sweeps")."""
+"""``masctl sweep``: run a TOML sweep file into a results directory (docs/sweeps.md)."""
 
 from __future__ import annotations
 

@@ -20,6 +20,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -31,7 +32,7 @@ RUN_SIGNALS = ("y", "target", "y_d", "tau1", "w", "v", "triggered")
 #: Seconds of start-up transient left out of the automatic y-range of w, v and D̂.
 STARTUP = 1.0
 
-EVENT_STYLES = {
+EVENT_STYLES: dict[str, dict[str, Any]] = {
     "actuator": dict(color="tab:red", linestyle=":", linewidth=1.3),
     "sensor": dict(color="tab:purple", linestyle="-.", linewidth=1.3),
     "switch": dict(color="0.35", linestyle="--", linewidth=1.3),
@@ -422,7 +423,7 @@ def plot_compare(
                 _note_clip(ax, _robust_ylim(ax, diffs, time, quantile=0.5))
             else:
                 _note_clip(ax, _robust_ylim(ax, list(curves.values()), time))
-        else:
+        elif zoom is not None:
             lo, hi = zoom
             ax.set_ylabel(ylabel)
             ax.set_xlim(lo, hi)

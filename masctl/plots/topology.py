@@ -115,12 +115,12 @@ def draw_topology(ax, adjacency, leader_weights, title: str = "") -> None:
     ax.set_aspect("equal", adjustable="box")
     for side in ("top", "right", "bottom"):
         ax.spines[side].set_visible(False)
-    x1, x2 = h.groups
+    group1, group2 = h.groups
     group_text = (
         "X1 = {y_d"
-        + "".join(f", x{i + 1}" for i in x1)
+        + "".join(f", x{i + 1}" for i in group1)
         + "},  X2 = {"
-        + ", ".join(f"x{i + 1}" for i in x2)
+        + ", ".join(f"x{i + 1}" for i in group2)
         + "}"
     )
     ax.set_title(f"{title}\n{group_text}" if title else group_text, fontsize=10)

@@ -70,7 +70,7 @@ def table_rows(metrics: dict[str, dict[str, np.ndarray]], seeds: int) -> list[di
     return rows
 
 
-def _improvement(new: np.ndarray, ref: np.ndarray) -> np.ndarray:
+def _improvement(new: Any, ref: Any) -> Any:
     return 100.0 * (ref - new) / ref
 
 
@@ -100,7 +100,9 @@ def ratio_rows(metrics: dict[str, dict[str, np.ndarray]]) -> list[dict[str, Any]
                 "ours_per_seed_mean_pct": float(per_seed.mean()) if a.size else math.nan,
                 "ours_per_seed_std_pct": (float(per_seed.std(ddof=1)) if a.size > 1 else 0.0),
                 "same_direction_as_paper": (
-                    bool(np.sign(ours) == np.sign(r.paper_stated)) if math.isfinite(ours) else None
+                    bool(np.sign(ours) == np.sign(r.paper_stated))
+                    if math.isfinite(ours) and r.paper_stated is not None
+                    else None
                 ),
             }
         )

@@ -1,7 +1,7 @@
 """Sweep files (TOML): parsing, validation before anything runs, and design expansion.
 
 A sweep file has the tables ``[scenario]``, ``[parameters]``, ``[grid]``, ``[random]`` and
-``[run]`` (README, "Sweeps"). Every problem is a `SweepError` naming the file, the key and what is
+``[run]`` (docs/sweeps.md). Every problem is a `SweepError` naming the file, the key and what is
 allowed. The design is the Cartesian product of the grid axes (file order, the last axis
 varying fastest) crossed with the random samples (inner), so point ``p = g * samples + r``; each
 point is replicated over ``seeds`` noise seeds, run ``r = p * seeds + k`` with seed
@@ -11,7 +11,6 @@ point is replicated over ``seeds`` noise seeds, run ``r = p * seeds + k`` with s
 from __future__ import annotations
 
 import hashlib
-import itertools
 import math
 import re
 from collections.abc import Mapping
@@ -166,12 +165,11 @@ def _design(spec: SweepSpec, points: np.ndarray) -> Design:
             return
         if name not in batched or batched[name].ndim == 1:
             base = batched.get(name)
-            full = np.broadcast_to(spec.base_params[name], (M,)) if base is None else None
-            batched[name] = (
-                np.tile(full, (len(points), 1))
-                if base is None
-                else np.repeat(base[:, None], M, axis=1)
-            ).astype(np.float64)
+            if base is None:
+                full = np.broadcast_to(spec.base_params[name], (M,))
+                batched[name] = np.tile(full, (len(points), 1)).astype(np.float64)
+            else:
+                batched[name] = np.repeat(base[:, None], M, axis=1).astype(np.float64)
         if agent is None:
             batched[name][:, :] = values
         else:
@@ -197,10 +195,10 @@ def _design(spec: SweepSpec, points: np.ndarray) -> Design:
         set_value(axis.name, axis.agent, values)
     if spec.random_axes:
         unit = spec.unit_samples()[sample_index]
-        for j, axis in enumerate(spec.random_axes):
-            values = axis.scale(unit[:, j])
-            columns[axis.key] = values
-            set_value(axis.name, axis.agent, values)
+        for j, random_axis in enumerate(spec.random_axes):
+            values = random_axis.scale(unit[:, j])
+            columns[random_axis.key] = values
+            set_value(random_axis.name, random_axis.agent, values)
     if trigger is not None:  # FT / RT fix H, ST keeps the point's H (swept or fixed)
         H = batched.get("H")
         H = (
@@ -265,7 +263,8 @@ class _Parser(Checker):
         for key in random:
             if key not in RANDOM_KEYS:
                 self.fail(f"[random] {key}", f"unknown key; allowed: {', '.join(RANDOM_KEYS)}")
-        axes, samples, method, rseed, skip = (), 0, "sobol", 0, 0
+        axes: tuple[RandomAxis, ...] = ()
+        samples, method, rseed, skip = 0, "sobol", 0, 0
         if random:
             samples = self.integer("[random] samples", random.get("samples"), 1)
             method = random.get("method", "sobol")
@@ -435,14 +434,9 @@ class _Parser(Checker):
         for k in value:
             if k not in RANDOM_AXIS_KEYS:
                 self.fail(f"{key}.{k}", f"unknown key; allowed: {', '.join(RANDOM_AXIS_KEYS)}")
-        low, high, log = value.get("low"), value.get("high"), value.get("log", False)
-        for label, bound in (("low", low), ("high", high)):
-            if (
-                isinstance(bound, bool)
-                or not isinstance(bound, int | float)
-                or not math.isfinite(bound)
-            ):
-                self.fail(f"{key}.{label}", f"{bound!r}; allowed: a finite number")
+        low = self.number(f"{key}.low", value.get("low"))
+        high = self.number(f"{key}.high", value.get("high"))
+        log = value.get("log", False)
         if not low < high:
             self.fail(key, f"bad bounds low = {low}, high = {high}; allowed: low < high")
         if not isinstance(log, bool):
@@ -455,7 +449,8 @@ class _Parser(Checker):
 
     def no_conflicts(self, grid: tuple[Axis, ...], axes: tuple[RandomAxis, ...]) -> None:
         seen: dict[str, str] = {}
-        for axis in itertools.chain(grid, axes):
+        swept: list[Axis | RandomAxis] = [*grid, *axes]
+        for axis in swept:
             where = "[grid]" if isinstance(axis, Axis) else "[random] axes"
             targets = (
                 [axis.key]

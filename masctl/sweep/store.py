@@ -131,6 +131,7 @@ class SweepStore:
             elif part_head != head:
                 raise SweepError(f"{self.part_path(chunk)}: columns differ from part 0")
             rows.extend(part_rows)
+        assert head is not None  # n_chunks >= 1
         runs = [int(row[0]) for row in rows]
         if runs != list(range(meta["n_runs"])):
             raise SweepError(
