@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from test_docs_commands import ROOT, RUNNABLE, RUNNABLE_IDS
 
 from masctl.cli import main
 
@@ -113,3 +114,14 @@ def test_an_uncreatable_cache_directory_leaves_the_cache_off(tmp_path, capsys):
     assert enable_compilation_cache(blocker / "cache") is None
     assert jax.config.jax_compilation_cache_dir == before
     assert "compilation cache off: cannot create" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("page,argv", RUNNABLE, ids=RUNNABLE_IDS)
+def test_documented_commands_run(page, argv, tmp_path, monkeypatch, capsys):
+    """The cheap commands of README.md and docs/ (tests/test_docs_commands.py) run as written,
+    at this file's short horizon."""
+    monkeypatch.chdir(tmp_path)  # anything they write lands in a temporary folder
+    argv = [str(ROOT / a) if (ROOT / a).is_file() else a for a in argv]
+    code, out, _ = run_cli(capsys, *argv)
+    assert code == 0, f"{page}: masctl {' '.join(argv)}"
+    assert out.strip()
