@@ -3,15 +3,19 @@
 The paper's gains are the defaults of the parameter registry (`masctl.params.PARAMETERS`) and its
 scenario is `masctl.paper_scenario`; this module holds the rest: the three trigger mechanisms as
 values of ``H`` (eq. 10), the four designs of Section 4, the reported numbers (docs/model.md §6)
-and the ratios the paper derives from them.
+and the ratios the paper derives from them. It also names the triggers a run may choose
+(`TRIGGERS`): the paper's three and the field's periodic, dynamic and continuous ones, which
+masctl compares them with (docs/model.md §4.3-§4.4).
 """
 
 from __future__ import annotations
 
+import difflib
 import math
 from dataclasses import dataclass
 
 from masctl.params import ParameterError, spec_of
+from masctl.trigger import CONTINUOUS, DYNAMIC, EVENT, MECHANISMS, PERIODIC
 
 #: Horizon of the paper's simulation [s] [choice: the paper does not state it; docs/model.md §7].
 HORIZON = 30.0
@@ -27,6 +31,51 @@ def mechanism_H(mechanism: str) -> float:
     if key not in MECHANISM_H:
         raise ParameterError(f"trigger {mechanism!r}: allowed values are {', '.join(MECHANISM_H)}")
     return MECHANISM_H[key]
+
+
+#: The trigger of a run, by name, and its mechanism code (the parameter ``mechanism``): FT, RT
+#: and ST are the event mechanism of eq. (10) with ``H`` = 0 / inf / the point's H (0.6 unless
+#: set); periodic, dynamic and continuous keep the run's ``H`` for the control law (11).
+TRIGGERS: dict[str, int] = {
+    "FT": EVENT,
+    "RT": EVENT,
+    "ST": EVENT,
+    "periodic": PERIODIC,
+    "dynamic": DYNAMIC,
+    "continuous": CONTINUOUS,
+}
+
+
+def trigger_name(name: str) -> str:
+    """The canonical spelling of a trigger name (case-insensitive), or a `ParameterError` that
+    suggests the closest one."""
+    canonical = {key.lower(): key for key in TRIGGERS}
+    key = str(name).lower()
+    if key in canonical:
+        return canonical[key]
+    close = difflib.get_close_matches(key, list(canonical), n=1, cutoff=0.5)
+    hint = f" Did you mean {canonical[close[0]]!r}?" if close else ""
+    allowed = ", ".join(repr(key) for key in TRIGGERS)
+    raise ParameterError(f"trigger {name!r}: unknown.{hint} Allowed: {allowed}")
+
+
+def trigger_overrides(name: str) -> dict[str, float]:
+    """The parameters a named trigger sets for one run (``--trigger``): ``mechanism``, and
+    ``H`` for FT / RT / ST (0, inf, 0.6)."""
+    name = trigger_name(name)
+    out = {"mechanism": float(TRIGGERS[name])}
+    if name in MECHANISM_H:
+        out["H"] = MECHANISM_H[name]
+    return out
+
+
+def trigger_label(mechanism: float, H: float) -> str:
+    """The trigger name of a run from its ``mechanism`` code and ``H`` (FT for H = 0, RT for
+    H = inf, ST for any other H under the event mechanism)."""
+    code = int(mechanism)
+    if code != EVENT:
+        return MECHANISMS[code]  # the names of the field's mechanisms are their trigger names
+    return "FT" if H == 0 else "RT" if math.isinf(H) else "ST"
 
 
 @dataclass(frozen=True)
@@ -115,6 +164,10 @@ __all__ = [
     "HORIZON",
     "MECHANISM_H",
     "mechanism_H",
+    "TRIGGERS",
+    "trigger_name",
+    "trigger_overrides",
+    "trigger_label",
     "Design",
     "DESIGNS",
     "TABLE2",

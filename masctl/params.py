@@ -12,11 +12,14 @@ drives validation, help text and docs/model.md's parameter table.
 from __future__ import annotations
 
 import difflib
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any, NamedTuple, Protocol
 
 import numpy as np
+
+from masctl.trigger import DYNAMIC, MECHANISMS, PERIODIC
 
 
 class ParameterError(ValueError):
@@ -30,8 +33,9 @@ class ParamSpec:
     ``per_state`` parameters exist once per state k (name + k); ``default`` is then a tuple
     indexed by k (the last entry repeats for larger n). ``per_agent_default``: ``default`` is a
     tuple indexed by agent instead (the last entry repeats for the remaining agents). ``domain``
-    is one of ``positive``, ``nonnegative``, ``nonnegative_or_inf``, ``unit_open`` (0 < x < 1),
-    ``nonzero``, ``flag`` (0 or 1), ``real``.
+    is one of ``positive``, ``nonnegative``, ``nonnegative_or_inf``, ``positive_or_inf``,
+    ``unit_open`` (0 < x < 1), ``nonzero``, ``flag`` (0 or 1), ``real``, ``mechanism`` (a code
+    of `masctl.trigger.MECHANISMS`).
     """
 
     name: str
@@ -86,6 +90,20 @@ PARAMETERS: tuple[ParamSpec, ...] = (
               1.0, domain="real", paper=False),
     ParamSpec("actuator_bias", "ϖ_i", "§4", "actuator-bias amplitude after onset (× sin t)",
               0.0, domain="real", paper=False),
+    ParamSpec("mechanism", "—", "§4",
+              "trigger mechanism: 0 event (eq. 10: FT / RT / ST by H), 1 periodic, 2 dynamic, "
+              "3 continuous (set by --trigger or the sweep axis trigger)", 0.0,
+              domain="mechanism", paper=False),
+    ParamSpec("trigger_period", "T_p", "§4.3",
+              "sampling period of the periodic trigger [s], a whole number of steps", 0.01,
+              paper=False),
+    ParamSpec("trigger_beta", "β_d", "§4.4", "decay rate of the dynamic trigger's η_d [1/s]",
+              1.0, domain="nonnegative", paper=False),
+    ParamSpec("trigger_theta", "θ_d", "§4.4",
+              "weight of the static margin in the dynamic trigger [s]; inf = eq. (10)", 0.05,
+              domain="positive_or_inf", paper=False),
+    ParamSpec("trigger_eta0", "η_d(0)", "§4.4", "initial value of the dynamic trigger's η_d",
+              0.0, domain="nonnegative", paper=False),
 )
 # fmt: on
 
@@ -99,6 +117,9 @@ DOMAIN_TEXT = {
     "nonzero": "a finite non-zero number",
     "flag": "0 or 1 (also true/false, on/off)",
     "real": "a finite number",
+    "positive_or_inf": "a number > 0 or inf",
+    "mechanism": ", ".join(f"{code} ({name})" for code, name in enumerate(MECHANISMS))
+    + " (or give the name; --trigger and the sweep axis trigger set it)",
 }
 
 
@@ -148,6 +169,8 @@ def default_params(n_agents: int, n_states: int) -> dict[str, np.ndarray]:
 def parse_value(name: str, text: str) -> np.ndarray:
     """Parse ``--set`` text: a number, ``inf``, a flag word, or comma-separated per-agent values."""
     words = {"true": 1.0, "on": 1.0, "yes": 1.0, "false": 0.0, "off": 0.0, "no": 0.0}
+    if name == "mechanism":
+        words = {mechanism: float(code) for code, mechanism in enumerate(MECHANISMS)}
     out = []
     for part in str(text).split(","):
         part = part.strip()
@@ -199,6 +222,8 @@ def in_domain(arr: np.ndarray, domain: str) -> bool:
         "nonzero": lambda: finite and bool((arr != 0).all()),
         "flag": lambda: bool(np.isin(arr, (0.0, 1.0)).all()),
         "real": lambda: finite,
+        "positive_or_inf": lambda: bool((arr > 0).all()),
+        "mechanism": lambda: bool(np.isin(arr, np.arange(len(MECHANISMS))).all()),
     }
     return checks[domain]()
 
@@ -213,6 +238,80 @@ def with_overrides(
             value = parse_value(name, value)
         out[name] = check_value(name, value, n_agents, n_states)
     return out
+
+
+# --- checks that need the scenario's step -----------------------------------------------------
+
+#: The parameters the step-dependent checks of `check_timing` read.
+TIMING_PARAMETERS = ("mechanism", "trigger_period", "trigger_beta", "trigger_theta")
+
+#: Relative tolerance of "a whole number of steps" (the quotient of two decimals in float64).
+WHOLE_STEPS_RTOL = 1e-9
+
+
+def dynamic_theta_bound(beta: Any, dt: float) -> np.ndarray:
+    """The smallest θ_d that keeps the dynamic trigger's η_d >= 0 (docs/model.md §4.4):
+    ``(e^{β dt} - 1) / β``, which is ``dt`` at ``β = 0``."""
+    beta = np.asarray(beta, np.float64)
+    positive = beta > 0
+    return np.where(positive, np.expm1(beta * dt) / np.where(positive, beta, 1.0), dt)
+
+
+def check_timing(
+    dt: float,
+    params: Mapping[str, Any],
+    batched: Mapping[str, Any] | None = None,
+    rows: str = "run",
+    first_row: int = 0,
+) -> None:
+    """Check what depends on the step ``dt``, for the runs whose mechanism reads it: a periodic
+    run's ``trigger_period`` is a whole number (>= 1) of steps, a dynamic run's
+    ``trigger_theta`` is at least `dynamic_theta_bound`. ``params`` are shared values (scalars or
+    ``(M,)``), ``batched`` per-run ``(B,)`` or ``(B, M)``; an error names the parameter, the
+    value, dt and, for batched values, the ``rows`` index (counted from ``first_row``)."""
+    batched = batched or {}
+    values = {}
+    for name in TIMING_PARAMETERS:
+        if name in batched:
+            value = np.asarray(batched[name], np.float64)
+            values[name] = value[:, None] if value.ndim == 1 else value
+        else:
+            value = np.asarray(params[name], np.float64)
+            values[name] = value[None] if value.ndim == 1 else value
+    shape = np.broadcast_shapes(*(v.shape for v in values.values()))
+    code, period, beta, theta = (np.broadcast_to(values[n], shape) for n in TIMING_PARAMETERS)
+
+    def where(mask: np.ndarray) -> tuple[int, str]:
+        index = int(np.flatnonzero(mask)[0])
+        row = np.unravel_index(index, shape)[0] if len(shape) == 2 else 0
+        batch = any(n in batched for n in TIMING_PARAMETERS) and len(shape) == 2
+        return index, f" ({rows} {first_row + int(row)})" if batch else ""
+
+    steps = period / dt
+    whole = np.round(steps)
+    bad = (code == PERIODIC) & (
+        (np.abs(steps - whole) > WHOLE_STEPS_RTOL * np.maximum(steps, 1.0)) | (whole < 1)
+    )
+    if bad.any():
+        index, at = where(bad)
+        value, k = float(period.flat[index]), float(steps.flat[index])
+        near = sorted({max(math.floor(k), 1), max(math.ceil(k), 1)})
+        raise ParameterError(
+            f"parameter 'trigger_period' = {value:g} s{at}: the periodic trigger needs a whole "
+            f"number of steps of dt = {dt:g} s (nearest: "
+            + " or ".join(f"{n * dt:g} s = {n} step{'s' if n > 1 else ''}" for n in near)
+            + ")"
+        )
+    bound = dynamic_theta_bound(beta, dt)
+    bad = (code == DYNAMIC) & (theta < bound)
+    if bad.any():
+        index, at = where(bad)
+        raise ParameterError(
+            f"parameter 'trigger_theta' = {float(theta.flat[index]):g} s{at}: the dynamic "
+            f"trigger needs trigger_theta >= (exp(trigger_beta dt) - 1) / trigger_beta = "
+            f"{float(bound.flat[index]):.6g} s (trigger_beta = {float(beta.flat[index]):g}, "
+            f"dt = {dt:g} s) to keep its variable eta_d >= 0 (docs/model.md §4.4)"
+        )
 
 
 # --- the parameter set inside the compiled loop -----------------------------------------------
@@ -246,6 +345,11 @@ class LoopParams(NamedTuple):
     sensor_bias: Any
     actuator_efficiency: Any
     actuator_bias: Any
+    mechanism: Any
+    trigger_period: Any
+    trigger_beta: Any
+    trigger_theta: Any
+    trigger_eta0: Any
     temperature: Any = None
 
 

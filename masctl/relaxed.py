@@ -42,4 +42,4 @@ def decide(p, state: trigger.TriggerState, w):
     sigma = w - state.v
     fired = jax.nn.sigmoid((jnp.abs(sigma) - level) / p.temperature)
     v = state.v + fired * sigma
-    return trigger.TriggerState(v, state.Delta), fired, w - v
+    return state._replace(v=v), fired, w - v

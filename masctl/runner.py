@@ -21,7 +21,13 @@ from jax.sharding import Mesh, PartitionSpec
 from masctl.cpu import warn_if_unconfigured
 from masctl.metrics import METRIC_NAMES
 from masctl.noise import seed_keys
-from masctl.params import ParameterError, expand_params, validate_batched, with_overrides
+from masctl.params import (
+    ParameterError,
+    check_timing,
+    expand_params,
+    validate_batched,
+    with_overrides,
+)
 from masctl.scenario import Scenario
 from masctl.simulation import RECORDABLE, simulate_core
 
@@ -123,6 +129,7 @@ def simulate_batch(
     warn_if_unconfigured()
     base = scenario.default_params() if params is None else dict(params)
     batched, size = validate_batched(scenario, batched or {})
+    check_timing(scenario.dt, base, batched)
     seeds_arr = np.atleast_1d(np.asarray(seeds, dtype=np.int64))
     size = max(size, seeds_arr.shape[0] if seeds_arr.ndim else 1, 1)
     if seeds_arr.shape[0] not in (1, size):

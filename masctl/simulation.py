@@ -43,6 +43,7 @@ RECORDABLE = (
     "v",
     "Delta",
     "triggered",
+    "eta",
     "D_hat",
     "D_true",
     "iota",
@@ -57,8 +58,8 @@ class Carry(NamedTuple):
 
 
 def initial_state(scenario: Scenario, p: LoopParams, batch: int, dtype):
-    """x(0), v(0) and Δ(0) (docs/model.md §5): ρ(0) = α(0) in order k = 1..n-1, then
-    v(0) = w(0) evaluated with v = 0."""
+    """x(0), v(0), Δ(0) and η_d(0) (docs/model.md §5): ρ(0) = α(0) in order k = 1..n-1,
+    then v(0) = w(0) evaluated with v = 0."""
     M, n, N = scenario.n_agents, scenario.n_states, len(scenario.rbf_centers)
     shape = (M, batch)
     iota0 = jnp.asarray(np.asarray(scenario.initial_state).T[:, :, None], dtype)
@@ -79,7 +80,8 @@ def initial_state(scenario: Scenario, p: LoopParams, batch: int, dtype):
     sig = dynamics.evaluate(scenario, p, x, clock0)
     v0 = dynamics.control_input(p, sig, jnp.zeros(shape, dtype))
     Delta0 = jnp.broadcast_to(p.Delta0, shape).astype(dtype)
-    return x, trigger.TriggerState(v0, Delta0)
+    eta0 = jnp.broadcast_to(p.trigger_eta0, shape).astype(dtype)
+    return x, trigger.TriggerState(v0, Delta0, eta0)
 
 
 def _largest_magnitude(x: ContinuousState, trig: trigger.TriggerState):
@@ -113,7 +115,7 @@ def step(
         trig, fired, sigma = soft.decide(p, trig, w)
     else:
         w = dynamics.control_input(p, sig, trig.v)
-        trig, fired, sigma = trigger.decide(p, trig, w)
+        trig, fired, sigma = trigger.decide(p, trig, w, s, scenario.dt)
     valid = s < scenario.n_steps
     abs_true = jnp.abs(x.iota[0] - sig.target * sig.y_d)
     acc = metrics.accumulate(acc, jnp.abs(sig.tau[0]), abs_true, fired, s, valid, bad)
@@ -135,6 +137,7 @@ def _record(scenario, p, x, sig, trig, w, fired, clock, noise, record):
         "v": lambda: trig.v,
         "Delta": lambda: trig.Delta,
         "triggered": lambda: fired,
+        "eta": lambda: trig.eta,
         "D_hat": lambda: jnp.stack(sig.D_hat),
         "D_true": lambda: dynamics.lumped_disturbance(scenario, p, x, sig, trig.v, clock, noise),
         "iota": lambda: x.iota,

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import argparse
 
-from masctl.paper import mechanism_H
-from masctl.params import ParameterError, with_overrides
+from masctl.paper import trigger_name, trigger_overrides
+from masctl.params import ParameterError, check_timing, with_overrides
 from masctl.scenario import Scenario, preset
 
 
@@ -36,9 +36,12 @@ def add_parameter_arguments(parser: argparse.ArgumentParser) -> None:
     group = parser.add_argument_group("parameters")
     group.add_argument(
         "--trigger",
-        choices=("ST", "FT", "RT"),
+        type=_trigger,
         default=None,
-        help="mechanism: ST (H = 0.6), FT (H = 0), RT (H = inf)",
+        metavar="NAME",
+        help="trigger: ST (H = 0.6), FT (H = 0), RT (H = inf), periodic (every "
+        "trigger_period s), dynamic (Girard's rule on ST's threshold: trigger_beta, "
+        "trigger_theta, trigger_eta0) or continuous (every step); see docs/model.md §4",
     )
     group.add_argument(
         "--no-observer", action="store_true", help="switch the disturbance observer off (D̂ ≡ 0)"
@@ -51,6 +54,13 @@ def add_parameter_arguments(parser: argparse.ArgumentParser) -> None:
         help="override a parameter (repeatable); comma-separated values give "
         "one value per agent, e.g. --set c1=12 --set Gamma_bar=0.3,1,1,1",
     )
+
+
+def _trigger(text: str) -> str:
+    try:
+        return trigger_name(text)
+    except ParameterError as err:
+        raise argparse.ArgumentTypeError(str(err)) from None
 
 
 def scenario_from_args(args: argparse.Namespace) -> Scenario:
@@ -79,10 +89,12 @@ def parse_sets(items: list[str]) -> dict[str, str]:
 def params_from_args(scenario: Scenario, args: argparse.Namespace) -> dict:
     overrides: dict = {}
     if args.trigger is not None:
-        overrides["H"] = mechanism_H(args.trigger)
+        overrides.update(trigger_overrides(args.trigger))
     if args.no_observer:
         overrides["observer"] = 0.0
     overrides.update(parse_sets(args.set))
-    return with_overrides(
+    params = with_overrides(
         scenario.default_params(), overrides, scenario.n_agents, scenario.n_states
     )
+    check_timing(scenario.dt, params)
+    return params

@@ -21,8 +21,8 @@ from typing import Any
 import numpy as np
 
 from masctl.config import Checker, ConfigError, parse_toml, read_toml
-from masctl.paper import mechanism_H
-from masctl.params import ParameterError, check_value, spec_of
+from masctl.paper import MECHANISM_H, TRIGGERS, trigger_name
+from masctl.params import TIMING_PARAMETERS, ParameterError, check_timing, check_value, spec_of
 from masctl.scenario import Scenario, ScenarioError, scenario_from_mapping
 from masctl.sweep.sobol import MAX_DIMENSIONS, sobol
 
@@ -36,26 +36,43 @@ AXIS_FORMS = ("values", "linspace", "logspace")
 RANDOM_KEYS = ("samples", "method", "seed", "skip", "axes")
 RANDOM_AXIS_KEYS = ("low", "high", "log")
 RUN_KEYS = ("seeds", "base_seed")
-CATEGORICAL = {"trigger": ("FT", "RT", "ST"), "observer": (True, False)}
+CATEGORICAL = {"trigger": tuple(TRIGGERS), "observer": (True, False)}
+#: Parameters whose values are codes or whole steps: grid axes only, never random ones.
+DISCRETE = ("mechanism", "trigger_period")
 _AGENT = re.compile(r"^(?P<name>[A-Za-z_][A-Za-z0-9_]*)\[(?P<agent>\d+)\]$")
 
 
 @dataclass(frozen=True)
 class Axis:
     """One swept quantity: a parameter (all agents, or one agent when ``agent`` is set, 1-based),
-    a whole per-agent vector (``vector``), or a categorical ``trigger`` / ``observer``."""
+    a whole per-agent vector (``vector``), or a categorical ``trigger`` / ``observer``.
+
+    A ``trigger`` axis may carry ``branches``: per trigger value, its own sub-grid of parameter
+    axes (``[grid.trigger.periodic]`` ...), so that each mechanism is swept over its own
+    parameters; the axis then has one position per point of every sub-grid."""
 
     key: str
     name: str
     values: tuple
     agent: int | None = None
     vector: bool = False
+    branches: tuple[tuple[Axis, ...], ...] = ()
+
+    @property
+    def size(self) -> int:
+        """Positions along this axis (the grid is the product of the axes' sizes)."""
+        if self.branches:
+            return sum(math.prod(len(a.values) for a in sub) for sub in self.branches)
+        return len(self.values)
 
     def columns(self, n_agents: int) -> list[str]:
-        """Results-table column names of this axis."""
+        """Results-table column names of this axis (a branched axis: then its sub-axes')."""
         if self.vector:
             return [f"{self.name}[{i}]" for i in range(1, n_agents + 1)]
-        return [self.key]
+        out = [self.key]
+        for sub in self.branches:
+            out += [c for a in sub for c in a.columns(n_agents) if c not in out]
+        return out
 
 
 @dataclass(frozen=True)
@@ -100,7 +117,7 @@ class SweepSpec:
 
     @property
     def n_grid(self) -> int:
-        return math.prod(len(axis.values) for axis in self.grid)
+        return math.prod(axis.size for axis in self.grid)
 
     @property
     def n_points(self) -> int:
@@ -147,74 +164,117 @@ class Design:
     batched: dict[str, np.ndarray]
 
 
+def trigger_parameters(names: np.ndarray, H: np.ndarray) -> dict[str, np.ndarray]:
+    """What the categorical ``trigger`` axis sets for points with the trigger ``names`` (``(P,)``
+    of `masctl.paper.TRIGGERS`): ``mechanism`` ``(P,)``, and ``H`` (the points' own, ``(P,)`` or
+    ``(P, M)``) with FT's 0 and RT's inf written in; ST, periodic, dynamic and continuous keep
+    the point's ``H`` (swept or fixed)."""
+    names = np.asarray(names, dtype=object)
+    mechanism = np.asarray([TRIGGERS[name] for name in names], dtype=np.float64)
+    H = np.array(H, dtype=np.float64)
+    for name in ("FT", "RT"):
+        H[names == name] = MECHANISM_H[name]
+    return {"mechanism": mechanism, "H": H}
+
+
+def _digits(index: np.ndarray, sizes: list[int]) -> list[np.ndarray]:
+    """Mixed-radix digits of ``index``, the last size varying fastest."""
+    digits = []
+    for size in reversed(sizes):
+        digits.append(index % size)
+        index = index // size
+    return digits[::-1]
+
+
+class _Columns:
+    """The swept columns and batched parameters of a design under construction."""
+
+    def __init__(self, spec: SweepSpec, n_points: int):
+        self.spec, self.P, self.M = spec, n_points, spec.scenario.n_agents
+        self.columns: dict[str, np.ndarray] = {}
+        self.batched: dict[str, np.ndarray] = {}
+
+    def _leaf(self, name: str, per_agent: bool) -> np.ndarray:
+        """The batched leaf of ``name``, created from the base value; ``(P, M)`` when needed."""
+        current = self.batched.get(name)
+        if current is None:
+            base = np.asarray(self.spec.base_params[name], np.float64)
+            if per_agent or (base.ndim == 1 and not np.all(base == base[0])):
+                current = np.tile(np.broadcast_to(base, (self.M,)), (self.P, 1))
+            else:
+                current = np.full(self.P, float(base.reshape(-1)[0]))
+        elif per_agent and current.ndim == 1:
+            current = np.repeat(current[:, None], self.M, axis=1)
+        self.batched[name] = current
+        return current
+
+    def set(self, axis: Axis | RandomAxis, values: np.ndarray, rows=slice(None)) -> None:
+        """Write an axis' values (for ``rows``) into its columns and its batched leaf."""
+        vector = isinstance(axis, Axis) and axis.vector
+        leaf = self._leaf(axis.name, axis.agent is not None or vector)
+        if leaf.ndim == 1:
+            leaf[rows] = values
+        elif axis.agent is not None:
+            leaf[rows, axis.agent - 1] = values
+        else:
+            leaf[rows, :] = values if vector else values[:, None]
+        names = axis.columns(self.M) if isinstance(axis, Axis) else [axis.key]
+        for j, name in enumerate(names):
+            if name not in self.columns:
+                self.columns[name] = self._base_column(axis, j)
+            self.columns[name][rows] = values[:, j] if vector else values
+
+    def _base_column(self, axis: Axis | RandomAxis, j: int) -> np.ndarray:
+        """A column's value in rows the axis does not reach (another trigger's sub-grid): the
+        base value, NaN for a scalar column over per-agent base values that differ."""
+        base = np.broadcast_to(np.asarray(self.spec.base_params[axis.name], np.float64), (self.M,))
+        if axis.agent is not None or (isinstance(axis, Axis) and axis.vector):
+            value = base[(axis.agent or j + 1) - 1]
+        else:
+            value = base[0] if np.all(base == base[0]) else np.nan
+        return np.full(self.P, value)
+
+
 def _design(spec: SweepSpec, points: np.ndarray) -> Design:
-    M = spec.scenario.n_agents
     n_samples = max(spec.samples, 1)
     grid_index, sample_index = points // n_samples, points % n_samples
-    sizes = [len(axis.values) for axis in spec.grid]
-    columns: dict[str, np.ndarray] = {}
-    batched: dict[str, np.ndarray] = {}
+    out = _Columns(spec, len(points))
     trigger = None
-
-    def set_value(name: str, agent: int | None, values: np.ndarray) -> None:
-        if agent is None and values.ndim == 1:
-            if name in batched and batched[name].ndim == 2:  # a per-agent axis came first
-                batched[name][:, :] = values[:, None]
-            else:
-                batched[name] = values.astype(np.float64)
-            return
-        if name not in batched or batched[name].ndim == 1:
-            base = batched.get(name)
-            if base is None:
-                full = np.broadcast_to(spec.base_params[name], (M,))
-                batched[name] = np.tile(full, (len(points), 1)).astype(np.float64)
-            else:
-                batched[name] = np.repeat(base[:, None], M, axis=1).astype(np.float64)
-        if agent is None:
-            batched[name][:, :] = values
-        else:
-            batched[name][:, agent - 1] = values
-
-    remainder = grid_index.copy()
-    digits = []
-    for size in reversed(sizes):  # mixed-radix digits, the last axis fastest
-        digits.append(remainder % size)
-        remainder //= size
-    digits.reverse()
+    digits = _digits(grid_index, [axis.size for axis in spec.grid])
     for axis, digit in zip(spec.grid, digits):
         if axis.name == "trigger":
-            trigger = np.asarray(axis.values, dtype=object)[digit]
-            columns[axis.key] = trigger
+            trigger = _trigger_axis(out, axis, digit)
             continue
         values = np.asarray(axis.values, dtype=np.float64)[digit]
-        if axis.vector:
-            for i in range(M):
-                columns[f"{axis.name}[{i + 1}]"] = values[:, i]
-        else:
-            columns[axis.key] = values
-        set_value(axis.name, axis.agent, values)
+        out.set(axis, values)
     if spec.random_axes:
         unit = spec.unit_samples()[sample_index]
         for j, random_axis in enumerate(spec.random_axes):
-            values = random_axis.scale(unit[:, j])
-            columns[random_axis.key] = values
-            set_value(random_axis.name, random_axis.agent, values)
-    if trigger is not None:  # FT / RT fix H, ST keeps the point's H (swept or fixed)
-        H = batched.get("H")
-        H = (
-            np.broadcast_to(spec.base_params["H"], (len(points),)).astype(np.float64)
-            if H is None
-            else H.copy()
-        )
-        fixed = {m: mechanism_H(m) for m in ("FT", "RT")}
-        for mech, value in fixed.items():
-            mask = trigger == mech
-            if H.ndim == 2:
-                H[mask, :] = value
-            else:
-                H[mask] = value
-        batched["H"] = H
+            out.set(random_axis, random_axis.scale(unit[:, j]))
+    columns, batched = out.columns, out.batched
+    if trigger is not None:  # after every axis: FT / RT fix H, the others keep the point's H
+        H = out._leaf("H", per_agent=False)
+        batched.update(trigger_parameters(trigger, H))
     return Design(columns, batched)
+
+
+def _trigger_axis(out: _Columns, axis: Axis, digit: np.ndarray) -> np.ndarray:
+    """The trigger names of the points (``(P,)``, objects); a branched axis also writes each
+    trigger's sub-grid values into its own rows. The ``trigger`` column comes first."""
+    out.columns[axis.key] = names = np.empty(len(digit), dtype=object)
+    if not axis.branches:
+        names[:] = np.asarray(axis.values, dtype=object)[digit]
+        return names
+    sizes = [math.prod(len(a.values) for a in sub) for sub in axis.branches]
+    starts = np.cumsum([0, *sizes])
+    branch = np.searchsorted(starts, digit, side="right") - 1
+    names[:] = np.asarray(axis.values, dtype=object)[branch]
+    for b, sub in enumerate(axis.branches):
+        rows = np.flatnonzero(branch == b)
+        local = _digits(digit[rows] - starts[b], [len(a.values) for a in sub])
+        for sub_axis, sub_digit in zip(sub, local):
+            out.set(sub_axis, np.asarray(sub_axis.values, dtype=np.float64)[sub_digit], rows)
+    return names
 
 
 # --- parsing and validation -------------------------------------------------------------------
@@ -295,7 +355,7 @@ class _Parser(Checker):
         base_seed = self.integer("[run] base_seed", run.get("base_seed", 0), 0)
         if base_seed + seeds > 2**32:
             self.fail("[run] base_seed", "base_seed + seeds must stay below 2**32")
-        return SweepSpec(
+        spec = SweepSpec(
             self.source,
             text,
             scenario,
@@ -309,6 +369,25 @@ class _Parser(Checker):
             seeds,
             base_seed,
         )
+        self.check_timing(spec)
+        return spec
+
+    def check_timing(self, spec: SweepSpec, chunk: int = 65536) -> None:
+        """The checks that need dt (`masctl.params.check_timing`: whole-step periods, the
+        dynamic trigger's bound on θ_d) over every point, before anything runs."""
+        swept = {a.name for a in spec.grid} | {a.name for a in spec.random_axes}
+        swept |= {sub.name for a in spec.grid for branch in a.branches for sub in branch}
+        dt = spec.scenario.dt
+        try:
+            if not swept & {"trigger", *TIMING_PARAMETERS}:
+                check_timing(dt, spec.base_params)
+                return
+            for start in range(0, spec.n_points, chunk):
+                points = np.arange(start, min(start + chunk, spec.n_points))
+                batched = spec.design(points).batched
+                check_timing(dt, spec.base_params, batched, rows="point", first_row=start)
+        except ParameterError as err:
+            self.fail("[grid]" if spec.grid else "[parameters]", str(err))
 
     def check(self, key: str, name: str, value: Any, agent: int | None = None) -> np.ndarray:
         try:
@@ -347,6 +426,8 @@ class _Parser(Checker):
             )
         forms = [k for k in value if k in AXIS_FORMS]
         unknown = [k for k in value if k not in AXIS_FORMS]
+        if name == "trigger" and value and not forms:
+            return self.trigger_branches(key, value)
         if unknown:
             self.fail(f"{key}.{unknown[0]}", f"unknown key; allowed: {', '.join(AXIS_FORMS)}")
         if len(forms) != 1:
@@ -404,31 +485,66 @@ class _Parser(Checker):
         return np.linspace(lo, hi, n)
 
     def categorical_axis(self, key: str, name: str, form: str, raw: Any) -> Axis:
+        """A ``trigger`` (names of `masctl.paper.TRIGGERS`, any case) or ``observer`` axis."""
         allowed = CATEGORICAL[name]
         shown = ", ".join(repr(a) if isinstance(a, str) else str(a).lower() for a in allowed)
         if form != "values":
             self.fail(key, f"{name} is categorical; allowed: values = [{shown}]")
         if not isinstance(raw, list) or not raw:
             self.fail(key, f"empty axis; allowed: a non-empty subset of [{shown}]")
-        values = []
-        for v in raw:
-            if name == "trigger":
-                ok = isinstance(v, str) and v.upper() in allowed
-                v = v.upper() if ok else v
-            else:
-                ok = isinstance(v, bool) or v in (0, 1)
-                v = float(v) if ok else v
-            if not ok:
-                self.fail(key, f"{v!r}; allowed: {shown}")
-            values.append(v)
+        values = [self.categorical_value(key, name, v) for v in raw]
         if len(set(values)) != len(values):
             self.fail(key, f"repeated value in {raw!r}")
         return Axis(name, name, tuple(values))
+
+    def categorical_value(self, key: str, name: str, value: Any) -> Any:
+        """One value of a categorical axis, canonical: a trigger name, or observer 1.0 / 0.0."""
+        shown = ", ".join(
+            repr(a) if isinstance(a, str) else str(a).lower() for a in CATEGORICAL[name]
+        )
+        if name == "trigger":
+            if not isinstance(value, str):
+                self.fail(key, f"{value!r}; allowed: {shown}")
+            try:
+                return trigger_name(value)
+            except ParameterError as err:
+                self.fail(key, str(err))
+        if not (isinstance(value, bool) or value in (0, 1)):
+            self.fail(key, f"{value!r}; allowed: {shown}")
+        return float(value)
+
+    def trigger_branches(self, key: str, table: dict) -> Axis:
+        """``[grid.trigger.NAME]`` tables: per trigger, a sub-grid of parameter axes (empty:
+        one point) swept for that trigger only."""
+        names, branches = [], []
+        for raw, sub in table.items():
+            where = f"{key}.{raw}"
+            name = self.categorical_value(where, "trigger", raw)
+            if name in names:
+                self.fail(where, f"trigger {name!r} given twice")
+            if not isinstance(sub, dict):
+                self.fail(
+                    where,
+                    "a table of parameter axes (empty for one point), e.g. "
+                    "[grid.trigger.periodic] with trigger_period = [0.002, 0.005]",
+                )
+            axes = []
+            for axis_name, axis_value in sub.items():
+                if axis_name in CATEGORICAL:
+                    self.fail(f"{where} {axis_name}", "a categorical axis cannot be nested")
+                axes.append(self.grid_axis(f"{where} {axis_name}", axis_name, axis_value))
+            names.append(name)
+            branches.append(tuple(axes))
+        return Axis("trigger", "trigger", tuple(names), branches=tuple(branches))
 
     def random_axis(self, key: str, name: str, value: Any) -> RandomAxis:
         if name in CATEGORICAL:
             self.fail(key, f"{name} is categorical: put it in [grid]")
         base, agent = self.param_name(key, name)
+        if base in DISCRETE:
+            self.fail(
+                key, f"{base} takes codes or whole steps, not a continuous range: put it in [grid]"
+            )
         if not isinstance(value, dict):
             self.fail(key, "allowed: { low = number, high = number, log = true|false }")
         for k in value:
@@ -448,21 +564,32 @@ class _Parser(Checker):
         return RandomAxis(name, base, float(low), float(high), log, agent)
 
     def no_conflicts(self, grid: tuple[Axis, ...], axes: tuple[RandomAxis, ...]) -> None:
+        """Each parameter (or agent) is swept once: across the axes, and within each trigger's
+        sub-grid together with the other axes (two sub-grids may share a parameter)."""
         seen: dict[str, str] = {}
         swept: list[Axis | RandomAxis] = [*grid, *axes]
         for axis in swept:
             where = "[grid]" if isinstance(axis, Axis) else "[random] axes"
-            targets = (
-                [axis.key]
-                if axis.agent is not None
-                else [axis.name] + [f"{axis.name}[{i}]" for i in range(1, self.M + 1)]
-            )
-            if axis.name == "trigger":
-                targets = ["trigger"]
-            for target in targets:
-                if target in seen:
-                    self.fail(
-                        f"{where} {axis.key}",
-                        f"also swept as {seen[target]}; sweep each parameter (or agent) once",
-                    )
-                seen[target] = f"{where} {axis.key}"
+            self.claim(seen, axis, f"{where} {axis.key}")
+        for axis in grid:
+            for name, sub in zip(axis.values, axis.branches):
+                claimed = dict(seen)
+                for sub_axis in sub:
+                    self.claim(claimed, sub_axis, f"[grid] trigger.{name} {sub_axis.key}")
+
+    def claim(self, seen: dict[str, str], axis: Axis | RandomAxis, where: str) -> None:
+        targets = (
+            [axis.key]
+            if axis.agent is not None
+            else [axis.name] + [f"{axis.name}[{i}]" for i in range(1, self.M + 1)]
+        )
+        if axis.name == "trigger":
+            targets = ["trigger"]
+        elif axis.name == "mechanism":  # the trigger axis sets it
+            targets.append("trigger")
+        for target in targets:
+            if target in seen:
+                self.fail(
+                    where, f"also swept as {seen[target]}; sweep each parameter (or agent) once"
+                )
+            seen[target] = where
