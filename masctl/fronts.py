@@ -3,7 +3,9 @@
 The seeds of a point are aggregated (mean over the runs that did not diverge, or the worst case
 over all seeds), and the non-dominated points minimising both the update count (x) and the
 tracking error (y) form the front (`masctl.pareto`). The paper's FT / RT / ST settings are
-labelled when the sweep contains them (docs/sweeps.md, "Pareto fronts").
+labelled when the sweep contains them. With ``by`` (``masctl pareto --by trigger``) the points
+are grouped, by trigger mechanism or any swept column, into one front per group, each with its
+hypervolume against one reference point common to all groups (docs/sweeps.md, "Pareto fronts").
 """
 
 from __future__ import annotations
@@ -124,13 +126,54 @@ def paper_labels(spec, points: np.ndarray) -> dict[str, int]:
     return labels
 
 
+def group_labels(points: Points, by: str, spec=None) -> np.ndarray:
+    """The group of every point for ``--by``: the value of the swept column ``by``; for
+    ``trigger`` without a trigger axis, the trigger each point ran (`masctl.paper.trigger_label`
+    of its ``mechanism`` and ``H``, from the sweep file)."""
+    if by in points.columns:
+        return np.asarray([_short(v) for v in points.columns[by]], dtype=object)
+    if by == "trigger" and spec is not None:
+        batched = spec.design(points.point).batched
+        code, H = (
+            _first_agent(batched, spec.base_params, n, len(points.point))
+            for n in ("mechanism", "H")
+        )
+        return np.asarray([paper.trigger_label(c, h) for c, h in zip(code, H)], dtype=object)
+    allowed = ", ".join(points.columns) or "none"
+    raise ValueError(
+        f"--by {by}: not a swept column of this sweep (swept: {allowed})"
+        + ("; --by trigger also works from DIR/sweep.toml" if by == "trigger" else "")
+    )
+
+
+def _first_agent(batched, base, name: str, n_points: int) -> np.ndarray:
+    """Agent 1's value of a parameter for each point: swept ``(P,)`` / ``(P, M)`` or fixed."""
+    if name in batched:
+        value = np.asarray(batched[name], np.float64)
+        return value if value.ndim == 1 else value[:, 0]
+    return np.full(n_points, np.asarray(base[name], np.float64).reshape(-1)[0])
+
+
 # --- report ---------------------------------------------------------------------------------------
+
+
+@dataclass
+class GroupFront:
+    """One group's front (``--by``): the group's value, its points and its front (indices into
+    the report's points, the front sorted by x) and its hypervolume against the common
+    reference point."""
+
+    name: str
+    members: np.ndarray
+    front: np.ndarray
+    hypervolume: float
 
 
 @dataclass
 class ParetoReport:
     """The outcome of `run_pareto`: aggregated points, the front (indices into them), the
-    reference point and the hypervolume, and the files written."""
+    reference point and the hypervolume, the files written, and with ``by`` the column and one
+    `GroupFront` per group."""
 
     points: Points
     front: np.ndarray
@@ -139,6 +182,23 @@ class ParetoReport:
     front_csv: Path
     figure: Path | None
     notes: list[str]
+    by: str | None = None
+    groups: list[GroupFront] = field(default_factory=list)
+
+
+def group_fronts(points: Points, labels: np.ndarray, reference) -> list[GroupFront]:
+    """One front per distinct label (trigger names in `masctl.paper.TRIGGERS` order, other
+    values in order of appearance), each hypervolume against the same ``reference``."""
+    order = list(dict.fromkeys(labels.tolist()))
+    known = [name for name in paper.TRIGGERS if name in order]
+    order = known + [name for name in order if name not in known]
+    groups = []
+    for name in order:
+        members = np.flatnonzero(labels == name)
+        front = members[pareto_front(points.x[members], points.y[members])]
+        hv = hypervolume(points.x[front], points.y[front], reference)
+        groups.append(GroupFront(str(name), members, front, hv))
+    return groups
 
 
 def run_pareto(
@@ -150,10 +210,15 @@ def run_pareto(
     out: str | Path | None = None,
     ref: tuple[float, float] | None = None,
     plot: bool = True,
+    by: str | None = None,
 ) -> ParetoReport:
     """Aggregate ``DIR/results.csv``, write ``DIR/front.csv`` and the figure (default
     ``DIR/front.png``), and return the front with its hypervolume against ``ref`` (default:
-    `default_reference`)."""
+    `default_reference` of all points).
+
+    ``by`` (e.g. ``"trigger"``) groups the points by a swept column (`group_labels`): one front
+    per group, each hypervolume against the same reference point; ``front.csv`` then holds every
+    group's front with the ``by`` column naming the group, and the figure draws every front."""
     from masctl import plots
     from masctl.sweep.spec import load_sweep
 
@@ -173,8 +238,15 @@ def run_pareto(
     front = pareto_front(points.x, points.y)
     reference = tuple(ref) if ref is not None else default_reference(points.x, points.y)
     hv = hypervolume(points.x[front], points.y[front], reference)
+    groups: list[GroupFront] = []
+    written = front
+    if by is not None:
+        labels = group_labels(points, by, spec)
+        points.columns.setdefault(by, labels)  # front.csv names each row's group
+        groups = group_fronts(points, labels, reference)
+        written = np.concatenate([group.front for group in groups])
     front_csv = out_dir / "front.csv"
-    _write_front(front_csv, points, front, x, y)
+    _write_front(front_csv, points, written, x, y)
     figure = None
     if plot:
         horizon = spec.scenario.horizon if spec is not None else None
@@ -184,6 +256,9 @@ def run_pareto(
                 "paper's Table 2 values not drawn (they are agent 1's MAE over "
                 f"T = {paper.HORIZON:g} s)"
             )
+        elif by is not None:  # far from every simulated point, they would flatten the fronts
+            show_paper = False
+            notes.append("paper's Table 2 values not drawn with --by (see the plain front)")
         figure = Path(out) if out else out_dir / "front.png"
         plots.plot_front(
             points,
@@ -195,8 +270,10 @@ def run_pareto(
             horizon=horizon,
             paper=reported_points() if show_paper else None,
             worst_case=worst_case,
+            groups=[(g.name, g.members, g.front) for g in groups] or None,
         )
-    return ParetoReport(points, front, (reference[0], reference[1]), hv, front_csv, figure, notes)
+    reference_xy = (reference[0], reference[1])
+    return ParetoReport(points, front, reference_xy, hv, front_csv, figure, notes, by, groups)
 
 
 def _write_front(path: Path, points: Points, front: np.ndarray, x: str, y: str) -> None:
@@ -222,8 +299,31 @@ def reported_points() -> dict[str, tuple[float, float]]:
 
 
 def format_front(report: ParetoReport, x: str = "triggers", y: str = "mae") -> str:
-    """The front as a text table plus its hypervolume line."""
+    """The front as a text table plus its hypervolume line; with ``by``, one table per group
+    and a summary of the groups' hypervolumes against the common reference point."""
     p = report.points
+    rx, ry = report.reference
+    against = f"against the reference point ({x}, {y}) = ({rx:.6g}, {ry:.6g})"
+    if not report.groups:
+        return "\n".join(
+            _table(p, report.front, x, y)
+            + [
+                f"{len(report.front)} of {len(p.x)} points on the front; hypervolume "
+                f"{report.hypervolume:.6g} {against}"
+            ]
+        )
+    lines = []
+    for g in report.groups:
+        lines += [f"{report.by} = {g.name}: {len(g.front)} of {len(g.members)} points on its front"]
+        lines += _table(p, g.front, x, y) + [""]
+    lines.append(f"hypervolume per {report.by}, {against} (common to all):")
+    width = max(len(g.name) for g in report.groups)
+    lines += [f"  {g.name.ljust(width)}  {g.hypervolume:.6g}" for g in report.groups]
+    lines.append(f"  {'(all)'.ljust(width)}  {report.hypervolume:.6g}")
+    return "\n".join(lines)
+
+
+def _table(p: Points, rows_of: np.ndarray, x: str, y: str) -> list[str]:
     names = list(p.columns)
     head = ["point", *names, x, y, "runs"]
     rows = [
@@ -234,7 +334,7 @@ def format_front(report: ParetoReport, x: str = "triggers", y: str = "mae") -> s
             f"{p.y[i]:.6g}",
             str(int(p.runs[i])),
         ]
-        for i in report.front
+        for i in rows_of
     ]
     widths = [
         max(len(h), *(len(r[j]) for r in rows)) if rows else len(h) for j, h in enumerate(head)
@@ -243,14 +343,7 @@ def format_front(report: ParetoReport, x: str = "triggers", y: str = "mae") -> s
         "  ".join(h.rjust(w) for h, w in zip(head, widths)),
         "  ".join("-" * w for w in widths),
     ]
-    lines += ["  ".join(c.rjust(w) for c, w in zip(r, widths)) for r in rows]
-    rx, ry = report.reference
-    lines.append(
-        f"{len(report.front)} of {len(p.x)} points on the front; hypervolume "
-        f"{report.hypervolume:.6g} against the reference point ({x}, {y}) = "
-        f"({rx:.6g}, {ry:.6g})"
-    )
-    return "\n".join(lines)
+    return lines + ["  ".join(c.rjust(w) for c, w in zip(r, widths)) for r in rows]
 
 
 def _short(value) -> str:
@@ -263,6 +356,9 @@ __all__ = [
     "Points",
     "aggregate",
     "paper_labels",
+    "group_labels",
+    "group_fronts",
+    "GroupFront",
     "ParetoReport",
     "run_pareto",
     "format_front",

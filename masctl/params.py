@@ -294,10 +294,10 @@ def check_timing(
     )
     if bad.any():
         index, at = where(bad)
-        value, k = float(period.flat[index]), float(steps.flat[index])
+        shown, k = float(period.flat[index]), float(steps.flat[index])
         near = sorted({max(math.floor(k), 1), max(math.ceil(k), 1)})
         raise ParameterError(
-            f"parameter 'trigger_period' = {value:g} s{at}: the periodic trigger needs a whole "
+            f"parameter 'trigger_period' = {shown:g} s{at}: the periodic trigger needs a whole "
             f"number of steps of dt = {dt:g} s (nearest: "
             + " or ".join(f"{n * dt:g} s = {n} step{'s' if n > 1 else ''}" for n in near)
             + ")"

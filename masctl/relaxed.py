@@ -5,15 +5,40 @@ The two discontinuities of the loop, the trigger decision ``|σ| >= threshold`` 
 temperature ``T = p.temperature`` (same units as the margin): a soft decision
 ``q = sigmoid((|σ| - threshold) / T)`` blends the held input, ``v ← v + q (w - v)``, and counts
 ``q`` as a fractional trigger. As ``T → 0`` both tend to the hard model.
+
+Only the paper's event mechanism is relaxed (FT / RT / ST, any ``H``): the relaxed step reads
+neither ``mechanism`` nor the periodic and dynamic triggers' parameters (`UNRELAXED`), so it
+models every run as eq. (10). `check_relaxable` refuses a parameter set that asks for another
+mechanism.
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+from typing import Any
+
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from masctl import trigger
 from masctl.controller import backstepping
+from masctl.params import ParameterError
+
+#: Parameters of the periodic, dynamic and continuous triggers, which the relaxation ignores.
+UNRELAXED = ("mechanism", "trigger_period", "trigger_beta", "trigger_theta", "trigger_eta0")
+
+
+def check_relaxable(params: Mapping[str, Any]) -> None:
+    """Raise `ParameterError` unless every ``mechanism`` value is the event mechanism (eq. 10),
+    the only one the relaxed trigger models."""
+    code = np.asarray(params.get("mechanism", trigger.EVENT), np.float64)
+    if np.any(code != trigger.EVENT):
+        name = trigger.MECHANISMS[int(code.flat[int(np.argmax(code != trigger.EVENT))])]
+        raise ParameterError(
+            f"parameter 'mechanism' = {name}: the relaxed trigger (gradient tuning) models the "
+            f"paper's event mechanism only (FT / RT / ST); allowed: 0 (event)"
+        )
 
 
 def _soft_below(a, b, temperature):

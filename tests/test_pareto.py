@@ -175,3 +175,87 @@ def test_end_to_end_sweep_and_pareto(tmp_path, capsys):
     )
     assert fig.exists() and "(1000, 1)" in capsys.readouterr().out
     assert main(["pareto", str(tmp_path)]) == 2  # no results.csv
+
+
+# --- one front per mechanism (--by) -------------------------------------------------------------
+
+
+def _write_results(out, columns: dict, x: np.ndarray, y: np.ndarray, seeds: int = 2):
+    """A one-agent results.csv: every point ``seeds`` times, the seeds' x and y spread by ±1%
+    around the given means; ``columns`` are the swept columns (one value per point)."""
+    from masctl.results import results_header, write_csv
+
+    names = list(columns)
+    rows = []
+    for p in range(len(x)):
+        for k in range(seeds):
+            jitter = 1.0 + (0.01 if k else -0.01)
+            cells = [str(p * seeds + k), str(p), str(k)]
+            cells += [str(columns[n][p]) for n in names]
+            metrics = [y[p] * jitter, 0.0, x[p] * jitter, 0.001, 0.002]
+            rows.append(cells + [repr(float(m)) for m in metrics] + ["0"])
+    out.mkdir(parents=True, exist_ok=True)
+    write_csv(out / "results.csv", results_header(names, 1), rows)
+
+
+def test_by_trigger_fronts_share_one_reference_point(tmp_path, capsys):
+    from masctl.cli import main
+    from masctl.fronts import run_pareto
+    from masctl.results import read_csv
+
+    rng = np.random.default_rng(3)
+    names = np.array(["ST"] * 12 + ["periodic"] * 9 + ["dynamic"] * 7, dtype=object)
+    x = rng.uniform(1000, 9000, len(names)).round()
+    y = rng.uniform(0.02, 0.03, len(names))
+    _write_results(tmp_path, {"trigger": names, "c1": np.arange(len(names)) + 10.0}, x, y)
+    report = run_pareto(tmp_path, by="trigger", plot=True)
+    assert [g.name for g in report.groups] == ["ST", "periodic", "dynamic"]  # TRIGGERS order
+    reference = default_reference(x, y)  # seed means are x, y: the jitter cancels
+    assert report.reference == pytest.approx(reference)
+    written = []
+    for g in report.groups:
+        members = np.flatnonzero(names == g.name)
+        np.testing.assert_array_equal(np.sort(g.members), members)
+        expected = {int(members[i]) for i in brute_front(list(zip(x[members], y[members])))}
+        assert set(g.front.tolist()) == expected
+        assert g.hypervolume == pytest.approx(hypervolume(x[members], y[members], reference))
+        written += sorted(expected, key=lambda i: x[i])
+    head, rows = read_csv(tmp_path / "front.csv")
+    assert head == ["point", "trigger", "c1", "triggers", "mae", "runs"]
+    assert [int(r[0]) for r in rows] == written
+    assert [r[1] for r in rows] == [names[i] for i in written]
+    assert (tmp_path / "front.png").read_bytes()[:4] == b"\x89PNG"
+    assert main(["pareto", str(tmp_path), "--by", "trigger", "--no-plot"]) == 0
+    text = capsys.readouterr().out
+    assert "trigger = periodic:" in text and "hypervolume per trigger" in text
+    assert main(["pareto", str(tmp_path), "--by", "c9"]) == 2
+    assert "--by c9: not a swept column" in capsys.readouterr().err
+
+
+def test_by_trigger_without_a_trigger_axis_reads_the_sweep_file(tmp_path):
+    from masctl.fronts import run_pareto
+
+    (tmp_path / "sweep.toml").write_text(
+        "[scenario]\nhorizon = 0.1\n[grid]\nH = [0.0, 0.6, inf, 0.3]\n"
+    )
+    x, y = np.array([10.0, 20.0, 30.0, 15.0]), np.array([4.0, 3.0, 1.0, 2.0])
+    columns = {"H": np.array([0.0, 0.6, np.inf, 0.3])}
+    from masctl.results import results_header, write_csv
+
+    rows = []
+    for p in range(4):
+        metrics = []
+        for name in ("mae", "mae_true", "triggers", "min_inter_event", "mean_inter_event"):
+            value = {"mae": y[p], "triggers": x[p]}.get(name, 0.0)
+            metrics += [repr(float(value))] * 4
+        rows.append([str(p), str(p), "0", repr(float(columns["H"][p]))] + metrics + ["0"])
+    write_csv(tmp_path / "results.csv", results_header(["H"], 4), rows)
+    report = run_pareto(tmp_path, by="trigger", plot=False)
+    assert {g.name: sorted(g.members.tolist()) for g in report.groups} == {
+        "FT": [0],
+        "RT": [2],
+        "ST": [1, 3],
+    }
+    st = next(g for g in report.groups if g.name == "ST")
+    assert st.front.tolist() == [3]  # (15, 2) dominates (20, 3)
+    assert list(report.points.columns["trigger"]) == ["FT", "ST", "RT", "ST"]

@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import math
 
+import numpy as np
 import pytest
 
 from masctl import cli
@@ -38,8 +39,8 @@ def test_writes_every_file(summary):
 
 def test_table_csv_parses_with_paper_values_unchanged(summary):
     rows = _rows(summary["out_dir"] / "table2.csv")
-    assert len(rows) == len(DESIGNS) * 4
-    assert {r["design"] for r in rows} == {d.name for d in DESIGNS}
+    assert len(rows) == (len(DESIGNS) + 1) * 4
+    assert {r["design"] for r in rows} == {d.name for d in DESIGNS} | {"periodic-matched"}
     first = {r["design"]: r for r in rows if r["follower"] == "1"}
     assert first["FT"]["paper_triggers"] == "1295" and first["FT"]["paper_mae"] == "0.012613"
     assert first["RT"]["paper_triggers"] == "2339" and first["RT"]["paper_mae"] == "0.012056"
@@ -50,8 +51,9 @@ def test_table_csv_parses_with_paper_values_unchanged(summary):
         assert r["seeds"] == str(SEEDS)
         for key in ("triggers_mean", "mae_mean", "mae_true_mean", "mae_std"):
             assert math.isfinite(float(r[key])), (key, r)
-        if r["follower"] != "1":
+        if r["follower"] != "1" or r["design"] == "periodic-matched":
             assert r["paper_mae"] == "" and r["mae_rel_diff_pct"] == ""
+        assert (r["trigger_period"] == "") == (r["design"] != "periodic-matched")
     st = first["ST"]
     expected = 100 * (float(st["mae_mean"]) - 0.011986) / 0.011986
     assert float(st["mae_rel_diff_pct"]) == pytest.approx(expected)
@@ -109,9 +111,52 @@ def test_markdown_is_well_formed(summary):
         widths = {line.count("|") for line in table}
         assert len(widths) == 1, table  # every row has the header's number of cells
         assert set(table[1].replace("|", "")) == {"-"}
-    assert len(tables[0]) == 2 + len(TABLE2)
-    assert len(tables[1]) == 2 + len(DESIGNS) * 4
+    assert len(tables[0]) == 2 + len(TABLE2) + 1
+    assert len(tables[1]) == 2 + (len(DESIGNS) + 1) * 4
     assert len(tables[2]) == 2 + len(RATIOS)
+
+
+def test_periodic_row_is_the_whole_step_period_closest_to_st(summary):
+    """The matched period minimises |MAE - ST's MAE| over every period tried; the coarse
+    search was refined at every step between the best coarse period's neighbours."""
+    from masctl.reproduce.periodic import COARSE_STEPS
+
+    match, dt = summary["periodic"], 1e-3
+    n_steps = round(0.2 / dt)
+    st_mae = summary["metrics"]["ST"]["mae"][:, 0].mean()
+    assert match.target == pytest.approx(st_mae, rel=1e-12)
+    gaps = {k: abs(v - st_mae) for k, v in match.tried.items() if math.isfinite(v)}
+    assert match.steps == min(gaps, key=gaps.get)
+    assert set(COARSE_STEPS) <= set(match.tried)
+    brackets = [
+        (COARSE_STEPS[max(i - 1, 0)], COARSE_STEPS[min(i + 1, len(COARSE_STEPS) - 1)])
+        for i in range(len(COARSE_STEPS))
+    ]
+    assert any(
+        low <= match.steps <= high and set(range(low, high + 1)) <= set(match.tried)
+        for low, high in brackets
+    )
+    rows = _rows(summary["out_dir"] / "table2.csv")
+    row = next(r for r in rows if r["design"] == "periodic-matched" and r["follower"] == "1")
+    assert float(row["trigger_period"]) == pytest.approx(match.steps * dt)
+    assert float(row["triggers_mean"]) == math.ceil(n_steps / match.steps)
+    assert float(row["mae_mean"]) == pytest.approx(match.tried[match.steps])
+    text = (summary["out_dir"] / "table2.md").read_text()
+    assert f"T_p = {match.steps * dt * 1e3:g} ms" in text and "closest to ST" in text
+
+
+def test_periodic_search_refines_between_the_best_coarse_neighbours(summary):
+    from masctl.reproduce.periodic import match_periodic
+    from masctl.scenario import paper_scenario
+
+    scenario = paper_scenario(horizon=0.2)
+    target = summary["periodic"].tried[8]  # the coarse period 8 is closest: refine 7, 9 .. 11
+    match = match_periodic(scenario, scenario.default_params(), np.arange(SEEDS), target)
+    assert {7, 9, 10, 11} <= set(match.tried) and 5 not in match.tried
+    gaps = {k: abs(v - target) for k, v in match.tried.items() if math.isfinite(v)}
+    assert match.steps == min(gaps, key=gaps.get)
+    assert match.tried[8] == target  # the same seeds give the same runs in another batch
+    np.testing.assert_array_equal(match.metrics["triggers"], math.ceil(200 / match.steps))
 
 
 def test_cli_registers_reproduce():

@@ -1,7 +1,10 @@
-"""The trigger family of eq. (10): FT, RT and ST through one code path; the exact Δ update."""
+"""The trigger mechanisms: eq. (10)'s FT, RT and ST through one code path, the exact Δ update,
+and the periodic, dynamic and continuous rules of one decision (docs/model.md §4)."""
 
+import math
 from types import SimpleNamespace
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 from hypothesis import given, settings
@@ -9,22 +12,37 @@ from hypothesis import strategies as st
 
 from masctl import trigger
 
-P = {"varpi1": jnp.asarray(0.08), "varpi2": jnp.asarray(0.15), "g": jnp.asarray(0.005)}
+P = {
+    "varpi1": jnp.asarray(0.08),
+    "varpi2": jnp.asarray(0.15),
+    "g": jnp.asarray(0.005),
+    "H": jnp.asarray(0.6),
+    "mechanism": jnp.asarray(float(trigger.EVENT)),
+    "trigger_period": jnp.asarray(0.01),
+    "trigger_beta": jnp.asarray(1.0),
+    "trigger_theta": jnp.asarray(0.05),
+}
+DT = 1e-3
 
 
 def params(**changes):
     """The fields of `masctl.params.LoopParams` the trigger reads."""
-    return SimpleNamespace(**{**P, **changes})
+    return SimpleNamespace(**{**P, **{k: jnp.asarray(v) for k, v in changes.items()}})
 
 
 rng = np.random.default_rng(0)
 V = jnp.asarray(rng.normal(0, 2, 2000))
 W = V + jnp.asarray(rng.normal(0, 0.3, 2000))
 DELTA = jnp.asarray(rng.uniform(0.01, 0.5, 2000))
+ETA = jnp.asarray(rng.exponential(0.002, 2000))
 
 
-def fired(H):
-    _, out, _ = trigger.decide(params(H=jnp.asarray(H)), trigger.TriggerState(V, DELTA), W)
+def state(eta=ETA):
+    return trigger.TriggerState(V, DELTA, eta)
+
+
+def fired(H, s=5, **changes):
+    _, out, _ = trigger.decide(params(H=H, **changes), state(), W, s, DT)
     return np.asarray(out)
 
 
@@ -44,11 +62,103 @@ def test_finite_H_switches_on_the_held_input():
 
 
 def test_trigger_holds_or_takes_w_and_reports_post_decision_sigma():
-    p = params(H=jnp.asarray(0.6))
-    state, hit, sigma = trigger.decide(p, trigger.TriggerState(V, DELTA), W)
-    np.testing.assert_array_equal(np.asarray(state.v), np.where(np.asarray(hit), W, V))
-    np.testing.assert_array_equal(np.asarray(sigma)[np.asarray(hit)], 0.0)
-    np.testing.assert_array_equal(np.asarray(state.Delta), DELTA)
+    for mechanism in range(len(trigger.MECHANISMS)):
+        p = params(mechanism=float(mechanism), trigger_period=0.005)
+        new, hit, sigma = trigger.decide(p, state(), W, 10, DT)
+        hit = np.asarray(hit)
+        assert hit.any()
+        np.testing.assert_array_equal(np.asarray(new.v), np.where(hit, W, V))
+        np.testing.assert_array_equal(np.asarray(sigma)[hit], 0.0)
+        np.testing.assert_array_equal(np.asarray(new.Delta), DELTA)
+
+
+def test_periodic_fires_at_multiples_of_the_period_and_continuous_at_every_step():
+    """Decisions at steps s = 0 .. N-1 with the initial transmission as the update at s = 0:
+    a period of k steps gives ceil(N / k) updates; continuous (and k = 1) fires at s >= 1."""
+    N = 50
+    for k in (1, 2, 3, 7, 50, 64):
+        mask = [
+            fired(0.6, s, mechanism=trigger.PERIODIC, trigger_period=k * DT)[0] for s in range(N)
+        ]
+        assert [s for s in range(N) if mask[s]] == list(range(k, N, k))
+        assert 1 + sum(mask) == math.ceil(N / k)
+    every = [bool(fired(0.6, s, mechanism=trigger.CONTINUOUS).all()) for s in range(N)]
+    assert every == [False] + [True] * (N - 1)
+    # Periodic decisions ignore the mismatch: all runs fire together or none does.
+    assert fired(0.6, 20, mechanism=trigger.PERIODIC, trigger_period=4 * DT).all()
+    assert not fired(0.6, 21, mechanism=trigger.PERIODIC, trigger_period=4 * DT).any()
+
+
+def test_dynamic_rule_is_girards_and_theta_inf_is_the_static_rule():
+    level = np.where(np.abs(V) < 0.6, DELTA * np.abs(V) + 0.08, 0.15)
+    margin = level - np.abs(W - V)
+    for theta in (0.002, 0.05, 3.0):
+        got = fired(0.6, mechanism=trigger.DYNAMIC, trigger_theta=theta)
+        # Girard: fire when eta + theta (threshold - |sigma|) <= 0 (one tie at most: rounding).
+        expected = np.asarray(ETA) + theta * margin <= 0
+        assert np.sum(got != expected) <= 1
+        assert got.sum() < fired(0.6).sum()  # the accumulated eta postpones updates
+    for H in (0.0, 0.6, np.inf):
+        np.testing.assert_array_equal(
+            fired(H, mechanism=trigger.DYNAMIC, trigger_theta=np.inf), fired(H)
+        )
+
+
+def test_eta_step_is_the_exact_solution_with_the_margin_held():
+    """Against an independent fine RK4 integration of d eta/dt = -beta eta + m (float64)."""
+    for beta, eta0, m, dt in [
+        (0.0, 0.3, -0.2, 1e-3),
+        (7.0, 0.1, 0.5, 1e-2),
+        (300.0, 2.0, -0.4, 1e-2),
+    ]:
+        p = SimpleNamespace(trigger_beta=np.float64(beta))
+        with jax.enable_x64(True):
+            got = float(trigger.advance_dynamic(p, np.float64(eta0), np.float64(m), dt))
+        eta, h = eta0, dt / 1000
+
+        def f(e, beta=beta, m=m):
+            return -beta * e + m
+
+        for _ in range(1000):
+            k1 = f(eta)
+            k2 = f(eta + h / 2 * k1)
+            k3 = f(eta + h / 2 * k2)
+            k4 = f(eta + h * k3)
+            eta += h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        assert abs(got - eta) <= 1e-12 + 1e-9 * abs(eta)
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    beta=st.one_of(st.just(0.0), st.floats(1e-3, 3e3)),
+    dt=st.sampled_from([1e-4, 1e-3, 1e-2]),
+    over=st.floats(1e-6, 100.0),
+    eta=st.floats(0.0, 10.0),
+    slack=st.floats(0.0, 1.0),
+)
+def test_eta_stays_nonnegative_above_the_theta_bound(beta, dt, over, eta, slack):
+    """Without the floor: a step without an update (margin > -eta/theta) keeps eta >= 0 for
+    every theta >= (e^{beta dt} - 1)/beta (docs/model.md §4.4)."""
+    from masctl.params import dynamic_theta_bound
+
+    theta = float(dynamic_theta_bound(beta, dt)) * (1.0 + over)
+    margin = -eta / theta * (1.0 - slack)  # the most negative margins that do not fire
+    p = SimpleNamespace(trigger_beta=np.float64(beta))
+    with jax.enable_x64(True):
+        out = float(trigger.advance_dynamic(p, np.float64(eta), np.float64(margin), dt))
+    assert out >= -1e-15 * eta
+
+
+def test_below_the_theta_bound_eta_can_go_negative():
+    """The bound is needed: theta = dt (the continuous-time intuition) is too small at beta > 0."""
+    from masctl.params import dynamic_theta_bound
+
+    beta, dt, eta = 100.0, 1e-3, 1.0
+    assert float(dynamic_theta_bound(beta, dt)) > dt
+    p = SimpleNamespace(trigger_beta=np.float64(beta))
+    margin = -eta / dt * (1 - 1e-9)  # does not fire with theta = dt
+    with jax.enable_x64(True):
+        assert float(trigger.advance_dynamic(p, np.float64(eta), np.float64(margin), dt)) < 0
 
 
 @settings(max_examples=200, deadline=None)

@@ -64,6 +64,14 @@ def register(sub) -> None:
     parser.add_argument(
         "--out", metavar="FILE", default=None, help="figure path (default DIR/front.png)"
     )
+    parser.add_argument(
+        "--by",
+        metavar="COLUMN",
+        default=None,
+        help="one front per value of a swept column, e.g. --by trigger: one front per "
+        "mechanism (FT, RT, ST, periodic, dynamic, continuous), each hypervolume against one "
+        "common reference point",
+    )
     parser.add_argument("--no-plot", action="store_true", help="skip the figure")
     parser.set_defaults(func=main)
 
@@ -90,6 +98,7 @@ def main(args: argparse.Namespace) -> int:
             out=args.out,
             ref=args.ref,
             plot=not args.no_plot,
+            by=args.by,
         )
     except ValueError as err:  # SweepError included; also malformed numbers in results.csv
         print(f"masctl pareto: error: {err}", file=sys.stderr)

@@ -9,6 +9,16 @@ import numpy as np
 
 from masctl.plots.canvas import save, subplots
 
+#: Colours of the groups of ``masctl pareto --by trigger`` (the paper's settings keep theirs).
+GROUP_COLORS = {
+    "FT": "C1",
+    "RT": "C2",
+    "ST": "C3",
+    "periodic": "C0",
+    "dynamic": "C4",
+    "continuous": "C5",
+}
+
 
 def _y_label(y: str, agent) -> str:
     i = "i" if agent == "all" else str(agent)
@@ -29,14 +39,39 @@ def plot_front(
     horizon: float | None = None,
     paper: dict | None = None,
     worst_case: bool = False,
+    groups: list | None = None,
 ) -> Path:
     """All points (faint), the front (line and markers), the paper's settings as simulated
-    (labelled) and, if given, the paper's reported values (hollow markers); PNG."""
+    (labelled) and, if given, the paper's reported values (hollow markers); PNG.
+
+    ``groups`` (``masctl pareto --by``): ``(name, members, front)`` per group, index arrays
+    into ``points``; each group's points and front are drawn in its own colour instead of
+    the single front."""
     who = "all agents (sum)" if agent == "all" else f"agent {agent}"
     over = f" over T = {horizon:g} s" if horizon else ""
     fig, ax = subplots(figsize=(9, 5), dpi=120)
-    ax.scatter(points.x, points.y, s=8, color="0.6", alpha=0.35, label="sweep points", linewidths=0)
-    ax.plot(points.x[front], points.y[front], "-o", color="C0", ms=4, lw=1.5, label="Pareto front")
+    if groups:
+        for k, (name, members, group_front) in enumerate(groups):
+            color = GROUP_COLORS.get(name, f"C{(k + 6) % 10}")
+            ax.scatter(
+                points.x[members], points.y[members], s=10, color=color, alpha=0.3, linewidths=0
+            )
+            ax.plot(
+                points.x[group_front],
+                points.y[group_front],
+                "-o",
+                color=color,
+                ms=4,
+                lw=1.5,
+                label=f"{name} ({len(members)} point{'s' if len(members) > 1 else ''}): front",
+            )
+    else:
+        ax.scatter(
+            points.x, points.y, s=8, color="0.6", alpha=0.35, label="sweep points", linewidths=0
+        )
+        ax.plot(
+            points.x[front], points.y[front], "-o", color="C0", ms=4, lw=1.5, label="Pareto front"
+        )
     colors = {"FT": "C1", "RT": "C2", "ST": "C3"}
     # FT, RT and ST often sit close together: one label direction each, so labels never stack.
     offsets = {"FT": (-30, 8), "RT": (8, 8), "ST": (8, -14)}

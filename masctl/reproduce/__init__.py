@@ -7,7 +7,9 @@ writes, into ``out_dir``:
 
 * ``table2.csv``: one row per design and follower: update count (``triggers``), MAE and
   ``mae_true``, mean and standard deviation over the seeds, inter-event times, and for follower
-  1 the paper's reported values (unchanged) and our relative difference to them;
+  1 the paper's reported values (unchanged) and our relative difference to them; beside the
+  four designs, the rows ``periodic-matched``: the whole-step periodic sampling whose
+  follower-1 MAE is closest to ST's (`masctl.reproduce.periodic`), with its ``trigger_period``;
 * ``table2_ratios.csv``: the paper's headline ratios as it states them, as they follow from its
   own Table 2, and as we measure them (ratio of the seed means, and mean ± std of the per-seed
   paired ratios: runs with the same seed share their noise);
@@ -27,6 +29,7 @@ import numpy as np
 from masctl.jsonutil import dumps
 from masctl.paper import DESIGNS
 from masctl.reproduce.figures import FIGURES, TRAJECTORY_SIGNALS, figures
+from masctl.reproduce.periodic import COARSE_STEPS, NAME, match_periodic
 from masctl.reproduce.tables import markdown, metrics_json, ratio_rows, table_rows, trajectory_check
 from masctl.results import atomic_write, write_records
 
@@ -52,7 +55,8 @@ def reproduce(
     ``table2.csv`` rows as dicts), ``ratios`` (the ``table2_ratios.csv`` rows), ``metrics``
     (design -> metric -> ``(seeds, M)`` array), ``scenario`` (its description), ``seeds``,
     ``trajectory_check`` (largest difference between the seed-0 metrics of the trajectory batch
-    and of the metrics batch; 0 when batching does not change results) and ``wall_s``.
+    and of the metrics batch; 0 when batching does not change results), ``periodic`` (the
+    `masctl.reproduce.periodic.PeriodicMatch`) and ``wall_s``.
     """
     from masctl.progress import Progress
     from masctl.runner import simulate_batch
@@ -69,7 +73,7 @@ def reproduce(
     seed_list = np.arange(seeds)
 
     metrics: dict[str, dict[str, np.ndarray]] = {}
-    total = len(DESIGNS) * seeds + len(DESIGNS)
+    total = len(DESIGNS) * seeds + len(DESIGNS) + len(COARSE_STEPS) * seeds
     with Progress(total, "runs", label="simulate ", enabled=progress) as bar:
         for design in DESIGNS:
             bar.update(0, extra=design.name)
@@ -94,16 +98,22 @@ def reproduce(
             x64=x64,
             record=TRAJECTORY_SIGNALS,
         )
-        bar.update(len(DESIGNS), extra="done")
+        bar.update(len(DESIGNS), extra="periodic sampling matched to ST's MAE")
+        st = metrics["ST"]
+        target = float(np.mean(st["mae"][~st["diverged"], 0]))
+        periodic = match_periodic(scenario, base, seed_list, target, x64=x64)
+        metrics[NAME] = periodic.metrics
+        bar.update(len(COARSE_STEPS) * seeds, extra="done")
     check = trajectory_check(metrics, _as_float(traj.metrics))
 
-    rows = table_rows(metrics, seeds)
+    rows = table_rows(metrics, seeds, periodic)
     ratios = ratio_rows(metrics)
+    document = metrics_json(metrics, scenario, seeds, periodic)
     files = [
         write_records(out / "table2.csv", rows),
         write_records(out / "table2_ratios.csv", ratios),
-        _write_text(out / "table2.md", markdown(rows, ratios, scenario, seeds)),
-        _write_text(out / "metrics.json", dumps(metrics_json(metrics, scenario, seeds), 1) + "\n"),
+        _write_text(out / "table2.md", markdown(rows, ratios, scenario, seeds, periodic)),
+        _write_text(out / "metrics.json", dumps(document, 1) + "\n"),
     ]
     with Progress(len(FIGURES), "figures", label="plot     ", enabled=progress) as bar:
         for path in figures(out, scenario, traj, metrics, bar.update):
@@ -117,6 +127,7 @@ def reproduce(
         "scenario": scenario.describe(),
         "seeds": seeds,
         "trajectory_check": check,
+        "periodic": periodic,
         "wall_s": _time.perf_counter() - start,
     }
 

@@ -1,7 +1,8 @@
 """The tables of `masctl reproduce`: Table 2 beside the paper's, the headline ratios, their
 Markdown form and the per-run metrics document (docs/reproduction.md).
 
-``metrics`` maps a design name (`masctl.paper.DESIGNS`) to its batch metrics, each ``(seeds, M)``
+``metrics`` maps a design name (`masctl.paper.DESIGNS`, and ``periodic-matched`` when a
+`masctl.reproduce.periodic.PeriodicMatch` is given) to its batch metrics, each ``(seeds, M)``
 (``diverged`` ``(seeds,)``). The update count is ``triggers`` in every machine-readable output;
 the Markdown tables label it "updates".
 """
@@ -16,6 +17,7 @@ import numpy as np
 from masctl.jsonutil import json_list
 from masctl.metrics import METRIC_NAMES
 from masctl.paper import DESIGNS, RATIOS, TABLE2
+from masctl.reproduce.periodic import NAME as PERIODIC_NAME
 
 
 def trajectory_check(metrics, traj_metrics) -> float:
@@ -44,16 +46,34 @@ def _rel(ours: float, paper) -> float | None:
     return 100.0 * (ours - float(paper)) / float(paper)
 
 
-def table_rows(metrics: dict[str, dict[str, np.ndarray]], seeds: int) -> list[dict[str, Any]]:
-    """One row per design and follower (the ``table2.csv`` rows)."""
+def _names(periodic) -> list[str]:
+    """The rows' designs: the paper's four, then the matched periodic sampling if given."""
+    return [d.name for d in DESIGNS] + ([PERIODIC_NAME] if periodic is not None else [])
+
+
+def _labels(periodic) -> dict[str, str]:
+    labels = {d.name: d.label for d in DESIGNS}
+    if periodic is not None:
+        labels[PERIODIC_NAME] = (
+            f"periodic, T_p = {periodic.period * 1e3:g} ms ({periodic.steps} step"
+            f"{'s' if periodic.steps > 1 else ''}; MAE closest to ST's)"
+        )
+    return labels
+
+
+def table_rows(
+    metrics: dict[str, dict[str, np.ndarray]], seeds: int, periodic=None
+) -> list[dict[str, Any]]:
+    """One row per design and follower (the ``table2.csv`` rows); the last column,
+    ``trigger_period``, is the matched periodic sampling's period [s] (empty elsewhere)."""
     rows = []
-    for design in DESIGNS:
-        m = metrics[design.name]
+    for design in _names(periodic):
+        m = metrics[design]
         ok = ~m["diverged"]
         n_agents = m["mae"].shape[1]
         for i in range(n_agents):
             row: dict[str, Any] = {
-                "design": design.name,
+                "design": design,
                 "follower": i + 1,
                 "seeds": seeds,
                 "diverged_runs": int((~ok).sum()),
@@ -61,11 +81,12 @@ def table_rows(metrics: dict[str, dict[str, np.ndarray]], seeds: int) -> list[di
             for name in METRIC_NAMES:
                 mean, std = _stats(m[name][:, i], ok)
                 row[f"{name}_mean"], row[f"{name}_std"] = mean, std
-            reported = TABLE2.get(design.name, {}) if i == 0 else {}
+            reported = TABLE2.get(design, {}) if i == 0 else {}
             row["paper_triggers"] = reported.get("triggers")
             row["paper_mae"] = reported.get("mae")
             row["triggers_rel_diff_pct"] = _rel(row["triggers_mean"], reported.get("triggers"))
             row["mae_rel_diff_pct"] = _rel(row["mae_mean"], reported.get("mae"))
+            row["trigger_period"] = periodic.period if design == PERIODIC_NAME else None
             rows.append(row)
     return rows
 
@@ -125,9 +146,10 @@ def _md_table(header: list[str], body: list[list[str]]) -> str:
     return "\n".join(lines)
 
 
-def markdown(rows, ratios, scenario, seeds: int) -> str:
-    """``table2.md``: follower 1 beside the paper, every follower, the headline ratios."""
-    label = {d.name: d.label for d in DESIGNS}
+def markdown(rows, ratios, scenario, seeds: int, periodic=None) -> str:
+    """``table2.md``: follower 1 beside the paper (and the matched periodic sampling), every
+    follower, the headline ratios."""
+    label = _labels(periodic)
     setup = (
         f"{seeds} noise seed{'s' if seeds > 1 else ''} per design (0..{seeds - 1}), "
         f"T = {scenario.horizon:g} s, dt = {scenario.dt:g} s, {scenario.integrator}, "
@@ -145,7 +167,7 @@ def markdown(rows, ratios, scenario, seeds: int) -> str:
                 paper_u,
                 _pct(r["triggers_rel_diff_pct"]),
                 _pm(r["mae_mean"], r["mae_std"], 6),
-                str(r["paper_mae"]),
+                "—" if r["paper_mae"] is None else str(r["paper_mae"]),
                 _pct(r["mae_rel_diff_pct"]),
                 _pm(r["mae_true_mean"], r["mae_true_std"], 6),
             ]
@@ -174,6 +196,7 @@ def markdown(rows, ratios, scenario, seeds: int) -> str:
         if diverged
         else "No run diverged.",
         "",
+        *_periodic_note(periodic, scenario),
         "## Every follower",
         "",
     ]
@@ -243,21 +266,47 @@ def markdown(rows, ratios, scenario, seeds: int) -> str:
     return "\n".join(parts)
 
 
-def metrics_json(metrics, scenario, seeds: int) -> dict:
+def _periodic_note(periodic, scenario) -> list[str]:
+    """The Markdown paragraph under the follower-1 table on the matched periodic sampling."""
+    if periodic is None:
+        return []
+    tried = ", ".join(
+        f"{k * scenario.dt * 1e3:g} ms: " + ("diverged" if math.isnan(v) else f"{v:.6f}")
+        for k, v in periodic.tried.items()
+    )
+    return [
+        f"{PERIODIC_NAME}: periodic sampling (the held input refreshed every T_p, the control "
+        f"law unchanged) at the whole-step period whose mean follower-1 MAE is closest to ST's "
+        f"({periodic.target:.6f}). It updates exactly ceil(N / k) times over N = "
+        f"{scenario.n_steps} steps. Mean follower-1 MAE per period tried: {tried}.",
+        "",
+    ]
+
+
+def metrics_json(metrics, scenario, seeds: int, periodic=None) -> dict:
     def clean(a):
         return [json_list(row) for row in np.asarray(a)]
 
+    designs: dict[str, dict[str, Any]] = {
+        d.name: {
+            "H": None if math.isinf(d.H) else d.H,
+            "observer": d.observer,
+            "label": d.label,
+        }
+        for d in DESIGNS
+    }
+    if periodic is not None:
+        designs[PERIODIC_NAME] = {
+            "trigger": "periodic",
+            "trigger_period": periodic.period,
+            "label": _labels(periodic)[PERIODIC_NAME],
+            "mae_target": periodic.target,
+            "mae_per_period_steps": {str(k): v for k, v in periodic.tried.items()},
+        }
     return {
         "scenario": scenario.describe(),
         "seeds": list(range(seeds)),
-        "designs": {
-            d.name: {
-                "H": None if math.isinf(d.H) else d.H,
-                "observer": d.observer,
-                "label": d.label,
-            }
-            for d in DESIGNS
-        },
+        "designs": designs,
         "paper_table2": TABLE2,
         "metrics": {
             name: {k: (clean(v) if k != "diverged" else v.tolist()) for k, v in m.items()}
