@@ -13,7 +13,7 @@ from masctl import trigger
 from masctl.params import ParameterError, check_timing, check_value, dynamic_theta_bound
 from masctl.sweep import SweepError, parse_sweep
 
-SHORT = masctl.paper_scenario(horizon=0.12)
+SHORT = masctl.paper_scenario(horizon=0.5)  # the start-up fires at every step until ~0.25 s
 N = SHORT.n_steps
 DT = SHORT.dt
 RECORD = ("triggered", "v", "w", "Delta", "eta")
@@ -29,7 +29,7 @@ RUNS = [
     ("continuous", {"mechanism": trigger.CONTINUOUS}),
     ("periodic-3", {"mechanism": trigger.PERIODIC, "trigger_period": 3 * DT}),
     ("periodic-7", {"mechanism": trigger.PERIODIC, "trigger_period": 7 * DT}),
-    ("periodic-50", {"mechanism": trigger.PERIODIC, "trigger_period": 50 * DT}),
+    ("periodic-11", {"mechanism": trigger.PERIODIC, "trigger_period": 11 * DT}),
     ("dynamic-inf", {"mechanism": trigger.DYNAMIC, "trigger_theta": math.inf}),
     ("dynamic-big", {"mechanism": trigger.DYNAMIC, "trigger_theta": 1e4}),
     ("dynamic", {"mechanism": trigger.DYNAMIC, "trigger_beta": 10.0, "trigger_theta": 0.01}),
@@ -79,8 +79,9 @@ def test_continuous_fires_at_every_step_and_equals_periodic_one_step(mixed):
 
 
 def test_periodic_updates_are_ceil_n_over_k(mixed):
-    for k in (3, 7, 50):
+    for k in (3, 7, 11):
         i = INDEX[f"periodic-{k}"]
+        assert not mixed.diverged[i]
         np.testing.assert_array_equal(mixed.metrics["triggers"][i], math.ceil(N / k))
         steps = np.flatnonzero(mixed.trajectory["triggered"][:, i, 0])
         np.testing.assert_array_equal(steps, np.arange(k, N, k))
@@ -96,7 +97,7 @@ def test_dynamic_with_theta_to_infinity_is_the_static_threshold(mixed):
     for name in METRICS:  # theta = inf is eq. (10) exactly
         np.testing.assert_array_equal(mixed.metrics[name][inf], mixed.metrics[name][st])
     np.testing.assert_array_equal(mixed.trajectory["v"][:, inf], mixed.trajectory["v"][:, st])
-    # theta = 1e4: eta <= eta0 + level * t stays tiny against theta * margin; over 0.12 s the
+    # theta = 1e4: eta <= eta0 + level * t stays tiny against theta * margin; over 0.5 s the
     # updates agree with ST to within 2% per agent
     ours, static = mixed.metrics["triggers"][big], mixed.metrics["triggers"][st]
     assert np.all(np.abs(ours - static) <= 0.02 * static)
@@ -112,7 +113,8 @@ def test_dynamic_trigger_follows_girards_rule_and_keeps_eta_nonnegative(mixed):
         fired = mixed.trajectory["triggered"][:, i]
         eta = traj["eta"]  # after step s's decision and update
         assert (eta >= 0).all() and eta.max() > 0
-        assert fired[1:].sum() < mixed.metrics["triggers"][INDEX["ST"]].sum()
+        # the accumulated budget saves updates against the static rule it is built on
+        assert 1 + fired[1:].sum() < 0.9 * mixed.metrics["triggers"][INDEX["ST"]].sum()
 
         def level(v, Delta):
             return np.where(np.abs(v) < 0.6, Delta * np.abs(v) + 0.08, 0.15)
