@@ -271,3 +271,13 @@ def test_sweep_trigger_axis_with_sub_grids():
     part = spec.design(np.array([14, 18]))
     assert list(part.columns["trigger"]) == ["dynamic", "ST"]
     assert part.batched["trigger_theta"][0] == 0.1 and part.batched["varpi2"][1] == 0.1
+
+
+def test_relaxed_trigger_refuses_other_mechanisms():
+    from masctl.relaxed import check_relaxable
+
+    base = SHORT.default_params()
+    check_relaxable(base)
+    check_relaxable({**base, "H": math.inf})
+    with pytest.raises(ParameterError, match="'mechanism' = periodic.*event mechanism only"):
+        check_relaxable({**base, "mechanism": np.array([0.0, 1.0, 0.0, 0.0])})
