@@ -81,7 +81,7 @@ def initial_state(scenario: Scenario, p: LoopParams, batch: int, dtype):
     v0 = dynamics.control_input(p, sig, jnp.zeros(shape, dtype))
     Delta0 = jnp.broadcast_to(p.Delta0, shape).astype(dtype)
     eta0 = jnp.broadcast_to(p.trigger_eta0, shape).astype(dtype)
-    return x, trigger.TriggerState(v0, Delta0, eta0)
+    return x, trigger.TriggerState(v0, Delta0, eta0, jnp.zeros(shape, jnp.int32))
 
 
 def _largest_magnitude(x: ContinuousState, trig: trigger.TriggerState):

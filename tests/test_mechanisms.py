@@ -176,6 +176,8 @@ def test_bad_mechanism_parameters_are_refused_naming_the_parameter():
             check_value(name, value, M, n)
         assert allowed in str(info.value)
     base = SHORT.default_params()
+    named = masctl.with_overrides(base, {"mechanism": "dynamic"}, M, n)  # --set mechanism=NAME
+    assert named["mechanism"] == trigger.DYNAMIC
     periodic = {**base, "mechanism": float(trigger.PERIODIC)}
     with pytest.raises(ParameterError) as info:
         check_timing(DT, {**periodic, "trigger_period": 0.0125})

@@ -37,13 +37,23 @@ DELTA = jnp.asarray(rng.uniform(0.01, 0.5, 2000))
 ETA = jnp.asarray(rng.exponential(0.002, 2000))
 
 
-def state(eta=ETA):
-    return trigger.TriggerState(V, DELTA, eta)
+def state(eta=ETA, count=0):
+    return trigger.TriggerState(V, DELTA, eta, jnp.full(V.shape, count, jnp.int32))
 
 
 def fired(H, s=5, **changes):
     _, out, _ = trigger.decide(params(H=H, **changes), state(), W, s, DT)
     return np.asarray(out)
+
+
+def periodic_steps(N, k, mechanism=trigger.PERIODIC):
+    """Steps 0 .. N-1 of one run of decisions, the state carried from step to step."""
+    p, now, out = params(mechanism=mechanism, trigger_period=k * DT), state(), []
+    for s in range(N):
+        now, hit, _ = trigger.decide(p, now, W, s, DT)
+        out.append(bool(np.asarray(hit)[0]))
+        assert np.asarray(hit).all() == np.asarray(hit).any()  # the mismatch plays no part
+    return out
 
 
 def test_H_zero_is_a_pure_fixed_threshold():
@@ -64,7 +74,7 @@ def test_finite_H_switches_on_the_held_input():
 def test_trigger_holds_or_takes_w_and_reports_post_decision_sigma():
     for mechanism in range(len(trigger.MECHANISMS)):
         p = params(mechanism=float(mechanism), trigger_period=0.005)
-        new, hit, sigma = trigger.decide(p, state(), W, 10, DT)
+        new, hit, sigma = trigger.decide(p, state(count=4), W, 10, DT)
         hit = np.asarray(hit)
         assert hit.any()
         np.testing.assert_array_equal(np.asarray(new.v), np.where(hit, W, V))
@@ -77,16 +87,10 @@ def test_periodic_fires_at_multiples_of_the_period_and_continuous_at_every_step(
     a period of k steps gives ceil(N / k) updates; continuous (and k = 1) fires at s >= 1."""
     N = 50
     for k in (1, 2, 3, 7, 50, 64):
-        mask = [
-            fired(0.6, s, mechanism=trigger.PERIODIC, trigger_period=k * DT)[0] for s in range(N)
-        ]
+        mask = periodic_steps(N, k)
         assert [s for s in range(N) if mask[s]] == list(range(k, N, k))
         assert 1 + sum(mask) == math.ceil(N / k)
-    every = [bool(fired(0.6, s, mechanism=trigger.CONTINUOUS).all()) for s in range(N)]
-    assert every == [False] + [True] * (N - 1)
-    # Periodic decisions ignore the mismatch: all runs fire together or none does.
-    assert fired(0.6, 20, mechanism=trigger.PERIODIC, trigger_period=4 * DT).all()
-    assert not fired(0.6, 21, mechanism=trigger.PERIODIC, trigger_period=4 * DT).any()
+    assert periodic_steps(N, 1, trigger.CONTINUOUS) == [False] + [True] * (N - 1)
 
 
 def test_dynamic_rule_is_girards_and_theta_inf_is_the_static_rule():
