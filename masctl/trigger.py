@@ -27,13 +27,13 @@ EVENT, PERIODIC, DYNAMIC, CONTINUOUS = range(len(MECHANISMS))
 
 class TriggerState(NamedTuple):
     """Event-held command ``v`` (what the actuator receives), the paper's dynamic threshold
-    ``Δ`` (§4.2), the dynamic trigger's internal variable ``eta`` (η_d, §4.4) and ``count``,
+    ``Δ`` (§4.2), the dynamic trigger's internal variable ``eta`` (η_d, §4.4) and ``since``,
     the steps since the last periodic update (int32; 0 at step 0, §4.3)."""
 
     v: jnp.ndarray
     Delta: jnp.ndarray
     eta: jnp.ndarray
-    count: jnp.ndarray
+    since: jnp.ndarray
 
 
 def threshold(p, v, Delta):
@@ -74,8 +74,8 @@ def decide(p, state: TriggerState, w, s, dt) -> tuple[TriggerState, jnp.ndarray,
     dynamic = level - jnp.abs(sigma) <= -state.eta / p.trigger_theta
     # Steps s = k, 2k, ... counted in the state: a vector integer remainder s % k would not
     # vectorise on CPUs.
-    count = jnp.where(s > 0, state.count + 1, 0)
-    periodic = count >= period_steps(p, dt)
+    since = jnp.where(s > 0, state.since + 1, 0)
+    periodic = since >= period_steps(p, dt)
     code = p.mechanism
     fired = jnp.where(
         code == PERIODIC,
@@ -88,7 +88,7 @@ def decide(p, state: TriggerState, w, s, dt) -> tuple[TriggerState, jnp.ndarray,
     # The floor only absorbs rounding: with θ >= (e^{β dt} - 1)/β the exact step stays >= 0.
     eta = jnp.maximum(advance_dynamic(p, state.eta, margin, dt), 0.0)
     eta = jnp.where(code == DYNAMIC, eta, state.eta)
-    return TriggerState(v, state.Delta, eta, jnp.where(periodic, 0, count)), fired, after
+    return TriggerState(v, state.Delta, eta, jnp.where(periodic, 0, since)), fired, after
 
 
 def advance_threshold(p, Delta, sigma, dt):
