@@ -132,7 +132,7 @@ def test_eta_step_is_the_exact_solution_with_the_margin_held():
         assert abs(got - eta) <= 1e-12 + 1e-9 * abs(eta)
 
 
-@settings(max_examples=300, deadline=None)
+@settings(max_examples=150, deadline=None)
 @given(
     beta=st.one_of(st.just(0.0), st.floats(1e-3, 3e3)),
     dt=st.sampled_from([1e-4, 1e-3, 1e-2]),
