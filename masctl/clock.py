@@ -95,22 +95,49 @@ def parent_agents(scenario: Scenario) -> tuple[int, ...]:
     return tuple(sorted({int(q) for q in np.unique(parents) if q != scenario.n_agents}))
 
 
+def first_step_past(bound: float, offset: float, dt: float, steps: int, strict: bool) -> int:
+    """The first step index ``s`` in ``0..steps-1`` whose instant ``s·dt + offset·dt`` (float64,
+    rounded exactly as docs/model.md §5 writes it) is past ``bound`` (``>``, or ``>=`` unless
+    ``strict``); ``steps`` if none is.
+
+    The instant is non-decreasing in ``s`` (each rounding is monotone), so a bisection over the
+    step indices finds the same index as comparing every instant, without a table of ``steps``
+    instants."""
+    shift = offset * dt
+
+    def past(s: int) -> bool:
+        t = float(s) * dt + shift
+        return t > bound if strict else t >= bound
+
+    lo, hi = 0, steps  # the answer lies in [lo, hi]
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if past(mid):
+            hi = mid
+        else:
+            lo = mid + 1
+    return lo
+
+
 @functools.lru_cache(maxsize=64)
 def switch_steps(scenario: Scenario, steps: int) -> SwitchSteps:
-    """The switching instants of ``scenario`` over step indices ``0..steps-1`` (host, float64)."""
-    s = np.arange(steps, dtype=np.float64)
-    starts = np.asarray(switching_tables(scenario.topology).starts, dtype=np.float64)
-    sensor, actuator, modes = [], [], []
-    for offset in STAGE_OFFSETS:
-        t = (s * scenario.dt + offset * scenario.dt)[:, None]  # s·dt + offset·dt, in float64
+    """The switching instants of ``scenario`` over step indices ``0..steps-1`` (host, float64;
+    `first_step_past` per switch, so nothing here grows with ``steps``)."""
+    starts = switching_tables(scenario.topology).starts
+    faults, dt = scenario.faults, scenario.dt
 
-        def first(past):
-            return np.where(past.any(axis=0), past.argmax(axis=0), steps).astype(np.int32)
+    def table(bounds, strict):
+        return np.asarray(
+            [
+                [first_step_past(float(b), o, dt, steps, strict) for b in bounds]
+                for o in STAGE_OFFSETS
+            ],
+            dtype=np.int32,
+        ).reshape(len(STAGE_OFFSETS), len(bounds))
 
-        sensor.append(first(t > np.asarray(scenario.faults.sensor_onset, np.float64)))
-        actuator.append(first(t > np.asarray(scenario.faults.actuator_onset, np.float64)))
-        modes.append(first(t >= starts))
-    return SwitchSteps(np.stack(sensor), np.stack(actuator), np.stack(modes))
+    return SwitchSteps(
+        table(faults.sensor_onset, True), table(faults.actuator_onset, True), table(starts, False)
+    )
 
 
 def step_clocks(scenario: Scenario, s, dtype, horizon_steps: int | None = None) -> Clock:
