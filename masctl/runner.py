@@ -18,6 +18,8 @@ import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, PartitionSpec
 
+from masctl import limits
+from masctl.config import SEED_LIMIT
 from masctl.cpu import warn_if_unconfigured
 from masctl.metrics import METRIC_NAMES
 from masctl.noise import seed_keys
@@ -123,7 +125,7 @@ def simulate_batch(
     warn_if_unconfigured()
     base = scenario.default_params() if params is None else dict(params)
     batched, size = validate_batched(scenario, batched or {})
-    seeds_arr = np.atleast_1d(np.asarray(seeds, dtype=np.int64))
+    seeds_arr = _seed_array(seeds)
     size = max(size, seeds_arr.shape[0] if seeds_arr.ndim else 1, 1)
     if seeds_arr.shape[0] not in (1, size):
         raise ParameterError(f"seeds: {seeds_arr.shape[0]} values for a batch of {size}")
@@ -134,6 +136,8 @@ def simulate_batch(
     if every < 1:
         raise ParameterError(f"every = {every}: allowed: an integer >= 1")
 
+    if devices is not None and devices < 1:
+        raise ParameterError(f"devices = {devices}: allowed: an integer >= 1 (or None: all)")
     n_dev = devices or len(jax.local_devices())
     n_dev = max(1, min(n_dev, size))
     lanes = n_dev * LANES
@@ -141,6 +145,9 @@ def simulate_batch(
     call = -(-min(size, max(max_batch, 1)) // lanes) * lanes  # runs per compiled call
     padded = -(-size // call) * call
     pad = padded - size
+    for name, value in [*base.items(), *batched.items()]:
+        limits.check_representable(name, value, x64)
+    limits.check_run(scenario, padded, call, x64, tuple(record), every)
     dtype = _dtype(x64)
     batched_padded = {
         k: np.concatenate([v, np.repeat(v[-1:], pad, axis=0)]) for k, v in batched.items()
@@ -163,6 +170,32 @@ def simulate_batch(
     }
     time = (np.arange(0, scenario.n_steps, every) * scenario.dt) if record else None
     return BatchResult(result, trajectory, time)
+
+
+def _seed_array(seeds: Any) -> np.ndarray:
+    """Seeds as int64, each checked to lie in [0, 2**32) (the noise key is 32-bit: a larger
+    seed would silently wrap onto a smaller one)."""
+    arr = np.atleast_1d(np.asarray(seeds))
+    if arr.dtype.kind not in "iu":
+        try:
+            values = [int(v) for v in arr.ravel()]
+        except (TypeError, ValueError, OverflowError):
+            raise ParameterError(f"seeds: {seeds!r}; allowed: integers") from None
+        if any(v != w for v, w in zip(values, arr.ravel())):
+            raise ParameterError(f"seeds: {seeds!r}; allowed: integers")
+        bad = [v for v in values if not 0 <= v < SEED_LIMIT]
+        if bad:
+            _bad_seed(bad[0])
+        return np.asarray(values, np.int64).reshape(arr.shape)
+    if arr.size and (arr.min() < 0 or arr.max() >= SEED_LIMIT):
+        _bad_seed(int(arr.min() if arr.min() < 0 else arr.max()))
+    return arr.astype(np.int64)
+
+
+def _bad_seed(seed: int) -> None:
+    raise ParameterError(
+        f"seed {seed}: allowed: integers 0 .. {SEED_LIMIT - 1} (the noise key is 32-bit)"
+    )
 
 
 @dataclass

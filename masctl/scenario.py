@@ -162,8 +162,15 @@ class Scenario:
             raise ScenarioError("disturbance: give at least one state's terms")
         if not self.rbf_centers or not (self.rbf_width > 0):
             raise ScenarioError("rbf_centers must be non-empty and rbf_width > 0")
+        if isinstance(self.noise_block, bool) or not isinstance(self.noise_block, int | np.integer):
+            raise ScenarioError(f"noise_block = {self.noise_block!r}: allowed: an integer >= 1")
         if self.noise_block < 1:
             raise ScenarioError(f"noise_block = {self.noise_block}: allowed: an integer >= 1")
+        if not (math.isfinite(self.divergence_bound) and self.divergence_bound > 0):
+            raise ScenarioError(
+                f"divergence_bound = {self.divergence_bound}: allowed: a finite number > 0 (a run "
+                f"is flagged diverged when a state exceeds it; 0 or less flags every run)"
+            )
         for label in (
             "sensor_onset",
             "actuator_onset",
@@ -239,6 +246,22 @@ def preset(name: str, **overrides: Any) -> Scenario:
     return PRESETS[name](**overrides)
 
 
+def _check_field_type(key: str, value: Any) -> None:
+    """A file's value for a scenario field has the field's type (a number for a float field,
+    an integer for an int field, text for a text field), or `ScenarioError` naming the key."""
+    kind = {f.name: f.type for f in dataclasses.fields(Scenario)}[key]
+    number = isinstance(value, int | float) and not isinstance(value, bool)
+    if kind == "float" and not number:
+        allowed = "a number"
+    elif kind == "int" and (isinstance(value, bool) or not isinstance(value, int)):
+        allowed = "an integer"
+    elif kind == "str" and not isinstance(value, str):
+        allowed = "text"
+    else:
+        return
+    raise ScenarioError(f"[scenario] {key} = {value!r}: allowed: {allowed}")
+
+
 def scenario_from_mapping(table: Mapping[str, Any]) -> Scenario:
     """Build a scenario from a TOML-like table: ``preset`` plus overrides, ``noise = false``."""
     table = dict(table)
@@ -266,6 +289,8 @@ def scenario_from_mapping(table: Mapping[str, Any]) -> Scenario:
             raise ScenarioError(
                 f"[scenario] {key}: set it from Python (masctl.Scenario), not from a sweep file"
             )
+    for key, value in table.items():
+        _check_field_type(key, value)
     try:
         return preset(name, **table)
     except TypeError as err:
