@@ -9,31 +9,43 @@ metric columns and ``diverged`` (docs/sweeps.md, "Results").
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import io
 import math
 import os
 import uuid
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import IO, Any
 
 import numpy as np
 
 from masctl.metrics import ACCURACY, COMMUNICATION, METRIC_NAMES
 
 
-def atomic_write(path: str | os.PathLike, text: str) -> None:
-    """Write ``text`` to ``path`` so that readers see the old file or the whole new one."""
+@contextlib.contextmanager
+def atomic_open(path: str | os.PathLike) -> Iterator[IO[str]]:
+    """A text file that replaces ``path`` when the block ends without an exception (readers see
+    the old file or the whole new one); on an exception ``path`` is left as it was."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp")
-    with open(tmp, "w", newline="") as f:
+    try:
+        with open(tmp, "w", newline="") as f:
+            yield f
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
+def atomic_write(path: str | os.PathLike, text: str) -> None:
+    """Write ``text`` to ``path`` so that readers see the old file or the whole new one."""
+    with atomic_open(path) as f:
         f.write(text)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
 
 
 def csv_text(head: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
@@ -78,10 +90,12 @@ def write_records(
 
 
 def read_csv(path: str | os.PathLike) -> tuple[list[str], list[list[str]]]:
-    """Header and rows (strings) of a CSV file."""
+    """Header and rows (strings) of a CSV file; ValueError naming an empty file."""
     with open(path, newline="") as f:
         reader = csv.reader(f)
-        head = next(reader)
+        head = next(reader, None)
+        if head is None:
+            raise ValueError(f"{path}: empty file (no header line)")
         return head, list(reader)
 
 
@@ -133,7 +147,14 @@ def load_results(path: str | os.PathLike) -> dict[str, np.ndarray]:
     """A results table (``DIR/results.csv``, or the file itself) as columns: numbers as float
     arrays, text columns (``trigger``) as object arrays."""
     path = Path(path)
-    head, rows = read_csv(path / "results.csv" if path.is_dir() else path)
+    path = path / "results.csv" if path.is_dir() else path
+    head, rows = read_csv(path)
+    bad = next((i for i, row in enumerate(rows) if len(row) != len(head)), None)
+    if bad is not None:
+        raise ValueError(
+            f"{path}: line {bad + 2} has {len(rows[bad])} cells, the header {len(head)}: the "
+            f"table is damaged (merge the sweep again: masctl sweep --merge DIR)"
+        )
     table = {}
     for j, name in enumerate(head):
         col = [row[j] for row in rows]

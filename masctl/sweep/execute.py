@@ -11,13 +11,16 @@ the device count or the process count.
 
 from __future__ import annotations
 
+import itertools
 import os
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from masctl import limits
 from masctl.progress import Progress
 from masctl.results import result_rows, results_header
 from masctl.sweep.spec import SweepError, SweepSpec, load_sweep
@@ -76,6 +79,82 @@ def _barrier(name: str) -> None:
     multihost_utils.sync_global_devices(name)
 
 
+class SweepInterrupted(KeyboardInterrupt):
+    """Ctrl-C during a sweep: the message says how many chunks are kept and how to resume."""
+
+
+def run_identity(x64: bool) -> dict:
+    """Everything besides the sweep file that changes a sweep's numbers: precision, masctl,
+    JAX and jaxlib versions, the platform and the XLA flags (the device count excepted, which
+    does not change them). A resume must match it (`SweepStore.prepare`)."""
+    import jax
+    import jaxlib
+
+    from masctl import __version__
+
+    flags = os.environ.get("XLA_FLAGS", "").split()
+    flags = sorted(f for f in flags if not f.startswith("--xla_force_host_platform_device_count"))
+    return {
+        "precision": "float64" if x64 else "float32",
+        "masctl": __version__,
+        "jax": jax.__version__,
+        "jaxlib": jaxlib.__version__,
+        "platform": jax.default_backend(),
+        "xla_flags": " ".join(flags),
+    }
+
+
+def check_sweep(
+    spec: SweepSpec,
+    chunk_size: int = DEFAULT_CHUNK_SIZE,
+    devices: int | None = None,
+    x64: bool = False,
+    out_dir: str | Path | None = None,
+) -> dict[str, int]:
+    """The checks `run_sweep` makes before any work (`masctl sweep --check` too): steps per run,
+    values representable in the precision, memory of one chunk and disk for the results
+    (when ``out_dir`` is given); returns the estimates (bytes), or raises `LimitError`."""
+    import jax
+
+    from masctl.runner import LANES, RUNS_PER_DEVICE
+
+    if chunk_size < 1:
+        raise SweepError(f"chunk size {chunk_size}: allowed: an integer >= 1")
+    if devices is not None and devices < 1:
+        raise SweepError(f"devices = {devices}: allowed: an integer >= 1 (default: all)")
+    limits.check_steps(spec.scenario, x64)
+    for name, value in spec.base_params.items():
+        limits.check_representable(name, value, x64)
+    for axis in spec.grid:
+        if axis.name != "trigger":
+            limits.check_representable(axis.name, np.asarray(axis.values, np.float64), x64)
+    for random_axis in spec.random_axes:
+        limits.check_representable(random_axis.name, [random_axis.low, random_axis.high], x64)
+    chunk = min(chunk_size, spec.n_runs)
+    n_dev = max(1, min(devices or len(jax.local_devices()), chunk))
+    call = -(-min(chunk, n_dev * RUNS_PER_DEVICE) // (n_dev * LANES)) * n_dev * LANES
+    b = 8 if x64 else 4
+    items = {
+        **limits.call_bytes(spec.scenario, call, b),
+        **limits.host_bytes(spec.scenario, -(-chunk // call) * call, b),
+        "rows of a chunk": chunk * _row_bytes(spec) * 4,
+    }
+    hint = "lower --chunk-size"
+    if spec.scenario.noise_block > 10_000:
+        hint = f"lower [scenario] noise_block ({spec.scenario.noise_block:,})"
+    limits.check_memory(items, f"one chunk of {chunk:,} runs", hint)
+    disk = 2 * spec.n_runs * _row_bytes(spec)  # the part files and results.csv
+    if out_dir is not None and not (Path(out_dir) / "parts" / "sweep.json").exists():
+        limits.check_disk(disk, out_dir, f"the results of {spec.n_runs:,} runs")
+    return {"chunk_memory": sum(items.values()), "disk": disk}
+
+
+def _row_bytes(spec: SweepSpec) -> int:
+    """An upper bound of one results row's size in bytes (ids, swept values, metrics)."""
+    cells = len(spec.columns()) * 24 + len(results_header([], spec.scenario.n_agents)) * 16
+    return 32 + cells
+
+
 def run_sweep(
     sweep: str | Path | SweepSpec,
     out_dir: str | Path,
@@ -89,15 +168,18 @@ def run_sweep(
     merge: bool | None = None,
     max_chunks: int | None = None,
     progress: bool = True,
+    force: bool = False,
 ) -> SweepOutcome:
     """Run a sweep into ``out_dir`` (part files, then ``results.csv`` and ``manifest.json``).
 
     Arguments:
         sweep: a sweep file path or a `SweepSpec` from `load_sweep`.
-        out_dir: results directory (created); must be new unless ``resume``.
+        out_dir: results directory (created); must be new or empty unless ``resume`` (or
+            ``force``: write into a non-empty folder that holds no sweep).
         chunk_size: runs per compiled batch, at most the sweep's run count (a resumed sweep
             keeps its original one).
-        resume: skip the chunks whose part files exist; refused for a different sweep file.
+        resume: verify and skip the chunks whose part files exist; refused for a different
+            sweep file or another identity (`run_identity`: precision, versions, ...).
         devices: local devices to shard each chunk over (default: all).
         x64: simulate in float64.
         process_id, num_processes: this process's share (chunks ``c % num_processes ==
@@ -108,14 +190,16 @@ def run_sweep(
             ``masctl sweep --merge DIR``).
         max_chunks: stop after computing this many chunks (for tests of crash and resume).
         progress: draw a progress bar on stderr.
+        force: write into an existing non-empty folder that is not a sweep folder.
+
+    Raises `SweepError` or `LimitError` before any work; Ctrl-C raises `SweepInterrupted`
+    (a KeyboardInterrupt) saying what was kept. Only one process per share of ``out_dir`` works
+    at a time (``parts/process-I.lock``).
     """
     import jax
 
-    from masctl.runner import simulate_batch
-
     spec = sweep if isinstance(sweep, SweepSpec) else load_sweep(sweep)
-    if chunk_size < 1:
-        raise SweepError(f"chunk size {chunk_size}: allowed: an integer >= 1")
+    check_sweep(spec, chunk_size, devices, x64, None if resume else out_dir)
     chunk_size = min(chunk_size, spec.n_runs)  # never pad a small sweep up to a big chunk
     runtime = process_id is None and num_processes is None and jax.process_count() > 1
     pid = jax.process_index() if process_id is None else process_id
@@ -123,49 +207,104 @@ def run_sweep(
     if not 0 <= pid < nproc:
         raise SweepError(f"process id {pid}: allowed 0..{nproc - 1} for {nproc} processes")
     store = SweepStore(out_dir)
+    identity = run_identity(x64)
     if runtime and pid != 0:
         _barrier("masctl-sweep-prepared")  # process 0 checks and records the directory first
-        chunk_size, note = store.prepare(spec, chunk_size, True, nproc)
+        with store.lock(pid):
+            chunk_size, note = store.prepare(spec, chunk_size, True, identity, nproc)
+            outcome = _run_share(
+                spec, store, chunk_size, pid, nproc, x64, devices, max_chunks, progress
+            )
     else:
-        chunk_size, note = store.prepare(spec, chunk_size, resume, nproc)
-        if runtime:
-            _barrier("masctl-sweep-prepared")
+        store.check_folder(resume, force)
+        with store.lock(pid):
+            chunk_size, note = store.prepare(spec, chunk_size, resume, identity, nproc)
+            if runtime:
+                _barrier("masctl-sweep-prepared")
+            outcome = _run_share(
+                spec, store, chunk_size, pid, nproc, x64, devices, max_chunks, progress
+            )
+    if runtime:
+        _barrier("masctl-sweep-finished")
+    if merge is None:
+        merge = nproc == 1 or (runtime and pid == 0)
+    n_chunks = outcome.chunks_total
+    if merge and not set(range(n_chunks)) - store.finished():
+        outcome.results = store.merge()
+    outcome.note = note
+    return outcome
+
+
+def _run_share(
+    spec: SweepSpec,
+    store: SweepStore,
+    chunk_size: int,
+    pid: int,
+    nproc: int,
+    x64: bool,
+    devices: int | None,
+    max_chunks: int | None,
+    progress: bool,
+) -> SweepOutcome:
+    """Compute this process's missing chunks (verifying the finished ones first)."""
+    import jax
+
+    from masctl.runner import simulate_batch
+
     n_chunks = -(-spec.n_runs // chunk_size)
-    mine = [c for c in range(n_chunks) if c % nproc == pid]
-    done = store.finished()
-    todo = [c for c in mine if c not in done]
+    meta = store.meta()
+    assert meta is not None  # prepared
+    head = results_header(spec.columns(), spec.scenario.n_agents)
+    done = {c for c in store.finished() if c < n_chunks and c % nproc == pid}
+    store.verify_parts(done, head, meta)
+    mine = range(pid, n_chunks, nproc)  # never a list: a sweep may have millions of chunks
+    todo: Iterator[int] = (c for c in mine if c not in done)
     if max_chunks is not None:
-        todo = todo[:max_chunks]
+        todo = itertools.islice(todo, max_chunks)
+    runs_mine = len(mine) * chunk_size - (
+        n_chunks * chunk_size - spec.n_runs if (n_chunks - 1) % nproc == pid else 0
+    )
+    runs_todo = runs_mine - sum(len(store.runs_of(c, meta)) for c in done)
+    if max_chunks is not None:
+        runs_todo = min(runs_todo, max_chunks * chunk_size)
     local = jax.local_devices()
     n_dev = max(1, min(devices or len(local), len(local)))
-    head = results_header(spec.columns(), spec.scenario.n_agents)
-    start, t0, runs_run = _now(), time.perf_counter(), 0
-    runs_todo = sum(min(chunk_size, spec.n_runs - c * chunk_size) for c in todo)
+    start, t0, runs_run, chunks_run = _now(), time.perf_counter(), 0, 0
     label = f"sweep {Path(spec.source).name} " + (f"[{pid}/{nproc}] " if nproc > 1 else "")
-    with Progress(runs_todo, "runs", label, enabled=progress) as bar:
-        for chunk in todo:
-            lo, hi = chunk * chunk_size, min((chunk + 1) * chunk_size, spec.n_runs)
-            run, point, seed = spec.runs(lo, hi)
-            pad = chunk_size - len(run)
-            padded = np.concatenate([point, np.repeat(point[-1:], pad)])
-            seeds = np.concatenate([seed, np.repeat(seed[-1:], pad)])
-            design = spec.design(padded)
-            out = simulate_batch(
-                spec.scenario,
-                design.batched,
-                params=spec.base_params,
-                seeds=seeds,
-                x64=x64,
-                devices=n_dev,
-            )
-            metrics = {k: v[: len(run)] for k, v in out.metrics.items()}
-            columns = {k: v[: len(run)] for k, v in design.columns.items()}
-            rows = result_rows(
-                run, point, seed, spec.columns(), columns, metrics, spec.scenario.n_agents
-            )
-            store.write_part(chunk, head, rows)
-            runs_run += len(run)
-            bar.update(len(run), extra=f"chunk {chunk + 1}/{n_chunks}")
+    try:
+        with Progress(runs_todo, "runs", label, enabled=progress) as bar:
+            for chunk in todo:
+                lo, hi = chunk * chunk_size, min((chunk + 1) * chunk_size, spec.n_runs)
+                run, point, seed = spec.runs(lo, hi)
+                pad = chunk_size - len(run)
+                padded = np.concatenate([point, np.repeat(point[-1:], pad)])
+                seeds = np.concatenate([seed, np.repeat(seed[-1:], pad)])
+                design = spec.design(padded)
+                out = simulate_batch(
+                    spec.scenario,
+                    design.batched,
+                    params=spec.base_params,
+                    seeds=seeds,
+                    x64=x64,
+                    devices=n_dev,
+                )
+                metrics = {k: v[: len(run)] for k, v in out.metrics.items()}
+                columns = {k: v[: len(run)] for k, v in design.columns.items()}
+                rows = result_rows(
+                    run, point, seed, spec.columns(), columns, metrics, spec.scenario.n_agents
+                )
+                store.write_part(chunk, head, rows)
+                runs_run += len(run)
+                chunks_run += 1
+                bar.update(len(run), extra=f"chunk {chunk + 1}/{n_chunks}")
+    except KeyboardInterrupt:
+        kept = len(set(range(n_chunks)) & store.finished())
+        again = f"masctl sweep {spec.source} --out {store.root} --resume" + (
+            " --x64" if x64 else ""
+        )
+        raise SweepInterrupted(
+            f"interrupted: {kept} of {n_chunks} chunks kept in {store.root}; resume with {again}"
+        ) from None
     seconds = time.perf_counter() - t0
     store.record_session(
         pid,
@@ -174,7 +313,7 @@ def run_sweep(
             "num_processes": nproc,
             "start": start,
             "end": _now(),
-            "chunks": len(todo),
+            "chunks": chunks_run,
             "runs": runs_run,
             "seconds": seconds,
             "runs_per_second": runs_run / seconds if seconds > 0 else 0.0,
@@ -183,16 +322,7 @@ def run_sweep(
             "x64": x64,
         },
     )
-    if runtime:
-        _barrier("masctl-sweep-finished")
-    if merge is None:
-        merge = nproc == 1 or (runtime and pid == 0)
-    results = None
-    if merge and len(store.finished()) == n_chunks:
-        results = store.merge()
-    return SweepOutcome(
-        store.root, n_chunks, len(todo), len(mine) - len(todo), runs_run, seconds, results, note
-    )
+    return SweepOutcome(store.root, n_chunks, chunks_run, len(done), runs_run, seconds, None)
 
 
 def merge_sweep(out_dir: str | Path) -> Path:

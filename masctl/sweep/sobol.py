@@ -60,15 +60,28 @@ def direction_numbers(dim: int) -> np.ndarray:
     return V
 
 
+#: Points of the sequence (indices 0 .. 2**32 - 1).
+SOBOL_POINTS = 2**_BITS
+
+
 def sobol(n: int, dim: int, skip: int = 0) -> np.ndarray:
     """Points ``skip .. skip + n - 1`` of the ``dim``-dimensional Sobol' sequence, ``(n, dim)``
     floats in [0, 1)."""
-    if n < 0 or skip < 0 or n + skip > 2**_BITS:
+    if n < 0 or skip < 0 or n + skip > SOBOL_POINTS:
         raise ValueError(f"Sobol: n = {n}, skip = {skip}; allowed: n + skip <= 2**32")
+    return sobol_at(np.arange(skip, skip + n, dtype=np.int64), dim)
+
+
+def sobol_at(index: np.ndarray, dim: int) -> np.ndarray:
+    """The Sobol' points of the given indices (each in 0 .. 2**32 - 1), ``(len(index), dim)``:
+    a point depends on its index only, so any subset is computed without the others."""
+    index = np.asarray(index, dtype=np.int64)
+    if index.size and (index.min() < 0 or index.max() >= SOBOL_POINTS):
+        raise ValueError(f"Sobol: indices {index.min()} .. {index.max()}; allowed: 0 .. 2**32 - 1")
     V = direction_numbers(dim)
-    index = np.arange(skip, skip + n, dtype=np.uint64)
+    index = index.astype(np.uint64)
     gray = index ^ (index >> np.uint64(1))
-    out = np.zeros((n, dim), dtype=np.uint64)
+    out = np.zeros((index.size, dim), dtype=np.uint64)
     for k in range(_BITS):
         bit = ((gray >> np.uint64(k)) & np.uint64(1)).astype(bool)
         out[bit] ^= V[:, k]

@@ -21,10 +21,11 @@ from typing import Any
 import numpy as np
 
 from masctl.config import Checker, ConfigError, parse_toml, read_toml
+from masctl.limits import MAX_AXIS_VALUES, MAX_RUNS
 from masctl.paper import mechanism_H
 from masctl.params import ParameterError, check_value, spec_of
 from masctl.scenario import Scenario, ScenarioError, scenario_from_mapping
-from masctl.sweep.sobol import MAX_DIMENSIONS, sobol
+from masctl.sweep.sobol import MAX_DIMENSIONS, SOBOL_POINTS, sobol_at
 
 
 class SweepError(ConfigError):
@@ -116,15 +117,22 @@ class SweepSpec:
         out = [c for axis in self.grid for c in axis.columns(M)]
         return out + [axis.key for axis in self.random_axes]
 
-    def unit_samples(self) -> np.ndarray:
-        """The random design in the unit cube, ``(samples, n_random_axes)``."""
+    def unit_samples(self, index: np.ndarray | None = None) -> np.ndarray:
+        """Rows ``index`` (default: all) of the random design in the unit cube,
+        ``(len(index), n_random_axes)``; only the rows asked for (and, for ``uniform``, the span
+        between the smallest and the largest) are generated."""
         d = len(self.random_axes)
         if not self.samples:
             return np.zeros((1, 0))
+        index = np.arange(self.samples) if index is None else np.asarray(index, np.int64)
         if self.method == "sobol":
-            return sobol(self.samples, d, self.skip)
+            return sobol_at(self.skip + index, d)
+        if not index.size:
+            return np.zeros((0, d))
+        lo, hi = int(index.min()), int(index.max()) + 1
         rng = np.random.default_rng(self.random_seed)
-        return rng.random((self.skip + self.samples, d))[self.skip :]
+        rng.bit_generator.advance((self.skip + lo) * d)  # one 64-bit draw per double
+        return rng.random((hi - lo, d))[index - lo]
 
     def design(self, points: np.ndarray | None = None) -> Design:
         """Swept values of the given point ids (default: all), as table columns and as batched
@@ -194,7 +202,7 @@ def _design(spec: SweepSpec, points: np.ndarray) -> Design:
             columns[axis.key] = values
         set_value(axis.name, axis.agent, values)
     if spec.random_axes:
-        unit = spec.unit_samples()[sample_index]
+        unit = spec.unit_samples(sample_index)
         for j, random_axis in enumerate(spec.random_axes):
             values = random_axis.scale(unit[:, j])
             columns[random_axis.key] = values
@@ -215,6 +223,16 @@ def _design(spec: SweepSpec, points: np.ndarray) -> Design:
                 H[mask] = value
         batched["H"] = H
     return Design(columns, batched)
+
+
+def _axis_size(form: str, raw: Any) -> int | None:
+    """The length of a grid axis as its file gives it (None where the form is malformed)."""
+    if not isinstance(raw, list):
+        return None
+    if form == "values":
+        return len(raw)
+    n = raw[2] if len(raw) == 3 else None
+    return n if isinstance(n, int) and not isinstance(n, bool) and n >= 1 else None
 
 
 # --- parsing and validation -------------------------------------------------------------------
@@ -242,7 +260,11 @@ class _Parser(Checker):
         try:
             scenario = scenario_from_mapping(self.table(doc, "scenario"))
         except (ScenarioError, ParameterError, TypeError) as err:
-            self.fail("[scenario]", str(err))
+            text = str(err)  # messages of scenario_from_mapping name their key already
+            if text.startswith("[scenario] "):
+                raise SweepError(f"{self.source}: {text}") from None
+            self.fail("[scenario]", text)
+        self.design_size(doc)
         self.M, self.n = scenario.n_agents, scenario.n_states
         base = scenario.default_params()
         for name, value in self.table(doc, "parameters").items():
@@ -272,6 +294,10 @@ class _Parser(Checker):
                 self.fail("[random] method", f"{method!r}; allowed: 'sobol', 'uniform'")
             rseed = self.integer("[random] seed", random.get("seed", 0), 0)
             skip = self.integer("[random] skip", random.get("skip", 0), 0)
+            if method == "sobol" and skip + samples > SOBOL_POINTS:
+                self.fail(
+                    "[random] skip", f"skip + samples = {skip + samples:,}; allowed: at most 2**32"
+                )
             table = random.get("axes")
             if not isinstance(table, dict) or not table:
                 self.fail(
@@ -309,6 +335,38 @@ class _Parser(Checker):
             seeds,
             base_seed,
         )
+
+    def design_size(self, doc: Mapping) -> None:
+        """Refuse a design larger than `MAX_RUNS` runs, or a grid axis longer than
+        `MAX_AXIS_VALUES`, from the counts in the file, before any axis is built (values the
+        later checks refuse are skipped here)."""
+        count, sizes = 1, []
+        grid = doc.get("grid") if isinstance(doc.get("grid"), dict) else {}
+        for key, value in grid.items():
+            raw = {"values": value} if isinstance(value, list) else value
+            forms = [f for f in AXIS_FORMS if isinstance(raw, dict) and f in raw]
+            size = _axis_size(forms[0], raw[forms[0]]) if len(forms) == 1 else None
+            if size is None:
+                continue
+            if size > MAX_AXIS_VALUES:
+                self.fail(
+                    f"[grid] {key}",
+                    f"{size:,} values; allowed: at most {MAX_AXIS_VALUES:,} per axis (use a "
+                    f"[random] design to sample a dense range)",
+                )
+            count *= size
+            sizes.append(f"{size:,}")
+        for table, key in (("random", "samples"), ("run", "seeds")):
+            value = doc.get(table, {}).get(key) if isinstance(doc.get(table), dict) else None
+            if isinstance(value, int) and not isinstance(value, bool) and value >= 1:
+                count *= value
+                sizes.append(f"{value:,} {key}")
+        if count > MAX_RUNS:
+            self.fail(
+                "design",
+                f"{count:,} runs ({' x '.join(sizes)}); allowed: at most {MAX_RUNS:,} runs per "
+                f"sweep (split the study into several sweep files)",
+            )
 
     def check(self, key: str, name: str, value: Any, agent: int | None = None) -> np.ndarray:
         try:
