@@ -32,7 +32,37 @@ def build_parser() -> argparse.ArgumentParser:
                 raise
             continue  # a command whose module is not installed in this build
         module.register(sub)
+    for command in sub.choices.values():
+        add_limit_arguments(command)
     return parser
+
+
+def add_limit_arguments(parser: argparse.ArgumentParser) -> None:
+    """--max-steps and --memory-limit (every command; `masctl.limits`)."""
+    from masctl.commands.common import positive_int
+    from masctl.limits import DEFAULT_MAX_STEPS, parse_size
+
+    def size(text: str) -> int:
+        try:
+            return parse_size(text)
+        except ValueError as err:
+            raise argparse.ArgumentTypeError(str(err)) from None
+
+    group = parser.add_argument_group("resource limits (checked before any work)")
+    group.add_argument(
+        "--max-steps",
+        type=positive_int,
+        default=None,
+        metavar="N",
+        help=f"allow runs of up to N steps (default {DEFAULT_MAX_STEPS:,})",
+    )
+    group.add_argument(
+        "--memory-limit",
+        type=size,
+        default=None,
+        metavar="SIZE",
+        help="memory a command may plan to use, e.g. 64G (default: what the machine has available)",
+    )
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -42,6 +72,7 @@ def main(argv: list[str] | None = None) -> int:
 
     configure_cpu()  # before anything starts JAX's backend (docs/performance.md)
     from masctl.config import ConfigError
+    from masctl.limits import set_limits
     from masctl.params import ParameterError
     from masctl.scenario import ScenarioError
     from masctl.topology import TopologyError
@@ -50,11 +81,17 @@ def main(argv: list[str] | None = None) -> int:
         from masctl.compilation_cache import enable_compilation_cache
 
         enable_compilation_cache()
+    previous = set_limits(max_steps=args.max_steps, memory_limit=args.memory_limit)
     try:
         return int(args.func(args) or 0)
     except (ConfigError, ParameterError, ScenarioError, TopologyError) as err:
         print(f"masctl {args.command}: error: {err}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt as err:  # one line, no traceback (a sweep says what it kept)
+        print(f"masctl {args.command}: {err or 'interrupted'}", file=sys.stderr)
+        return 130
+    finally:
+        set_limits(**previous)
 
 
 if __name__ == "__main__":

@@ -8,6 +8,7 @@ labelled when the sweep contains them (docs/sweeps.md, "Pareto fronts").
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -158,18 +159,25 @@ def run_pareto(
     from masctl.sweep.spec import load_sweep
 
     out_dir = Path(out_dir)
+    if ref is not None and not all(math.isfinite(r) and r >= 0 for r in ref):
+        raise ValueError(
+            f"reference point {tuple(ref)}: allowed: two finite numbers >= 0 (updates, error)"
+        )
     table = load_results(out_dir / "results.csv")
     points = aggregate(table, agent, x, y, worst_case)
     notes = [
         f"{points.dropped_runs} diverged run(s) dropped"
         + (f" ({points.dropped_points} point(s) lost)" if points.dropped_points else "")
     ]
+    if not len(points.x):
+        raise ValueError(
+            f"{out_dir}: no point left after dropping diverged runs ({points.dropped_runs} of "
+            f"{len(table['run'])} runs diverged): there is no front"
+        )
     spec = None
     if (out_dir / "sweep.toml").exists():
         spec = load_sweep(out_dir / "sweep.toml")
         points.labels = paper_labels(spec, points.point)
-    if not len(points.x):
-        raise ValueError(f"{out_dir}: no point left after dropping diverged runs")
     front = pareto_front(points.x, points.y)
     reference = tuple(ref) if ref is not None else default_reference(points.x, points.y)
     hv = hypervolume(points.x[front], points.y[front], reference)

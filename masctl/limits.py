@@ -124,30 +124,44 @@ def memory_limit() -> tuple[int | None, str]:
     return available_memory(), "the memory available on this machine"
 
 
+def _count(n: int) -> str:
+    return f"{n:,}" if n < 10**15 else f"{float(n):.3g}"
+
+
 def check_steps(scenario: Any, x64: bool) -> int:
     """Refuse a run with more steps than the limits; returns the steps the loop computes
     (whole noise blocks)."""
     K = scenario.noise_block
     computed = -(-scenario.n_steps // K) * K
+    blocks = (
+        f", {_count(computed)} in whole noise blocks of {K:,}"
+        if computed != scenario.n_steps
+        else ""
+    )
     what = (
-        f"{scenario.n_steps:,} steps per run (horizon {scenario.horizon:g} s / dt "
-        f"{scenario.dt:g} s" + (f", {computed:,} with whole noise blocks of {K:,}" if K > 1 else "")
-    ) + ")"
+        f"{_count(scenario.n_steps)} steps per run (horizon {scenario.horizon:g} s / dt "
+        f"{scenario.dt:g} s{blocks})"
+    )
     if computed + K + 1 > STEP_INDEX_LIMIT:
         raise LimitError(
             f"{what}: more than {STEP_INDEX_LIMIT - K - 1:,}, the most the simulator can count "
             f"(int32 step indices); shorten the horizon or raise dt"
         )
+    limit = _settings["max_steps"] or DEFAULT_MAX_STEPS
+    if computed > limit:
+        fewer = (
+            "lower noise_block"
+            if computed > 2 * scenario.n_steps
+            else "shorten the horizon, raise dt"
+        )
+        raise LimitError(
+            f"{what}: more than the limit of {limit:,} steps; {fewer}, or pass --max-steps N "
+            f"to allow longer runs"
+        )
     if not x64 and scenario.n_steps > FLOAT32_STEP_LIMIT:
         raise LimitError(
             f"{what}: in float32 the step instants t = s·dt are exact only up to "
             f"{FLOAT32_STEP_LIMIT:,} steps; use --x64 (float64) or fewer steps"
-        )
-    limit = _settings["max_steps"] or DEFAULT_MAX_STEPS
-    if computed > limit:
-        raise LimitError(
-            f"{what}: more than the limit of {limit:,} steps; shorten the horizon, raise dt, or "
-            f"pass --max-steps N to allow longer runs"
         )
     return computed
 

@@ -97,6 +97,39 @@ class BatchResult:
         return self.metrics["diverged"]
 
 
+def batch_layout(
+    size: int, devices: int | None = None, max_batch: int | None = None
+) -> tuple[int, int, int]:
+    """How `simulate_batch` runs ``size`` runs: (devices, runs per compiled call, runs after
+    padding to whole calls)."""
+    if devices is not None and devices < 1:
+        raise ParameterError(f"devices = {devices}: allowed: an integer >= 1 (or None: all)")
+    n_dev = max(1, min(devices or len(jax.local_devices()), size))
+    lanes = n_dev * LANES
+    max_batch = n_dev * RUNS_PER_DEVICE if max_batch is None else max_batch
+    call = -(-min(size, max(max_batch, 1)) // lanes) * lanes
+    return n_dev, call, -(-size // call) * call
+
+
+def check_batch(
+    scenario: Scenario,
+    size: int,
+    *,
+    x64: bool = False,
+    record: Sequence[str] = (),
+    every: int = 1,
+    devices: int | None = None,
+    max_batch: int | None = None,
+) -> tuple[int, int, int]:
+    """The limits `simulate_batch` checks before it allocates anything (`masctl.limits`: steps
+    per run, memory of a call and of the host arrays), for a caller to check a batch ahead of
+    other work; returns `batch_layout`. Raises `masctl.limits.LimitError`."""
+    n_dev, call, padded = batch_layout(size, devices, max_batch)
+    what = "this run" if size == 1 else f"a batch of {size:,} runs"
+    limits.check_run(scenario, padded, call, x64, tuple(record), every, what)
+    return n_dev, call, padded
+
+
 def simulate_batch(
     scenario: Scenario,
     batched: Mapping[str, Any] | None = None,
@@ -136,18 +169,12 @@ def simulate_batch(
     if every < 1:
         raise ParameterError(f"every = {every}: allowed: an integer >= 1")
 
-    if devices is not None and devices < 1:
-        raise ParameterError(f"devices = {devices}: allowed: an integer >= 1 (or None: all)")
-    n_dev = devices or len(jax.local_devices())
-    n_dev = max(1, min(n_dev, size))
-    lanes = n_dev * LANES
-    max_batch = n_dev * RUNS_PER_DEVICE if max_batch is None else max_batch
-    call = -(-min(size, max(max_batch, 1)) // lanes) * lanes  # runs per compiled call
-    padded = -(-size // call) * call
-    pad = padded - size
     for name, value in [*base.items(), *batched.items()]:
         limits.check_representable(name, value, x64)
-    limits.check_run(scenario, padded, call, x64, tuple(record), every)
+    n_dev, call, padded = check_batch(
+        scenario, size, x64=x64, record=record, every=every, devices=devices, max_batch=max_batch
+    )
+    pad = padded - size
     dtype = _dtype(x64)
     batched_padded = {
         k: np.concatenate([v, np.repeat(v[-1:], pad, axis=0)]) for k, v in batched.items()

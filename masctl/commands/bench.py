@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 
 
 def register(sub) -> None:
@@ -46,13 +47,16 @@ def main(args: argparse.Namespace) -> int:
     from masctl.bench import measure_throughput
     from masctl.jsonutil import dumps
     from masctl.params import ParameterError
+    from masctl.runner import check_batch
+    from masctl.scenario import paper_scenario
 
     if args.batch < 1:
         raise ParameterError(f"--batch {args.batch}: allowed: an integer >= 1")
     if args.repeats < 1:
         raise ParameterError(f"--repeats {args.repeats}: allowed: an integer >= 1")
-    if not args.horizon > 0:
-        raise ParameterError(f"--horizon {args.horizon}: allowed: a number > 0")
+    if not (math.isfinite(args.horizon) and args.horizon > 0):
+        raise ParameterError(f"--horizon {args.horizon}: allowed: a finite number > 0")
+    check_batch(paper_scenario(horizon=args.horizon), args.batch, x64=args.x64)
     r = measure_throughput(args.batch, args.horizon, x64=args.x64, repeats=args.repeats)
     if args.json:
         keys = ("runs_per_second", "compile_seconds", "batch", "horizon", "dtype")

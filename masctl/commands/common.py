@@ -4,8 +4,11 @@ from __future__ import annotations
 
 import argparse
 
+import numpy as np
+
+from masctl.config import SEED_LIMIT
 from masctl.paper import mechanism_H
-from masctl.params import ParameterError, with_overrides
+from masctl.params import ParameterError, parse_value, spec_of, with_overrides
 from masctl.scenario import Scenario, preset
 
 
@@ -66,6 +69,30 @@ def scenario_from_args(args: argparse.Namespace) -> Scenario:
     return preset(args.preset, **changes)
 
 
+def seed(text: str) -> int:
+    """An argparse type: a noise seed, an integer in [0, 2**32)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: allowed: an integer 0 .. 2**32 - 1") from None
+    if not 0 <= value < SEED_LIMIT:
+        raise argparse.ArgumentTypeError(
+            f"{text}: allowed: an integer 0 .. {SEED_LIMIT - 1} (the noise key is 32-bit)"
+        )
+    return value
+
+
+def positive_int(text: str) -> int:
+    """An argparse type: an integer >= 1."""
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{text!r}: allowed: an integer >= 1")
+    return value
+
+
 def parse_sets(items: list[str]) -> dict[str, str]:
     out = {}
     for item in items:
@@ -77,12 +104,33 @@ def parse_sets(items: list[str]) -> dict[str, str]:
 
 
 def params_from_args(scenario: Scenario, args: argparse.Namespace) -> dict:
+    """The scenario's parameters with --trigger, --no-observer and every --set applied
+    (``--set NAME[i]=VALUE`` sets agent i's entry, agents numbered from 1, as in sweep files)."""
     overrides: dict = {}
     if args.trigger is not None:
         overrides["H"] = mechanism_H(args.trigger)
     if args.no_observer:
         overrides["observer"] = 0.0
-    overrides.update(parse_sets(args.set))
-    return with_overrides(
-        scenario.default_params(), overrides, scenario.n_agents, scenario.n_states
-    )
+    entries = {}
+    for name, value in parse_sets(args.set).items():
+        if name.endswith("]") and "[" in name:
+            entries[name] = value
+        else:
+            overrides[name] = value
+    M, n = scenario.n_agents, scenario.n_states
+    params = with_overrides(scenario.default_params(), overrides, M, n)
+    for name, text in entries.items():
+        base, _, index = name[:-1].partition("[")
+        spec_of(base, n)  # an unknown name is refused with its suggestion
+        if not index.isdigit() or not 1 <= int(index) <= M:
+            raise ParameterError(
+                f"--set {name}={text}: agent {index!r}; allowed: 1..{M} (agents are numbered "
+                f"from 1)"
+            )
+        entry = parse_value(base, text)
+        if entry.ndim:
+            raise ParameterError(f"--set {name}={text}: one agent's value must be one number")
+        vector = np.array(np.broadcast_to(params[base], (M,)), np.float64)
+        vector[int(index) - 1] = entry
+        params = with_overrides(params, {base: vector}, M, n)
+    return params

@@ -62,8 +62,13 @@ def register(sub) -> None:
         "of the points); use the same one to compare sweeps",
     )
     parser.add_argument(
-        "--out", metavar="FILE", default=None, help="figure path (default DIR/front.png)"
+        "--out",
+        metavar="FILE",
+        default=None,
+        help="figure path, .png (default DIR/front.png); an existing file is replaced only if "
+        "it is a front figure of masctl pareto",
     )
+    parser.add_argument("--force", action="store_true", help="let --out replace any existing file")
     parser.add_argument("--no-plot", action="store_true", help="skip the figure")
     parser.set_defaults(func=main)
 
@@ -79,6 +84,11 @@ def main(args: argparse.Namespace) -> int:
             f"masctl sweep --merge {args.dir})",
             file=sys.stderr,
         )
+        return 2
+    # DIR/front.png is pareto's own file in a sweep folder; another path is checked
+    problem = None if args.no_plot or not args.out else _figure_problem(Path(args.out), args.force)
+    if problem:
+        print(f"masctl pareto: error: {problem}", file=sys.stderr)
         return 2
     try:
         report = run_pareto(
@@ -106,3 +116,18 @@ def main(args: argparse.Namespace) -> int:
     if report.figure:
         print(f"figure: {report.figure}")
     return 0
+
+
+def _figure_problem(figure, force: bool) -> str | None:
+    """Why the front figure may not be written to ``figure`` (None: it may)."""
+    from masctl.plots.canvas import png_text
+    from masctl.plots.front import FRONT_TITLE
+
+    if figure.suffix.lower() != ".png":
+        return f"--out {figure}: allowed: a .png file"
+    if figure.exists() and not force and png_text(figure).get("Title") != FRONT_TITLE:
+        return (
+            f"--out {figure}: exists and is not a front figure of masctl pareto; refusing to "
+            f"overwrite it: choose another file, or pass --force"
+        )
+    return None

@@ -15,7 +15,13 @@ def register(sub) -> None:
         "(CSV and Markdown, beside the paper's reported values) and the paper's "
         "Figures 1 and 3-18 (PNG) into DIR.",
     )
-    parser.add_argument("--out", metavar="DIR", required=True, help="output folder")
+    parser.add_argument(
+        "--out",
+        metavar="DIR",
+        required=True,
+        help="output folder (new, empty, or an earlier reproduce folder)",
+    )
+    parser.add_argument("--force", action="store_true", help="write into any non-empty folder")
     parser.add_argument(
         "--seeds", type=int, default=8, metavar="K", help="noise seeds per design (default 8)"
     )
@@ -27,13 +33,22 @@ def register(sub) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
+    from masctl.outputs import claim_folder
+    from masctl.paper import DESIGNS
     from masctl.params import ParameterError
-    from masctl.reproduce import reproduce
+    from masctl.reproduce import TRAJECTORY_SIGNALS, reproduce
+    from masctl.runner import check_batch
+    from masctl.scenario import paper_scenario
 
     if args.seeds < 1:
         raise ParameterError(f"--seeds {args.seeds}: allowed values are integers >= 1")
     if args.horizon is not None and not (math.isfinite(args.horizon) and args.horizon > 0):
         raise ParameterError(f"--horizon {args.horizon}: allowed values are numbers > 0")
+    horizon = {} if args.horizon is None else {"horizon": args.horizon}
+    scenario = paper_scenario(**horizon)  # both batches checked before the first one runs
+    check_batch(scenario, args.seeds, x64=args.x64)
+    check_batch(scenario, len(DESIGNS), x64=args.x64, record=TRAJECTORY_SIGNALS)
+    claim_folder(args.out, "masctl reproduce", args.force)
     summary = reproduce(
         args.out,
         seeds=args.seeds,

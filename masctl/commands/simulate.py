@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 
 import numpy as np
 
@@ -11,6 +12,7 @@ from masctl.commands.common import (
     add_scenario_arguments,
     params_from_args,
     scenario_from_args,
+    seed,
 )
 from masctl.jsonutil import dumps
 
@@ -24,18 +26,26 @@ def register(sub) -> None:
     )
     add_scenario_arguments(parser)
     add_parameter_arguments(parser)
-    parser.add_argument("--seed", type=int, default=0, help="noise seed (default 0)")
+    parser.add_argument(
+        "--seed", type=seed, default=0, help="noise seed, 0 .. 2**32 - 1 (default 0)"
+    )
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     parser.add_argument(
         "--plot",
         metavar="DIR",
         default=None,
-        help="write standard figures of the run (PNG) into DIR",
+        help="write standard figures of the run (PNG) into DIR (new, empty, or an earlier "
+        "--plot folder)",
+    )
+    parser.add_argument(
+        "--force", action="store_true", help="let --plot write into any non-empty folder"
     )
     parser.set_defaults(func=main)
 
 
 def main(args: argparse.Namespace) -> int:
+    """The result is printed (table or JSON) before the figures are drawn: a failing figure
+    is reported on stderr (exit status 1) and loses nothing else."""
     from masctl.runner import simulate
 
     scenario = scenario_from_args(args)
@@ -43,17 +53,23 @@ def main(args: argparse.Namespace) -> int:
     record: tuple[str, ...] = ()
     if args.plot:
         from masctl import plots
+        from masctl.outputs import claim_folder
 
+        claim_folder(args.plot, "masctl simulate --plot", args.force, flag="--plot")
         record = plots.RUN_SIGNALS
     result = simulate(scenario, params, seed=args.seed, x64=args.x64, record=record)
-    if args.plot:
-        written = plots.run_figures(result, args.plot)
-        if not args.json:
-            print(f"figures: {', '.join(str(p) for p in written)}")
     if args.json:
-        print(dumps(result_json(result)))
+        print(dumps(result_json(result)), flush=True)
     else:
         print_table(result)
+    if args.plot:
+        try:
+            written = plots.run_figures(result, args.plot)
+        except Exception as err:  # the figures are optional: the result is already printed
+            print(f"masctl simulate: error: figures not written: {err}", file=sys.stderr)
+            return 1
+        if not args.json:
+            print(f"figures: {', '.join(str(p) for p in written)}")
     return 0
 
 

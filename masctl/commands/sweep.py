@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 import os
 
+from masctl.commands.common import positive_int
+
 
 def register(sub) -> None:
     parser = sub.add_parser(
@@ -27,15 +29,20 @@ def register(sub) -> None:
         help="continue the sweep in DIR, skipping its finished chunks",
     )
     parser.add_argument(
+        "--force",
+        action="store_true",
+        help="write into an existing non-empty folder that holds no sweep",
+    )
+    parser.add_argument(
         "--chunk-size",
-        type=int,
+        type=positive_int,
         default=None,
         metavar="N",
         help="runs per compiled batch (default 256; one compilation serves all)",
     )
     parser.add_argument(
         "--devices",
-        type=int,
+        type=positive_int,
         default=None,
         metavar="N",
         help="local devices to shard over (default: all)",
@@ -49,7 +56,10 @@ def register(sub) -> None:
         "multi-process sweep run with explicit process ids)",
     )
     parser.add_argument(
-        "--check", action="store_true", help="validate the sweep file, print its size and exit"
+        "--check",
+        action="store_true",
+        help="validate the sweep file, run the size and memory checks (with --chunk-size, "
+        "--devices, --x64 and, if given, --out), print the sizes and exit",
     )
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     group = parser.add_argument_group("multi-process (jax.distributed)")
@@ -64,7 +74,13 @@ def register(sub) -> None:
         default=None,
         help="coordinator address of process 0 (implies --distributed)",
     )
-    group.add_argument("--num-processes", type=int, default=None, metavar="P")
+    group.add_argument(
+        "--allow-remote-coordinator",
+        action="store_true",
+        help="accept a --coordinator that is not a loopback address: its port then accepts "
+        "connections from the network, so use a trusted network only",
+    )
+    group.add_argument("--num-processes", type=positive_int, default=None, metavar="P")
     group.add_argument("--process-id", type=int, default=None, metavar="I")
     group.add_argument(
         "--no-runtime",
@@ -77,7 +93,15 @@ def register(sub) -> None:
 
 def main(args: argparse.Namespace) -> int:
     """Errors are SweepError (a ValueError), reported by masctl.cli.main with exit status 2."""
-    from masctl.sweep import DEFAULT_CHUNK_SIZE, SweepError, load_sweep, merge_sweep, run_sweep
+    from masctl.limits import format_size
+    from masctl.sweep import (
+        DEFAULT_CHUNK_SIZE,
+        SweepError,
+        check_sweep,
+        load_sweep,
+        merge_sweep,
+        run_sweep,
+    )
 
     if args.merge:
         path = merge_sweep(args.merge)
@@ -90,7 +114,13 @@ def main(args: argparse.Namespace) -> int:
         f"{spec.source}: {spec.n_points} points x {spec.seeds} seeds = {spec.n_runs} runs, "
         f"T = {spec.scenario.horizon:g} s, dt = {spec.scenario.dt:g} s"
     )
+    chunk_size = args.chunk_size or DEFAULT_CHUNK_SIZE
     if args.check:
+        sizes = check_sweep(spec, chunk_size, args.devices, args.x64, args.out)
+        print(
+            f"checks passed: about {format_size(sizes['chunk_memory'])} of memory per chunk, "
+            f"{format_size(sizes['disk'])} on disk for the results"
+        )
         return 0
     if not args.out:
         raise SweepError("--out DIR is required")
@@ -106,7 +136,8 @@ def main(args: argparse.Namespace) -> int:
     elif args.distributed or coordinator:
         from masctl.sweep import distributed_initialize
 
-        distributed_initialize(coordinator, num, pid)
+        check_sweep(spec, chunk_size, args.devices, args.x64)  # before any process connects
+        distributed_initialize(coordinator, num, pid, allow_remote=args.allow_remote_coordinator)
     elif num not in (None, 1):
         raise SweepError(
             "--num-processes > 1 needs --coordinator HOST:PORT (or --distributed, "
@@ -115,8 +146,9 @@ def main(args: argparse.Namespace) -> int:
     out = run_sweep(
         spec,
         args.out,
-        chunk_size=args.chunk_size or DEFAULT_CHUNK_SIZE,
+        chunk_size=chunk_size,
         resume=args.resume,
+        force=args.force,
         devices=args.devices,
         x64=args.x64,
         process_id=process_id,
@@ -137,5 +169,10 @@ def main(args: argparse.Namespace) -> int:
 
 
 def _env_int(name: str) -> int | None:
+    from masctl.sweep import SweepError
+
     value = os.environ.get(name)
-    return int(value) if value else None
+    try:
+        return int(value) if value else None
+    except ValueError:
+        raise SweepError(f"{name}={value!r}: allowed: an integer") from None

@@ -8,6 +8,7 @@ all figures live here too.
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 from typing import Any
 
@@ -47,9 +48,36 @@ def subplots(nrows: int = 1, ncols: int = 1, *, figsize=None, dpi=None, **kwargs
     return fig, fig.subplots(nrows, ncols, **kwargs)
 
 
-def save(fig: Figure, path: Path | str, dpi: float | None = DPI) -> Path:
-    """Write ``fig`` as PNG to ``path`` (parent folders created); returns the path."""
+def save(fig: Figure, path: Path | str, dpi: float | None = DPI, title: str | None = None) -> Path:
+    """Write ``fig`` as PNG to ``path`` (parent folders created; atomically, so a failure leaves
+    the old file), stamped ``Software: masctl`` and ``title`` (`png_text` reads them back);
+    returns the path."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=dpi)
+    metadata = {"Software": "masctl", **({"Title": title} if title else {})}
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        fig.savefig(tmp, dpi=dpi, format="png", metadata=metadata)
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
     return path
+
+
+def png_text(path: Path | str) -> dict[str, str]:
+    """The text chunks (``tEXt``) of a PNG file before its image data; empty for anything
+    else (not a PNG, unreadable)."""
+    out: dict[str, str] = {}
+    try:
+        with open(path, "rb") as f:
+            if f.read(8) != b"\x89PNG\r\n\x1a\n":
+                return out
+            while len(head := f.read(8)) == 8 and head[4:] not in (b"IDAT", b"IEND"):
+                body = f.read(int.from_bytes(head[:4], "big"))
+                f.read(4)  # CRC
+                if head[4:] == b"tEXt":
+                    key, _, value = body.partition(b"\0")
+                    out[key.decode("latin-1")] = value.decode("latin-1")
+    except OSError:
+        return {}
+    return out

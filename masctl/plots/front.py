@@ -9,6 +9,9 @@ import numpy as np
 
 from masctl.plots.canvas import save, subplots
 
+#: The title stamped into every front figure: `masctl pareto` overwrites only such files.
+FRONT_TITLE = "masctl pareto front"
+
 
 def _y_label(y: str, agent) -> str:
     i = "i" if agent == "all" else str(agent)
@@ -78,4 +81,4 @@ def plot_front(
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     fig.tight_layout()
-    return save(fig, path, dpi=None)
+    return save(fig, path, dpi=None, title=FRONT_TITLE)

@@ -504,6 +504,7 @@ def run_figures(result, out_dir) -> list[Path]:
     fig, axes = _grid(M, height=1.9)
     for i, ax in enumerate(axes):
         instants, gaps = inter_event_times(tr["triggered"][:, i], scn.dt, every)
+        count = float(result.metrics["triggers"][i])  # NaN when the run diverged
         if instants.size:
             ax.vlines(
                 instants,
@@ -511,7 +512,8 @@ def run_figures(result, out_dir) -> list[Path]:
                 gaps,
                 color=agent_color(i),
                 linewidth=0.8,
-                label=f"follower {i + 1}: {int(result.metrics['triggers'][i])} updates",
+                label=f"follower {i + 1}: "
+                + (f"{int(count)} updates" if np.isfinite(count) else "diverged"),
             )
             ax.set_ylim(0.0, float(gaps.max()) * 1.15)
         mark_events(ax, scn, time[-1], labels=False)

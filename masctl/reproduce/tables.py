@@ -30,12 +30,13 @@ def trajectory_check(metrics, traj_metrics) -> float:
 
 
 def _stats(values: np.ndarray, ok: np.ndarray) -> tuple[float, float]:
-    """Mean and sample standard deviation over the runs that did not diverge."""
+    """Mean and sample standard deviation over the runs that did not diverge (the standard
+    deviation of one run is undefined: NaN)."""
     v = values[ok]
     v = v[np.isfinite(v)]
     if v.size == 0:
         return math.nan, math.nan
-    return float(v.mean()), float(v.std(ddof=1)) if v.size > 1 else 0.0
+    return float(v.mean()), float(v.std(ddof=1)) if v.size > 1 else math.nan
 
 
 def _rel(ours: float, paper) -> float | None:
@@ -98,7 +99,7 @@ def ratio_rows(metrics: dict[str, dict[str, np.ndarray]]) -> list[dict[str, Any]
                 "from_paper_table2_pct": from_table,
                 "ours_pct": ours,
                 "ours_per_seed_mean_pct": float(per_seed.mean()) if a.size else math.nan,
-                "ours_per_seed_std_pct": (float(per_seed.std(ddof=1)) if a.size > 1 else 0.0),
+                "ours_per_seed_std_pct": (float(per_seed.std(ddof=1)) if a.size > 1 else math.nan),
                 "same_direction_as_paper": (
                     bool(np.sign(ours) == np.sign(r.paper_stated))
                     if math.isfinite(ours) and r.paper_stated is not None
@@ -112,6 +113,8 @@ def ratio_rows(metrics: dict[str, dict[str, np.ndarray]]) -> list[dict[str, Any]
 def _pm(mean: float, std: float, digits: int) -> str:
     if not math.isfinite(mean):
         return "n/a"
+    if not math.isfinite(std):  # one seed: no spread to show
+        return f"{mean:.{digits}f}"
     return f"{mean:.{digits}f} ± {std:.{digits}f}"
 
 

@@ -2,10 +2,12 @@
 results directory (`store`). docs/sweeps.md has the file schema and the results
 columns."""
 
+from masctl.sweep.cluster import distributed_initialize
 from masctl.sweep.execute import (
     DEFAULT_CHUNK_SIZE,
+    SweepInterrupted,
     SweepOutcome,
-    distributed_initialize,
+    check_sweep,
     merge_sweep,
     run_sweep,
 )
@@ -23,7 +25,9 @@ from masctl.sweep.store import SweepStore
 
 __all__ = [
     "DEFAULT_CHUNK_SIZE",
+    "SweepInterrupted",
     "SweepOutcome",
+    "check_sweep",
     "distributed_initialize",
     "merge_sweep",
     "run_sweep",

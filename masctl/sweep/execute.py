@@ -23,6 +23,7 @@ import numpy as np
 from masctl import limits
 from masctl.progress import Progress
 from masctl.results import result_rows, results_header
+from masctl.sweep.cluster import barrier
 from masctl.sweep.spec import SweepError, SweepSpec, load_sweep
 from masctl.sweep.store import SweepStore, _now
 
@@ -46,37 +47,6 @@ class SweepOutcome:
     @property
     def runs_per_second(self) -> float:
         return self.runs_run / self.seconds if self.seconds > 0 else 0.0
-
-
-def distributed_initialize(
-    coordinator: str | None = None, num_processes: int | None = None, process_id: int | None = None
-) -> None:
-    """Start JAX's multi-process runtime; arguments default to ``MASCTL_COORDINATOR``,
-    ``MASCTL_NUM_PROCESSES``, ``MASCTL_PROCESS_ID``, then to JAX's cluster auto-detection
-    (SLURM, Open MPI, ...). Call it before anything else uses JAX."""
-    import jax
-
-    coordinator = coordinator or os.environ.get("MASCTL_COORDINATOR")
-    if num_processes is None and os.environ.get("MASCTL_NUM_PROCESSES"):
-        num_processes = int(os.environ["MASCTL_NUM_PROCESSES"])
-    if process_id is None and os.environ.get("MASCTL_PROCESS_ID"):
-        process_id = int(os.environ["MASCTL_PROCESS_ID"])
-    jax.distributed.initialize(
-        coordinator_address=coordinator, num_processes=num_processes, process_id=process_id
-    )
-
-
-def _barrier(name: str) -> None:
-    """Wait until every process of the distributed runtime reaches ``name``."""
-    from jax._src import distributed
-
-    client = distributed.global_state.client
-    if client is not None:
-        client.wait_at_barrier(name, timeout_in_ms=24 * 3600 * 1000)
-        return
-    from jax.experimental import multihost_utils
-
-    multihost_utils.sync_global_devices(name)
 
 
 class SweepInterrupted(KeyboardInterrupt):
@@ -114,29 +84,38 @@ def check_sweep(
     """The checks `run_sweep` makes before any work (`masctl sweep --check` too): steps per run,
     values representable in the precision, memory of one chunk and disk for the results
     (when ``out_dir`` is given); returns the estimates (bytes), or raises `LimitError`."""
-    import jax
-
-    from masctl.runner import LANES, RUNS_PER_DEVICE
-
     if chunk_size < 1:
         raise SweepError(f"chunk size {chunk_size}: allowed: an integer >= 1")
     if devices is not None and devices < 1:
         raise SweepError(f"devices = {devices}: allowed: an integer >= 1 (default: all)")
+    try:
+        return _check_sweep(spec, chunk_size, devices, x64, out_dir)
+    except limits.LimitError as err:
+        raise limits.LimitError(f"{spec.source}: {err}") from None
+
+
+def _check_sweep(
+    spec: SweepSpec, chunk_size: int, devices: int | None, x64: bool, out_dir: str | Path | None
+) -> dict[str, int]:
+    from masctl.runner import batch_layout
+
     limits.check_steps(spec.scenario, x64)
     for name, value in spec.base_params.items():
         limits.check_representable(name, value, x64)
     for axis in spec.grid:
-        if axis.name != "trigger":
-            limits.check_representable(axis.name, np.asarray(axis.values, np.float64), x64)
+        try:
+            values = np.asarray(axis.values, np.float64)
+        except (TypeError, ValueError):
+            continue  # a categorical axis of names (trigger)
+        limits.check_representable(axis.name, values, x64)
     for random_axis in spec.random_axes:
         limits.check_representable(random_axis.name, [random_axis.low, random_axis.high], x64)
     chunk = min(chunk_size, spec.n_runs)
-    n_dev = max(1, min(devices or len(jax.local_devices()), chunk))
-    call = -(-min(chunk, n_dev * RUNS_PER_DEVICE) // (n_dev * LANES)) * n_dev * LANES
+    _, call, padded = batch_layout(chunk, devices)
     b = 8 if x64 else 4
     items = {
         **limits.call_bytes(spec.scenario, call, b),
-        **limits.host_bytes(spec.scenario, -(-chunk // call) * call, b),
+        **limits.host_bytes(spec.scenario, padded, b),
         "rows of a chunk": chunk * _row_bytes(spec) * 4,
     }
     hint = "lower --chunk-size"
@@ -209,7 +188,7 @@ def run_sweep(
     store = SweepStore(out_dir)
     identity = run_identity(x64)
     if runtime and pid != 0:
-        _barrier("masctl-sweep-prepared")  # process 0 checks and records the directory first
+        barrier("masctl-sweep-prepared")  # process 0 checks and records the directory first
         with store.lock(pid):
             chunk_size, note = store.prepare(spec, chunk_size, True, identity, nproc)
             outcome = _run_share(
@@ -220,12 +199,12 @@ def run_sweep(
         with store.lock(pid):
             chunk_size, note = store.prepare(spec, chunk_size, resume, identity, nproc)
             if runtime:
-                _barrier("masctl-sweep-prepared")
+                barrier("masctl-sweep-prepared")
             outcome = _run_share(
                 spec, store, chunk_size, pid, nproc, x64, devices, max_chunks, progress
             )
     if runtime:
-        _barrier("masctl-sweep-finished")
+        barrier("masctl-sweep-finished")
     if merge is None:
         merge = nproc == 1 or (runtime and pid == 0)
     n_chunks = outcome.chunks_total

@@ -130,9 +130,9 @@ class SweepSpec:
         if not index.size:
             return np.zeros((0, d))
         lo, hi = int(index.min()), int(index.max()) + 1
-        rng = np.random.default_rng(self.random_seed)
-        rng.bit_generator.advance((self.skip + lo) * d)  # one 64-bit draw per double
-        return rng.random((hi - lo, d))[index - lo]
+        bits = np.random.PCG64(self.random_seed)  # what default_rng(seed) uses
+        bits.advance((self.skip + lo) * d)  # one 64-bit draw per double
+        return np.random.Generator(bits).random((hi - lo, d))[index - lo]
 
     def design(self, points: np.ndarray | None = None) -> Design:
         """Swept values of the given point ids (default: all), as table columns and as batched
@@ -341,8 +341,8 @@ class _Parser(Checker):
         `MAX_AXIS_VALUES`, from the counts in the file, before any axis is built (values the
         later checks refuse are skipped here)."""
         count, sizes = 1, []
-        grid = doc.get("grid") if isinstance(doc.get("grid"), dict) else {}
-        for key, value in grid.items():
+        grid = doc.get("grid")
+        for key, value in (grid if isinstance(grid, dict) else {}).items():
             raw = {"values": value} if isinstance(value, list) else value
             forms = [f for f in AXIS_FORMS if isinstance(raw, dict) and f in raw]
             size = _axis_size(forms[0], raw[forms[0]]) if len(forms) == 1 else None
