@@ -179,7 +179,7 @@ def check_value(name: str, value: Any, n_agents: int, n_states: int) -> np.ndarr
             f"agent ({n_agents} values)"
         )
     if not in_domain(arr, spec.domain):
-        shown = value if arr.ndim == 0 else list(np.atleast_1d(arr))
+        shown = value if arr.ndim == 0 else arr.tolist()
         raise ParameterError(
             f"parameter {name!r} = {shown}: allowed values are {DOMAIN_TEXT[spec.domain]}"
         )

@@ -54,9 +54,11 @@ def main(args: argparse.Namespace) -> int:
     if args.plot:
         from masctl import plots
         from masctl.outputs import claim_folder
+        from masctl.runner import check_batch
 
-        claim_folder(args.plot, "masctl simulate --plot", args.force, flag="--plot")
         record = plots.RUN_SIGNALS
+        check_batch(scenario, 1, x64=args.x64, record=record)  # before the folder is made
+        claim_folder(args.plot, "masctl simulate --plot", args.force, flag="--plot")
     result = simulate(scenario, params, seed=args.seed, x64=args.x64, record=record)
     if args.json:
         print(dumps(result_json(result)), flush=True)

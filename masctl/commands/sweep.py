@@ -136,7 +136,9 @@ def main(args: argparse.Namespace) -> int:
     elif args.distributed or coordinator:
         from masctl.sweep import distributed_initialize
 
-        check_sweep(spec, chunk_size, args.devices, args.x64)  # before any process connects
+        # Before any process connects; the runtime must start before JAX touches a device, so
+        # one device here: run_sweep checks again with the real count.
+        check_sweep(spec, chunk_size, args.devices or 1, args.x64)
         distributed_initialize(coordinator, num, pid, allow_remote=args.allow_remote_coordinator)
     elif num not in (None, 1):
         raise SweepError(

@@ -121,7 +121,7 @@ def _check_sweep(
     hint = "lower --chunk-size"
     if spec.scenario.noise_block > 10_000:
         hint = f"lower [scenario] noise_block ({spec.scenario.noise_block:,})"
-    limits.check_memory(items, f"one chunk of {chunk:,} runs", hint)
+    limits.check_memory(items, f"one chunk ({chunk:,} runs)", hint)
     disk = 2 * spec.n_runs * _row_bytes(spec)  # the part files and results.csv
     if out_dir is not None and not (Path(out_dir) / "parts" / "sweep.json").exists():
         limits.check_disk(disk, out_dir, f"the results of {spec.n_runs:,} runs")
