@@ -196,6 +196,7 @@ def test_sweep_refuses_a_foreign_folder_unless_forced(tmp_path, capsys):
         (["--chunk-size", "0"], "argument --chunk-size: '0': allowed: an integer >= 1"),
         (["--devices", "0"], "argument --devices: '0': allowed: an integer >= 1"),
         (["--devices", "-1"], "argument --devices: '-1': allowed: an integer >= 1"),
+        (["--num-processes", "0"], "argument --num-processes: '0': allowed: an integer >= 1"),
     ],
 )
 def test_sweep_counts_must_be_positive(tmp_path, capsys, argv, message):
