@@ -199,16 +199,19 @@ def host_bytes(
     }
 
 
-def check_memory(items: Mapping[str, int], what: str, hint: str) -> None:
-    """Refuse when ``items`` (bytes by item) exceed the memory limit."""
-    limit, source = memory_limit()
+def check_memory(
+    items: Mapping[str, int], what: str, hint: str, limit: tuple[int | None, str] | None = None
+) -> None:
+    """Refuse when ``items`` (bytes by item) exceed ``limit`` (bytes and where it comes from;
+    default: `memory_limit`)."""
+    size, source = memory_limit() if limit is None else limit
     total = sum(items.values())
-    if limit is None or total <= limit:
+    if size is None or total <= size:
         return
     largest = max(items, key=lambda k: items[k])
     raise LimitError(
         f"{what} needs about {format_size(total)} of memory (largest: {largest}, "
-        f"{format_size(items[largest])}), more than the limit of {format_size(limit)} "
+        f"{format_size(items[largest])}), more than the limit of {format_size(size)} "
         f"({source}); {hint}, or pass --memory-limit SIZE if the machine has more"
     )
 
@@ -221,18 +224,30 @@ def check_run(
     record: tuple[str, ...] = (),
     every: int = 1,
     what: str = "this batch",
+    devices: int = 1,
+    device_memory: int | None = None,
 ) -> None:
-    """Steps and memory of a batch of ``batch`` runs computed in calls of ``call`` runs."""
+    """Steps and memory of a batch of ``batch`` runs computed in calls of ``call`` runs over
+    ``devices`` devices. On a CPU (``device_memory`` None) a call lives in host memory; on an
+    accelerator each device holds its share of a call, checked against ``device_memory`` (or
+    ``--memory-limit``)."""
     check_steps(scenario, x64)
     b = 8 if x64 else 4
-    items = {
-        **call_bytes(scenario, call, b, record, every),
-        **host_bytes(scenario, batch, b, record, every),
-    }
+    on_device = call_bytes(scenario, call, b, record, every)
+    host = host_bytes(scenario, batch, b, record, every)
     hint = "shorten the horizon or record fewer signals" if record else "use fewer runs per call"
     if scenario.noise_block > 10_000:
         hint = f"lower noise_block ({scenario.noise_block:,})"
-    check_memory(items, what, hint)
+    if device_memory is None:
+        check_memory({**on_device, **host}, what, hint)
+        return
+    check_memory(host, what, hint)
+    share = {k: -(-v // devices) for k, v in on_device.items()}
+    given = _settings["memory_limit"]
+    limit = (
+        (given, "--memory-limit") if given is not None else (device_memory, "one device's memory")
+    )
+    check_memory(share, f"{what} (on each device)", hint, limit)
 
 
 def check_representable(name: str, values: Any, x64: bool) -> None:

@@ -126,8 +126,19 @@ def check_batch(
     other work; returns `batch_layout`. Raises `masctl.limits.LimitError`."""
     n_dev, call, padded = batch_layout(size, devices, max_batch)
     what = "this run" if size == 1 else f"a batch of {size:,} runs"
-    limits.check_run(scenario, padded, call, x64, tuple(record), every, what)
+    limits.check_run(
+        scenario, padded, call, x64, tuple(record), every, what, n_dev, _device_memory()
+    )
     return n_dev, call, padded
+
+
+def _device_memory() -> int | None:
+    """Bytes one accelerator may allocate (None on a CPU, whose calls live in host memory)."""
+    device = jax.local_devices()[0]
+    if device.platform == "cpu":
+        return None
+    stats = device.memory_stats() or {}
+    return stats.get("bytes_limit")
 
 
 def simulate_batch(

@@ -94,6 +94,18 @@ def test_memory_limit_refuses_what_does_not_fit(capsys):
     assert "--memory-limit: 'lots': allowed: a size such as 64G" in capsys.readouterr().err
 
 
+def test_an_accelerator_holds_its_share_of_a_call():
+    """With a device memory (an accelerator), the call is split over the devices and checked
+    against it; the host keeps only its arrays."""
+    scn = paper_scenario(horizon=1.0)
+    share = sum(limits.call_bytes(scn, 256, 4).values()) // 4
+    limits.check_run(scn, 256, 256, False, devices=4, device_memory=share + 1024)
+    with pytest.raises(
+        limits.LimitError, match=r"\(on each device\) needs about .* \(one device's memory\)"
+    ):
+        limits.check_run(scn, 256, 256, False, devices=4, device_memory=share // 2)
+
+
 def test_noise_block_is_part_of_the_estimate(tmp_path, capsys):
     path = tmp_path / "nb.toml"
     path.write_text("[scenario]\nnoise_block = 100000000\n")

@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from test_sweep import TINY as SWEEP_TINY
 
 import masctl.runner
 from masctl.cli import main
@@ -24,18 +25,7 @@ from masctl.sweep import SweepError, SweepInterrupted, merge_sweep, run_sweep
 
 #: test_sweep.py's tiny sweep (6 points x 2 seeds, 20 Euler steps) with more seeds: every chunk
 #: size used here (2 .. 64) runs as one compiled call of 64 runs on 2 devices, compiled once.
-TINY = """\
-[scenario]
-horizon = 0.02
-integrator = "euler"
-
-[grid]
-trigger = { values = ["FT", "RT", "ST"] }
-observer = { values = [true, false] }
-
-[run]
-seeds = SEEDS
-"""
+TINY = SWEEP_TINY.replace("seeds = 2", "seeds = SEEDS")
 
 
 @pytest.fixture(scope="module")
