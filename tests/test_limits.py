@@ -174,7 +174,7 @@ def _switch_steps_table(scenario, steps):
 def test_switch_steps_equal_the_full_table(dt):
     """Onsets at 10 s and 15 s and the switch at 19 s fall on the 1e-3 grid: the first step
     past each, per RK4 stage offset, is the one the full float64 table gives."""
-    for n in (5, 10_000, 25_000, 40_000):
+    for n in (5, 2_000, 10_000, 25_000, 30_000, 40_000):  # 2 s and 30 s: the shipped sweeps
         try:
             scn = paper_scenario(horizon=round(n * dt, 12), dt=dt)
         except ValueError:

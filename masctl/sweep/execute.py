@@ -208,7 +208,7 @@ def run_sweep(
     if merge is None:
         merge = nproc == 1 or (runtime and pid == 0)
     n_chunks = outcome.chunks_total
-    if merge and not set(range(n_chunks)) - store.finished():
+    if merge and store.kept(n_chunks) == n_chunks:
         outcome.results = store.merge()
     outcome.note = note
     return outcome
@@ -277,7 +277,7 @@ def _run_share(
                 chunks_run += 1
                 bar.update(len(run), extra=f"chunk {chunk + 1}/{n_chunks}")
     except KeyboardInterrupt:
-        kept = len(set(range(n_chunks)) & store.finished())
+        kept = store.kept(n_chunks)
         again = f"masctl sweep {spec.source} --out {store.root} --resume" + (
             " --x64" if x64 else ""
         )

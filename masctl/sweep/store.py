@@ -23,6 +23,7 @@ part before it replaces ``results.csv``, so a damaged part never reaches the tab
 from __future__ import annotations
 
 import contextlib
+import itertools
 import json
 import platform
 import re
@@ -184,6 +185,11 @@ class SweepStore:
             return set()
         return {int(m[1]) for p in self.parts.iterdir() if (m := _PART.match(p.name))}
 
+    def kept(self, n_chunks: int, finished: set[int] | None = None) -> int:
+        """How many of chunks ``0 .. n_chunks - 1`` have a part file."""
+        finished = self.finished() if finished is None else finished
+        return sum(1 for c in finished if c < n_chunks)
+
     def write_part(self, chunk: int, head: Sequence[str], rows: Sequence[Sequence[str]]) -> None:
         atomic_write(self.part_path(chunk), part_text(chunk, head, rows))
 
@@ -243,11 +249,13 @@ class SweepStore:
         if meta is None:
             raise SweepError(f"{self.root}: no sweep here (missing {self.meta_path})")
         spec = self.spec(meta)
-        missing = sorted(set(range(meta["n_chunks"])) - self.finished())
-        if missing:
-            shown = ", ".join(map(str, missing[:10])) + (" …" if len(missing) > 10 else "")
+        finished, n_chunks = self.finished(), meta["n_chunks"]
+        n_missing = n_chunks - self.kept(n_chunks, finished)
+        if n_missing:
+            first = itertools.islice((c for c in range(n_chunks) if c not in finished), 10)
+            shown = ", ".join(map(str, first)) + (" …" if n_missing > 10 else "")
             raise SweepError(
-                f"{self.root}: cannot merge: {len(missing)} of {meta['n_chunks']} "
+                f"{self.root}: cannot merge: {n_missing} of {n_chunks} "
                 f"chunks missing ({shown}); run the sweep again with --resume"
             )
         head = results_header(spec.columns(), spec.scenario.n_agents)
