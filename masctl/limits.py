@@ -8,8 +8,9 @@ calls `set_limits`. The default memory limit is what the machine has available
 (``MemAvailable`` of /proc/meminfo plus this process's resident memory, which a later call of
 the same shape reuses).
 
-The estimates are upper bounds of the arrays a call holds at once (XLA's measured temporaries
-of the step loop stay below them); none of them allocates anything.
+The estimates are upper bounds of the arrays a call holds at once: XLA's own memory analysis
+of the paper scenario's calls stays below them (tests/test_limits.py, ``-m slow``). None of them
+allocates anything.
 """
 
 from __future__ import annotations
@@ -62,7 +63,7 @@ SIGNAL_VALUES = {
 }
 
 #: Copies of the carry and the parameters one step keeps alive (RK4 stages, signals).
-_WORKING_COPIES = 16
+_WORKING_COPIES = 4
 
 _settings: dict[str, int | None] = {"max_steps": None, "memory_limit": None}
 
@@ -179,8 +180,8 @@ def call_bytes(
     values = sum(SIGNAL_VALUES[name](M, n) for name in record)
     return {
         "state": runs * _WORKING_COPIES * (carry + params) * dtype_bytes,
-        f"noise block ({K:,} steps)": runs * K * n * M * draw * 5 // 4,
-        "clock tables": 2 * K * 3 * (5 + n + M * (6 + M)) * dtype_bytes,
+        f"noise block ({K:,} steps)": runs * K * n * M * draw,
+        "clock tables": K * 3 * (5 + n + M * (6 + M)) * dtype_bytes,
         f"recorded signals ({steps:,} steps)": 2 * runs * steps * values * dtype_bytes,
     }
 

@@ -113,7 +113,7 @@ def test_noise_block_is_part_of_the_estimate(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "100,000,000 in whole noise blocks of 100,000,000" in err and "lower noise_block" in err
     path.write_text("[scenario]\nnoise_block = 30000\n")
-    assert main(["sweep", str(path), "--check", "--memory-limit", "100M"]) == 2
+    assert main(["sweep", str(path), "--check", "--memory-limit", "50M"]) == 2
     err = capsys.readouterr().err
     assert "one chunk (1 runs) needs about" in err and "noise block (30,000 steps)" in err
     assert "lower [scenario] noise_block (30,000)" in err
@@ -237,3 +237,28 @@ def test_design_size_limits_at_parse_time():
         parse_sweep(text + "[run]\nseeds = 10000\n", "x.toml")
     with pytest.raises(SweepError, match=r"\[random\] skip: skip \+ samples = 4,294,967,300"):
         parse_sweep(text.replace("100000000", "10") + "skip = 4294967290\n", "x.toml")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    "noise_block,runs,record",
+    [(250, 32, ()), (2500, 32, ()), (2500, 64, ()), (25000, 32, ()), (250, 32, ("y", "z"))],
+)
+def test_estimates_bound_xlas_memory_analysis(noise_block, runs, record):
+    """The estimate of a call is at least what XLA's memory analysis reports for it
+    (temporaries and outputs), and at most 3 times that (a scan over several noise blocks)."""
+    import jax.numpy as jnp
+
+    from masctl.noise import seed_keys
+    from masctl.params import expand_params
+    from masctl.runner import _compiled
+
+    scn = paper_scenario(
+        horizon=2 * noise_block * 1e-3, integrator="euler", noise_block=noise_block
+    )
+    leaves = expand_params(scn, scn.default_params(), runs, jnp.float32, xp=np)
+    compiled = _compiled.lower(scn, leaves, seed_keys(np.arange(runs)), record, 1, 1).compile()
+    analysis = compiled.memory_analysis()
+    xla = analysis.temp_size_in_bytes + analysis.output_size_in_bytes
+    estimate = sum(limits.call_bytes(scn, runs, 4, record).values())
+    assert xla <= estimate <= 3 * xla, (estimate, xla)

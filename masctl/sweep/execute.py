@@ -178,14 +178,17 @@ def run_sweep(
     import jax
 
     spec = sweep if isinstance(sweep, SweepSpec) else load_sweep(sweep)
-    check_sweep(spec, chunk_size, devices, x64, None if resume else out_dir)
+    store = SweepStore(out_dir)
+    kept = store.meta() if resume else None  # a resumed sweep keeps its own chunk size
+    check_sweep(
+        spec, kept["chunk_size"] if kept else chunk_size, devices, x64, None if resume else out_dir
+    )
     chunk_size = min(chunk_size, spec.n_runs)  # never pad a small sweep up to a big chunk
     runtime = process_id is None and num_processes is None and jax.process_count() > 1
     pid = jax.process_index() if process_id is None else process_id
     nproc = jax.process_count() if num_processes is None else num_processes
     if not 0 <= pid < nproc:
         raise SweepError(f"process id {pid}: allowed 0..{nproc - 1} for {nproc} processes")
-    store = SweepStore(out_dir)
     identity = run_identity(x64)
     if runtime and pid != 0:
         barrier("masctl-sweep-prepared")  # process 0 checks and records the directory first
