@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 
 from masctl.config import ConfigError
+from masctl.simulation import signal_values
 
 
 class LimitError(ConfigError):
@@ -42,25 +43,6 @@ FLOAT32_STEP_LIMIT = 2**24
 #: Runs in one sweep, and values on one grid axis (refused when the sweep file is read).
 MAX_RUNS = 10**9
 MAX_AXIS_VALUES = 10**6
-
-#: Values each recordable signal holds per run and step, as a function of (M agents, n states);
-#: tests/test_limits.py checks them against the simulator's shapes.
-SIGNAL_VALUES = {
-    "y": lambda M, n: M,
-    "y_measured": lambda M, n: M,
-    "target": lambda M, n: M,
-    "y_d": lambda M, n: M,
-    "tau1": lambda M, n: M,
-    "z": lambda M, n: n * M,
-    "w": lambda M, n: M,
-    "v": lambda M, n: M,
-    "Delta": lambda M, n: M,
-    "triggered": lambda M, n: M,
-    "D_hat": lambda M, n: n * M,
-    "D_true": lambda M, n: n * M,
-    "iota": lambda M, n: n * M,
-    "alpha": lambda M, n: n * M,
-}
 
 #: Copies of the carry and the parameters one step keeps alive (RK4 stages, signals).
 _WORKING_COPIES = 4
@@ -177,7 +159,7 @@ def call_bytes(
     carry = M * (n * (3 + N) + 2 * (n - 1) + 4 + 6)
     params = M * (40 + 4 * n)
     draw = dtype_bytes + (4 if scenario.noise_amplitude else 0)  # normals and their hash bits
-    values = sum(SIGNAL_VALUES[name](M, n) for name in record)
+    values = sum(signal_values(name, M, n) for name in record)
     return {
         "state": runs * _WORKING_COPIES * (carry + params) * dtype_bytes,
         f"noise block ({K:,} steps)": runs * K * n * M * draw,
@@ -192,7 +174,7 @@ def host_bytes(
     """Host arrays of a batch of ``batch`` runs: parameter leaves, metrics, trajectories."""
     M, n = scenario.n_agents, scenario.n_states
     kept = -(-scenario.n_steps // every)
-    values = sum(SIGNAL_VALUES[name](M, n) for name in record)
+    values = sum(signal_values(name, M, n) for name in record)
     return {
         "parameters and metrics": batch * M * (40 + 4 * n + 16) * 8,
         f"trajectories on the host ({kept:,} steps)": 2 * batch * kept * values * dtype_bytes

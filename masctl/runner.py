@@ -183,7 +183,9 @@ def simulate_batch(
     seeds_arr = np.broadcast_to(seeds_arr, (size,))
     unknown = [name for name in record if name not in RECORDABLE]
     if unknown:
-        raise ParameterError(f"record: unknown signal(s) {unknown}; allowed: {RECORDABLE}")
+        raise ParameterError(
+            f"record: unknown signal(s) {unknown}; allowed: {', '.join(RECORDABLE)}"
+        )
     if every < 1:
         raise ParameterError(f"every = {every}: allowed: an integer >= 1")
 

@@ -32,23 +32,29 @@ from masctl.params import LoopParams, loop_params
 from masctl.scenario import Scenario
 
 #: Signals a trajectory run can record (each per step start, after the trigger decision).
-RECORDABLE = (
-    "y",
-    "y_measured",
-    "target",
-    "y_d",
-    "tau1",
-    "z",
-    "w",
-    "v",
-    "Delta",
-    "triggered",
-    "eta",
-    "D_hat",
-    "D_true",
-    "iota",
-    "alpha",
-)
+#: The values per agent each holds: 1, or "n" (one per state k).
+RECORDABLE: dict[str, int | str] = {
+    "y": 1,
+    "y_measured": 1,
+    "target": 1,
+    "y_d": 1,
+    "tau1": 1,
+    "z": "n",
+    "w": 1,
+    "v": 1,
+    "Delta": 1,
+    "triggered": 1,
+    "eta": 1,
+    "D_hat": "n",
+    "D_true": "n",
+    "iota": "n",
+    "alpha": "n",
+}
+
+
+def signal_values(name: str, n_agents: int, n_states: int) -> int:
+    """Values one step of the recorded signal ``name`` holds per run."""
+    return n_agents * (n_states if RECORDABLE[name] == "n" else 1)
 
 
 class Carry(NamedTuple):

@@ -131,15 +131,15 @@ def test_estimates_scale_with_what_they_count():
 
 
 def test_signal_sizes_match_the_simulator():
-    """`limits.SIGNAL_VALUES` against the shapes the simulator records (tracing only)."""
+    """`simulation.signal_values` (which the limits use) against the shapes the simulator
+    records (tracing only)."""
     import jax
     import jax.numpy as jnp
 
     from masctl.noise import seed_keys
     from masctl.params import expand_params
-    from masctl.simulation import RECORDABLE, simulate_core
+    from masctl.simulation import RECORDABLE, signal_values, simulate_core
 
-    assert set(limits.SIGNAL_VALUES) == set(RECORDABLE)
     scn = paper_scenario(horizon=0.01, integrator="euler")
     leaves = expand_params(scn, scn.default_params(), 3, jnp.float32, xp=np)
     shapes = jax.eval_shape(
@@ -147,7 +147,7 @@ def test_signal_sizes_match_the_simulator():
     )
     for name, shape in shapes.items():
         per_run_step = int(np.prod(shape.shape)) // (scn.n_steps * 3)
-        assert limits.SIGNAL_VALUES[name](scn.n_agents, scn.n_states) == per_run_step, name
+        assert signal_values(name, scn.n_agents, scn.n_states) == per_run_step, name
 
 
 def _switch_steps_table(scenario, steps):
