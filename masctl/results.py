@@ -24,12 +24,14 @@ import numpy as np
 from masctl.metrics import ACCURACY, COMMUNICATION, METRIC_NAMES
 
 
-def atomic_write(path: str | os.PathLike, text: str) -> None:
-    """Write ``text`` to ``path`` so that readers see the old file or the whole new one."""
+def atomic_write(path: str | os.PathLike, text: str | bytes) -> None:
+    """Write ``text`` (or bytes) to ``path`` so that readers see the old file or the whole new
+    one."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp")
-    with open(tmp, "w", newline="") as f:
+    binary = isinstance(text, bytes)
+    with open(tmp, "wb" if binary else "w", newline=None if binary else "") as f:
         f.write(text)
         f.flush()
         os.fsync(f.fileno())

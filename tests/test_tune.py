@@ -1,5 +1,6 @@
-"""Tests for gradient tuning: relaxed gradients, the T -> 0 limit, the optax loop,
-bounds and log space, the tuning file's validation, fronts. Horizons are 0.05-0.3 s."""
+"""Tests for gradient tuning: relaxed gradients, the T -> 0 limit, the smoothed (antithetic)
+estimator, selection on the tuning seeds, the optax loop, bounds and log space, checkpoint and
+resume, the output directory, the tuning file's validation, fronts. Horizons are 0.05-0.3 s."""
 
 from __future__ import annotations
 
@@ -24,8 +25,16 @@ DOC = {
     "tune": {"c1": {"lower": 14.5, "upper": 40.0}, "rho_bar": {"lower": 0.01, "upper": 1.0}},
     "optimizer": {"name": "adam", "learning_rate": 0.05, "steps": 5},
     "temperature": {"start": 0.1, "end": 0.05},
-    "gradient": {"window": 0},
+    "gradient": {"estimator": "relaxed", "window": 0},
     "evaluate": {"seeds": [7]},
+}
+
+#: The default estimator on the same scenario: 2 lambdas x 2 x 4 pairs x 1 seed = 16 hard runs
+#: per step (one compiled shape for every hard batch of these tests).
+SMOOTHED = copy.deepcopy(DOC) | {
+    "objective": {"agents": [1], "lambda": [0.0, 0.1], "seeds": [0]},
+    "optimizer": {"name": "adam", "learning_rate": 0.05, "steps": 4},
+    "gradient": {"estimator": "smoothed", "pairs": 4, "sigma": 0.05},
 }
 
 
@@ -122,20 +131,20 @@ def short_run():
 
 
 def test_short_tuning_lowers_J(short_run):
-    """The lambda = 0 row (J = MAE, smooth at this temperature) lowers J; the lambda > 0 row,
-    whose soft update count stays rough at the step size, still never reports worse than its
-    start (best-iterate rule). J = mae + lambda * triggers / N_s in every row."""
+    """The lambda = 0 row (J = MAE, smooth at this temperature) lowers J; in every row
+    J = mae + lambda * triggers / N_s, and history.csv has one record per step and row."""
     spec, run = short_run
-    assert run.stopped is None
+    assert run.stopped is None and run.finished(spec)
     for i, lam in enumerate(spec.lambdas):
-        rows = [row for row in run.history if row["lambda"] == lam]
-        J = np.asarray([row["J"] for row in rows])
+        J = run.J[:, i]
         assert len(J) == spec.steps and np.all(np.isfinite(J))
-        assert run.best_J[i] <= J[0], J
         if lam == 0.0:
-            assert J[-1] < J[0] and run.best_J[i] < J[0], J
-        expect = [r["mae"] + lam * r["triggers"] / spec.scenario.n_steps for r in rows]
+            assert J[-1] < J[0], J
+        expect = run.mae[:, i] + lam * run.triggers[:, i] / spec.scenario.n_steps
         np.testing.assert_allclose(J, expect, rtol=1e-5)
+    history = run.history(spec)
+    assert len(history) == spec.steps * len(spec.lambdas)
+    assert {"step", "lambda", "temperature", "J", "c1", "rho_bar"} <= set(history[0])
     assert run.gradient["seconds_per_eval"] > 0 and run.gradient["peak_rss_bytes"] > 0
 
 
@@ -147,12 +156,11 @@ def test_bound_is_respected_in_log_space():
     doc["optimizer"] = {"name": "sgd", "learning_rate": 50.0, "steps": 3}
     spec = tune.parse_spec(doc)
     run = tune.optimise(spec, progress=False)
-    c1 = np.asarray([row["c1"] for row in run.history])
+    c1 = np.exp(run.iterates[:, 0, 0])
     assert np.all((c1 >= 14.9 * (1 - 1e-6)) & (c1 <= 15.1 * (1 + 1e-6))), c1
     assert np.isclose(c1[-1], 14.9, rtol=1e-5) or np.isclose(c1[-1], 15.1, rtol=1e-5), c1
-    assert all(0.01 * (1 - 1e-6) <= row["rho_bar"] <= 1.0 * (1 + 1e-6) for row in run.history)
-    for best in run.best:
-        assert 14.9 * (1 - 1e-6) <= best["c1"] <= 15.1 * (1 + 1e-6)
+    rho = np.exp(run.iterates[:, 0, 1])
+    assert np.all((rho >= 0.01 * (1 - 1e-6)) & (rho <= 1.0 * (1 + 1e-6))), rho
 
 
 def test_log_space_mapping():
@@ -179,6 +187,172 @@ def test_lambda_list_and_temperature_schedule():
     assert np.allclose(tune.parse_spec(doc).temperatures(), [0.1, 0.075, 0.05])
     doc["objective"]["lambda"] = 0.1
     assert not tune.parse_spec(doc).lambda_list
+
+
+# --- the smoothed estimator and the selection ---------------------------------------------------
+
+
+def _fake_hard(monkeypatch, f):
+    """Replace the hard runs by ``f(X) -> mae`` (updates 0): the estimator's arithmetic alone."""
+    from masctl.tune import smoothed
+
+    monkeypatch.setattr(smoothed, "hard_metrics", lambda spec, X: (f(X), np.zeros(len(X))))
+
+
+def test_smoothed_gradient_of_a_quadratic(monkeypatch):
+    """For a quadratic the antithetic difference is exact: (f(u + s e) - f(u - s e)) / 2s =
+    grad f . e, so the estimate is (1/P) sum_k e_k e_k^T grad f with the step's directions,
+    and it tends to grad f as P grows (hand-derived; wide bounds, so no clipping)."""
+    from masctl.tune.smoothed import directions
+
+    doc = copy.deepcopy(SMOOTHED)
+    doc["tune"] = {
+        "c1": {"lower": 1.0, "upper": 1000.0, "start": 30.0},
+        "rho_bar": {"lower": 1e-4, "upper": 1.0, "start": 0.1},
+    }
+    doc["objective"]["lambda"] = 0.0
+    A = np.asarray([[2.0, 0.5], [0.5, 1.0]])
+    centre = np.log([20.0, 0.05])
+
+    def quadratic(X):
+        d = np.log(X) - centre
+        return 0.5 * np.einsum("ki,ij,kj->k", d, A, d) + 0.3 * d[:, 0]
+
+    _fake_hard(monkeypatch, quadratic)
+    U = np.log([[30.0, 0.1]])
+    exact = A @ (U[0] - centre) + [0.3, 0.0]
+    for pairs in (3, 4000):
+        spec = tune.parse_spec(doc | {"gradient": {"pairs": pairs, "sigma": 0.1}})
+        G = tune.smoothed_step(spec, U, step=5)["G"][0]
+        eps = directions(spec, 5, 1)[0]
+        np.testing.assert_allclose(G, eps.T @ (eps @ exact) / pairs, rtol=1e-9)
+    np.testing.assert_allclose(G, exact, rtol=0.05)  # (1/P) sum e e^T -> I
+    # the same step's directions again, other steps' differ
+    assert np.array_equal(directions(spec, 5, 1), directions(spec, 5, 1))
+    assert not np.allclose(directions(spec, 5, 1), directions(spec, 6, 1))
+
+
+def test_selection_takes_the_lowest_hard_J_and_else_the_start(monkeypatch):
+    """Per row: the iterate with the lowest hard J on the tuning seeds; a diverged (NaN) iterate
+    never; the exact start where no iterate is strictly lower; a frozen row only up to its
+    last step."""
+    spec = tune.parse_spec(SMOOTHED)  # lambdas 0 and 0.1; tuned c1, rho_bar
+    start = np.asarray([15.0, 0.05])
+    table = {16.0: 0.20, 17.0: np.nan, 18.0: 0.10, 19.0: 0.05}  # mae by c1; start: 0.15
+
+    def mae(X):
+        return np.asarray([0.15 if np.allclose(x, start) else table[round(x[0])] for x in X])
+
+    _fake_hard(monkeypatch, mae)
+    iterates = np.log(
+        [[start, start], [[16.0, 0.05], [16.0, 0.05]], [[17.0, 0.05], [17.0, 0.05]],
+         [[18.0, 0.05], [19.0, 0.05]]]
+    )  # fmt: skip
+    rows = tune.select(spec, iterates, last=np.asarray([3, 2]))
+    assert rows[0]["step"] == 3 and np.isclose(rows[0]["parameters"]["c1"], 18.0)
+    assert rows[1]["step"] == 0 and rows[1]["parameters"] == {"c1": 15.0, "rho_bar": 0.05}
+    assert rows[0]["J"] == pytest.approx(0.10) and rows[0]["start_J"] == pytest.approx(0.15)
+    rows = tune.select(spec, iterates, last=np.asarray([3, 3]))
+    assert rows[1]["step"] == 3 and np.isclose(rows[1]["parameters"]["c1"], 19.0)
+
+
+@pytest.fixture(scope="module")
+def smoothed_out(tmp_path_factory):
+    """One uninterrupted smoothed tune (4 steps) into a folder, with its document."""
+    out = tmp_path_factory.mktemp("tune") / "full"
+    spec = tune.parse_spec(SMOOTHED)
+    return spec, out, tune.tune(spec, out, progress=False)
+
+
+def test_smoothed_tune_selects_on_the_hard_model(smoothed_out):
+    """The reported J of each result is the hard J of its parameters on the tuning seeds
+    (recomputed here with simulate_batch), never above the start's; the history holds the
+    smoothed estimates, one row per step and lambda."""
+    spec, out, doc = smoothed_out
+    start = doc["start"]["parameters"]
+    for entry in doc["tuned"]:
+        sel = entry["selection"]
+        for point, J in ((entry["parameters"], sel["J"]), (start, sel["start_J"])):
+            hard = simulate_batch(
+                spec.scenario, {k: np.asarray([v]) for k, v in point.items()}, seeds=spec.seeds
+            ).metrics
+            n_steps = spec.scenario.n_steps
+            expect = hard["mae"][0, 0] + entry["lambda"] * hard["triggers"][0, 0] / n_steps
+            assert J == pytest.approx(float(expect), rel=1e-6)
+        assert sel["J"] <= sel["start_J"]
+    assert any(entry["selection"]["step"] > 0 for entry in doc["tuned"])  # not vacuous
+    history = (out / "history.csv").read_text().splitlines()
+    assert len(history) == 1 + spec.steps * 2 and "temperature" not in history[0]
+    assert doc["gradient"]["estimator"] == "smoothed" and doc["gradient"]["batch"] == 16
+
+
+def test_killed_tune_resumes_to_the_same_result(smoothed_out, tmp_path):
+    """Killed after 1 and after 3 of 4 steps: the checkpoint and the history so far are there,
+    and --resume ends with the same history.csv and tuned.json (but for timings) as the
+    uninterrupted tune."""
+    spec, full, doc = smoothed_out
+    out = tmp_path / "killed"
+    assert tune.tune(spec, out, progress=False, max_steps=1) is None
+    assert sorted(p.name for p in out.iterdir()) == ["checkpoint.npz", "history.csv"]
+    assert len((out / "history.csv").read_text().splitlines()) == 1 + 2
+    assert tune.tune(spec, out, progress=False, resume=True, max_steps=2) is None
+    resumed = tune.tune(spec, out, progress=False, resume=True)
+    assert (out / "history.csv").read_text() == (full / "history.csv").read_text()
+    saved = json.loads((out / "tuned.json").read_text())
+    for a, b in ((saved, json.loads((full / "tuned.json").read_text())), (resumed, doc)):
+        assert {k: v for k, v in a.items() if k != "gradient"} == {
+            k: v for k, v in b.items() if k != "gradient"
+        }
+    assert resumed["gradient"]["evaluations"] == spec.steps  # all sessions' steps counted
+
+
+def test_output_directory_is_never_silently_overwritten(smoothed_out, tmp_path):
+    """A non-empty folder is refused (with or without a checkpoint); --resume needs a
+    checkpoint of the same settings; --force replaces only tune's own outputs."""
+    spec, full, _ = smoothed_out
+    with pytest.raises(tune.TuneError, match="not empty.*--resume.*--force"):
+        tune.tune(spec, full, progress=False)
+    with pytest.raises(tune.TuneError, match="steps: 4 then, 5 now"):
+        tune.tune(tune.parse_spec(SMOOTHED, steps=5), full, progress=False, resume=True)
+    with pytest.raises(tune.TuneError, match="exclude each other"):
+        tune.tune(spec, full, progress=False, resume=True, force=True)
+    other = tmp_path / "other"
+    other.mkdir()
+    (other / "notes.txt").write_text("mine")
+    with pytest.raises(tune.TuneError, match="not empty \\(notes.txt\\)") as err:
+        tune.tune(spec, other, progress=False)
+    assert "--resume" not in str(err.value)
+    with pytest.raises(tune.TuneError, match="nothing to resume"):
+        tune.tune(spec, other, progress=False, resume=True)
+    (other / "tuned.json").write_text("stale")
+    (other / "tuning.png").write_text("stale")
+    assert tune.tune(spec, other, progress=False, force=True, max_steps=1) is None
+    assert sorted(p.name for p in other.iterdir()) == ["checkpoint.npz", "history.csv", "notes.txt"]
+
+
+def test_cli_refuses_and_a_failing_figure_keeps_tuned_json(tmp_path, monkeypatch, capsys):
+    """Exit status 2 and a message for a non-empty --out; a figure that fails is reported
+    (exit status 1) after tuned.json and history.csv are written."""
+    from masctl import plots
+    from masctl.cli import main
+
+    path = tmp_path / "t.tune.toml"
+    path.write_text(_toml(SMOOTHED))
+    (tmp_path / "busy").mkdir()
+    (tmp_path / "busy" / "x").write_text("")
+    assert main(["tune", str(path), "--out", str(tmp_path / "busy"), "--quiet"]) == 2
+    assert "not empty" in capsys.readouterr().err
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("no canvas")
+
+    monkeypatch.setattr(plots, "plot_tuning", broken)
+    out = tmp_path / "out"
+    assert main(["tune", str(path), "--out", str(out), "--steps", "1", "--quiet"]) == 1
+    assert "could not draw" in capsys.readouterr().err
+    doc = json.loads((out / "tuned.json").read_text())
+    assert doc["tuning"]["steps_done"] == 1 and (out / "history.csv").exists()
+    assert not (out / "tuning.png").exists()
 
 
 # --- the tuning file ----------------------------------------------------------------------------
@@ -225,6 +399,7 @@ def test_invalid_tuning_files(change, message):
 
 def test_shipped_file_and_overrides(tmp_path):
     spec = tune.load_spec("sweeps/paper.tune.toml")
+    assert spec.estimator == "smoothed" and tune.parse_spec(SMOOTHED).estimator == "smoothed"
     assert spec.scenario.horizon == 30.0 and spec.eval_scenario.horizon == 30.0
     assert set(spec.seeds).isdisjoint(spec.eval_seeds)
     quick = tune.load_spec("sweeps/paper.tune.toml", horizon=0.2, eval_horizon=0.3, steps=2)

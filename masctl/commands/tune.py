@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 
 
 def register(sub) -> None:
@@ -10,9 +11,13 @@ def register(sub) -> None:
         "tune",
         help="tune gains by gradient descent on the relaxed (smooth-trigger) model",
         description="Tune the parameters listed in a TOML file (see sweeps/paper.tune.toml) with "
-        "an optax optimiser on J = mae + lambda * triggers / N_steps of the relaxed "
-        "model, then re-simulate start and result with the hard trigger on "
-        "held-out seeds. Writes DIR/tuned.json, DIR/history.csv, DIR/tuning.png.",
+        "an optax optimiser on J = mae + lambda * triggers / N_steps, averaged over the "
+        "tuning seeds: by default on the gradient of the Gaussian-smoothed hard model "
+        "(antithetic pairs of batched runs), or of the relaxed (smooth-trigger) model. "
+        "Each lambda's result is the iterate with the lowest hard J on the tuning seeds; "
+        "start and results are re-simulated with the hard trigger on held-out seeds. "
+        "Writes DIR/tuned.json, DIR/history.csv, DIR/tuning.png; DIR/checkpoint.npz after "
+        "every step, so that --resume continues a killed tune to the same result.",
     )
     parser.add_argument("file", metavar="FILE", help="tuning file (TOML)")
     parser.add_argument("--out", metavar="DIR", required=True, help="output directory")
@@ -40,6 +45,16 @@ def register(sub) -> None:
         default=None,
         help="sweep directory whose front.csv is drawn under the tuning path",
     )
+    parser.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue the tune checkpointed in DIR (refused for other settings)",
+    )
+    parser.add_argument(
+        "--force",
+        action="store_true",
+        help="replace the outputs of a non-empty DIR (refused without it)",
+    )
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     parser.set_defaults(func=main)
 
@@ -50,8 +65,31 @@ def main(args: argparse.Namespace) -> int:
     spec = tune.load_spec(
         args.file, horizon=args.horizon, eval_horizon=args.eval_horizon, steps=args.steps
     )
-    doc = tune.tune(spec, args.out, front_dir=args.front, progress=not args.quiet)
+    try:
+        doc = tune.tune(
+            spec,
+            args.out,
+            front_dir=args.front,
+            progress=not args.quiet,
+            resume=args.resume,
+            force=args.force,
+        )
+    except KeyboardInterrupt:
+        print(
+            f"\nmasctl tune: interrupted; the finished steps are in {args.out}/checkpoint.npz: "
+            f"continue with the same command and --resume",
+            file=sys.stderr,
+        )
+        return 130
+    assert doc is not None  # only a max_steps hook stops before the end
     print_summary(spec, doc, args.out)
+    if doc.get("figure_error"):
+        print(
+            f"masctl tune: could not draw {args.out}/tuning.png ({doc['figure_error']}); "
+            f"tuned.json and history.csv are written",
+            file=sys.stderr,
+        )
+        return 1
     return 0
 
 
@@ -66,13 +104,23 @@ def _fmt(summary: dict, agent: int) -> str:
 
 def print_summary(spec, doc: dict, out) -> None:
     grad = doc["gradient"]
-    mem = grad.get("temp_bytes")
-    mem_text = f", compiled temporaries {mem / 2**20:.1f} MiB" if mem is not None else ""
-    print(
-        f"gradient: {grad['seconds_per_eval']:.2f} s per evaluation (batch {grad['batch']}, "
-        f"horizon {grad['horizon']:g} s, window {grad['window']}){mem_text}, peak RSS "
-        f"{grad['peak_rss_bytes'] / 2**20:.0f} MiB; compile {grad['compile_seconds']:.1f} s"
-    )
+    rss = f"peak RSS {grad['peak_rss_bytes'] / 2**20:.0f} MiB"
+    per = grad["seconds_per_eval"]
+    per_text = "no step run in this call" if per is None else f"{per:.2f} s per step"
+    if grad["estimator"] == "smoothed":
+        print(
+            f"gradient: smoothed hard model ({grad['pairs']} antithetic pairs, sigma "
+            f"{grad['sigma']:g}): {per_text} (batch {grad['batch']} runs, horizon "
+            f"{grad['horizon']:g} s), {rss}"
+        )
+    else:
+        mem = grad.get("temp_bytes")
+        mem_text = f", compiled temporaries {mem / 2**20:.1f} MiB" if mem is not None else ""
+        print(
+            f"gradient: relaxed model: {per_text} (batch {grad['batch']}, horizon "
+            f"{grad['horizon']:g} s, window {grad['window']}){mem_text}, {rss}; compile "
+            f"{grad['compile_seconds']:.1f} s"
+        )
     ev = doc["evaluation"]
     print(f"hard re-simulation, {len(ev['seeds'])} held-out seeds, {ev['horizon']:g} s:")
     entries = doc["tuned"] if isinstance(doc["tuned"], list) else [doc["tuned"]]
@@ -82,7 +130,7 @@ def print_summary(spec, doc: dict, out) -> None:
             flag = "  dominates start" if entry["dominates_start"] else ""
             print(
                 f"  agent {agent + 1} lambda={entry['lambda']:<9g}: "
-                f"{_fmt(entry['metrics'], agent)}{flag}"
+                f"{_fmt(entry['metrics'], agent)}  (step {entry['selection']['step']}){flag}"
             )
     hv = doc["hypervolume"]
     extra = f", sweep front {hv['front']:.4g}" if "front" in hv else ""
@@ -91,4 +139,5 @@ def print_summary(spec, doc: dict, out) -> None:
         print(doc["front_message"])
     if doc.get("stopped"):
         print(f"stopped early: {doc['stopped']}")
-    print(f"wrote {out}/tuned.json, {out}/history.csv, {out}/tuning.png")
+    figure = "" if doc.get("figure_error") else f", {out}/tuning.png"
+    print(f"wrote {out}/tuned.json, {out}/history.csv{figure}")

@@ -1,24 +1,27 @@
-"""The optax loop of `masctl tune` on the relaxed objective (`masctl.tune.objective`).
+"""The optax loop of `masctl tune` (docs/tuning.md, "The loop").
 
-One optimiser state per lambda row (`vmap` of optax's ``update``); bounds are enforced by
-clipping in the optimisation space after every update (log space where `Tuned.log`); a row whose
-gradient or objective becomes non-finite is frozen and keeps its best iterate so far.
+One optimiser state per lambda row (`vmap` of optax's ``update``) on the gradient of the chosen
+estimator: the smoothed hard objective (`masctl.tune.smoothed`, the default) or the relaxed
+model (`masctl.tune.objective`). Bounds are enforced by clipping in the optimisation space
+after every update (log space where `Tuned.log`); a row whose gradient or objective becomes
+non-finite is frozen. `TuneRun` is the loop's whole state: `masctl.tune.checkpoint` saves it
+after every step, and a loop continued from it computes the same iterates.
 """
 
 from __future__ import annotations
 
 import functools
-import math
 import resource
 import sys
 import time
-from dataclasses import dataclass
+from collections.abc import Callable
+from dataclasses import dataclass, field
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from masctl.tune.objective import compiled_gradient
+from masctl.tune.smoothed import physical, smoothed_step
 from masctl.tune.spec import TuneSpec
 
 
@@ -29,99 +32,174 @@ def peak_rss_bytes() -> int:
 
 @dataclass
 class TuneRun:
-    """What `optimise` found: per lambda row the start, the best iterate and the history."""
+    """The loop's state and record: ``iterates[s]`` (``(L, P)``, optimisation coordinates) is
+    the point each lambda row evaluated at step s (the last one is the final update); ``J``,
+    ``mae``, ``triggers``, ``grad_norm`` and ``recorded`` (the row was active) are ``(steps,
+    L)``; ``active`` (``(L,)``) says which rows are not frozen. ``done`` steps of
+    ``spec.steps`` are finished."""
 
-    start: dict
-    best: list[dict]
-    best_J: list[float]
-    best_step: list[int]
-    history: list[dict]
-    stopped: str | None
-    gradient: dict
+    iterates: np.ndarray
+    J: np.ndarray
+    mae: np.ndarray
+    triggers: np.ndarray
+    grad_norm: np.ndarray
+    recorded: np.ndarray
+    active: np.ndarray
+    opt_state: list
+    stopped: str | None = None
+    seconds: list[float] = field(default_factory=list)
+    gradient: dict = field(default_factory=dict)
+
+    @property
+    def done(self) -> int:
+        return self.J.shape[0]
+
+    def finished(self, spec: TuneSpec) -> bool:
+        return self.done >= spec.steps or not self.active.any()
+
+    def last_step(self) -> np.ndarray:
+        """Per row the last step whose iterate it reached (a frozen row: the step it froze at)."""
+        return np.where(self.active, self.done, np.sum(self.recorded, axis=0) - 1)
+
+    def history(self, spec: TuneSpec) -> list[dict]:
+        """One record per step and active row (the rows of ``history.csv``)."""
+        records, temperatures = [], spec.temperatures()
+        for s in range(self.done):
+            X = physical(spec, self.iterates[s])
+            for i in np.flatnonzero(self.recorded[s]):
+                row = {"step": s, "lambda": spec.lambdas[i]}
+                if spec.estimator == "relaxed":
+                    row["temperature"] = float(temperatures[s])
+                row |= {
+                    "J": self.J[s, i],
+                    "mae": self.mae[s, i],
+                    "triggers": self.triggers[s, i],
+                    "grad_norm": self.grad_norm[s, i],
+                }
+                records.append(row | {name: X[i, j] for j, name in enumerate(spec.names)})
+        return records
 
 
-def optimise(spec: TuneSpec, progress: bool = True) -> TuneRun:
-    """Run the optax loop on the relaxed objective; bounds are enforced by clipping in the
-    optimisation space after every update; non-finite gradients freeze their row."""
+def optimise(
+    spec: TuneSpec,
+    progress: bool = True,
+    resume: TuneRun | None = None,
+    max_steps: int | None = None,
+    on_step: Callable[[TuneRun], None] | None = None,
+) -> TuneRun:
+    """Run the optax loop, or continue the one in ``resume`` (a `TuneRun` of the same spec);
+    ``on_step(run)`` is called after every finished step (`masctl.tune.tune` checkpoints
+    there). ``max_steps`` stops after that many steps of this call (a hook for tests of kill
+    and resume); `TuneRun.finished` tells whether the loop is complete."""
     from masctl.progress import Progress
 
     if spec.x64 and not jax.config.read("jax_enable_x64"):
         jax.config.update("jax_enable_x64", True)
-    compiled, compile_s, memory, dtype = compiled_gradient(spec)
+    dtype = jnp.float64 if spec.x64 else jnp.float32
     L = len(spec.lambdas)
     lo, hi = (np.asarray(b) for b in zip(*(t.bounds_u() for t in spec.tuned)))
-    U = jnp.asarray(np.tile([t.to_u(t.start) for t in spec.tuned], (L, 1)), dtype)
     opt = spec.make_optimizer()
-    state = jax.vmap(opt.init)(U)
+    start = jnp.asarray(np.tile([t.to_u(t.start) for t in spec.tuned], (L, 1)), dtype)
+    treedef = jax.tree_util.tree_structure(jax.vmap(opt.init)(start))
+    run = resume or _fresh(spec, np.asarray(start), jax.vmap(opt.init)(start))
+    state = jax.tree_util.tree_unflatten(treedef, [jnp.asarray(a) for a in run.opt_state])
+    U = jnp.asarray(run.iterates[-1], dtype)
     update = jax.jit(jax.vmap(opt.update))
-    lambdas = jnp.asarray(spec.lambdas, dtype)
-    active = np.ones(L, bool)
-    best_J, best_U, best_step = [math.inf] * L, [np.asarray(U[i]) for i in range(L)], [0] * L
-    history, stopped, times = [], None, []
-    with Progress(spec.steps, "steps", "tune ", enabled=progress) as bar:
-        for k, T in enumerate(spec.temperatures()):
+    estimate, info = _estimator(spec, dtype)
+    todo = spec.steps - run.done if max_steps is None else min(max_steps, spec.steps - run.done)
+    with Progress(todo, "steps", "tune ", enabled=progress and todo > 0) as bar:
+        for k in range(run.done, run.done + todo):
+            active = run.active
+            if not active.any():
+                break
             t0 = time.perf_counter()
-            (_, (J, mae, trig)), G = compiled(U, lambdas, jnp.asarray(T, dtype))
-            J, mae, trig, G = (np.asarray(a, dtype=np.float64) for a in (J, mae, trig, G))
-            times.append(time.perf_counter() - t0)
-            X = _physical(spec, np.asarray(U))
-            for i in range(L):
-                if not active[i]:
-                    continue
-                history.append(
-                    {
-                        "step": k,
-                        "lambda": spec.lambdas[i],
-                        "temperature": float(T),
-                        "J": J[i],
-                        "mae": mae[i],
-                        "triggers": trig[i],
-                        "grad_norm": float(np.linalg.norm(G[i])),
-                        **{name: X[i, j] for j, name in enumerate(spec.names)},
-                    }
-                )
-                if np.isfinite(J[i]) and J[i] <= best_J[i]:
-                    best_J[i], best_U[i], best_step[i] = float(J[i]), np.asarray(U[i]), k
+            J, mae, trig, G = estimate(U, k)
+            run.seconds.append(time.perf_counter() - t0)
             bad = active & ~(np.isfinite(G).all(axis=1) & np.isfinite(J))
             if bad.any():
                 rows = ", ".join(f"lambda={spec.lambdas[i]:g}" for i in np.flatnonzero(bad))
-                stopped = (
+                run.stopped = (
                     f"non-finite gradient or objective at step {k} ({rows}): stopped "
-                    f"that tuning; keeping the best parameters found so far"
+                    f"that tuning; its result is selected among the iterates before it"
                 )
-                active &= ~bad
-            shown = float(np.mean(J[active])) if active.any() else math.nan
-            bar.update(1, extra=f"J={shown:.4g}")
-            if not active.any():
-                break
-            G = np.where(active[:, None] & np.isfinite(G), G, 0.0)
+            norm = np.linalg.norm(G, axis=1)
+            G = np.where((active & ~bad)[:, None], G, 0.0)
             updates, new_state = update(jnp.asarray(G, dtype), state, U)
             new_U = jnp.clip(U + updates, lo, hi).astype(dtype)  # optax may promote under x64
-            keep = jnp.asarray(active)
+            keep = jnp.asarray(active & ~bad)
             U = jnp.where(keep[:, None], new_U, U)
             state = jax.tree_util.tree_map(functools.partial(_select_rows, keep), new_state, state)
-    if stopped:
-        print(f"masctl tune: {stopped}", file=sys.stderr)
-    start = {t.name: t.start for t in spec.tuned}
-    # a row that never beat its start reports the start exactly (not its float32 round trip:
-    # update counts flip under 1e-7 relative changes of a gain)
-    best = [
-        dict(start)
-        if best_step[i] == 0
-        else dict(zip(spec.names, _physical(spec, best_U[i][None])[0].tolist()))
-        for i in range(L)
-    ]
-    gradient = {
-        "compile_seconds": compile_s,
-        "seconds_per_eval": float(np.median(times)),
-        "evaluations": len(times),
-        "window": spec.window,
-        "batch": L * len(spec.seeds),
+            _append(run, U, J, mae, trig, norm, active, state)
+            run.active = active & ~bad
+            if on_step is not None:
+                on_step(run)
+            shown = float(np.mean(J[run.active])) if run.active.any() else float("nan")
+            bar.update(1, extra=f"J={shown:.4g}")
+    if run.stopped:
+        print(f"masctl tune: {run.stopped}", file=sys.stderr)
+    run.gradient = {
+        **info,
+        "seconds_per_eval": float(np.median(run.seconds)) if run.seconds else None,
+        "evaluations": len(run.seconds),
         "horizon": spec.scenario.horizon,
-        **memory,
         "peak_rss_bytes": peak_rss_bytes(),
     }
-    return TuneRun(start, best, best_J, best_step, history, stopped, gradient)
+    return run
+
+
+def _fresh(spec: TuneSpec, start: np.ndarray, state) -> TuneRun:
+    L, empty = len(spec.lambdas), np.zeros((0, len(spec.lambdas)))
+    return TuneRun(
+        iterates=start[None].astype(np.float64),
+        J=empty,
+        mae=empty,
+        triggers=empty,
+        grad_norm=empty,
+        recorded=np.zeros((0, L), bool),
+        active=np.ones(L, bool),
+        opt_state=[np.asarray(a) for a in jax.tree_util.tree_leaves(state)],
+    )
+
+
+def _append(run: TuneRun, U, J, mae, trig, grad_norm, active, state) -> None:
+    """Record one finished step: its estimates, the next iterate and the optimiser state."""
+    run.iterates = np.concatenate([run.iterates, np.asarray(U, np.float64)[None]])
+    for name, new in (("J", J), ("mae", mae), ("triggers", trig), ("grad_norm", grad_norm)):
+        setattr(run, name, np.concatenate([getattr(run, name), np.asarray(new, np.float64)[None]]))
+    run.recorded = np.concatenate([run.recorded, active[None]])
+    run.opt_state = [np.asarray(a) for a in jax.tree_util.tree_leaves(state)]
+
+
+def _estimator(spec: TuneSpec, dtype):
+    """``estimate(U, step) -> (J, mae, triggers, G)`` (NumPy float64) and its description."""
+    L = len(spec.lambdas)
+    if spec.estimator == "smoothed":
+
+        def smoothed(U, k):
+            out = smoothed_step(spec, np.asarray(U, np.float64), k)
+            return out["J"], out["mae"], out["triggers"], out["G"]
+
+        batch = L * 2 * spec.pairs * len(spec.seeds)
+        info = {"estimator": "smoothed", "pairs": spec.pairs, "sigma": spec.sigma, "batch": batch}
+        return smoothed, info
+
+    from masctl.tune.objective import compiled_gradient
+
+    compiled, compile_s, memory, _ = compiled_gradient(spec)
+    lambdas, temperatures = jnp.asarray(spec.lambdas, dtype), spec.temperatures()
+
+    def relaxed(U, k):
+        (_, (J, mae, trig)), G = compiled(U, lambdas, jnp.asarray(temperatures[k], dtype))
+        return tuple(np.asarray(a, dtype=np.float64) for a in (J, mae, trig, G))
+
+    info = {
+        "estimator": "relaxed",
+        "window": spec.window,
+        "batch": L * len(spec.seeds),
+        "compile_seconds": compile_s,
+        **memory,
+    }
+    return relaxed, info
 
 
 def _select_rows(keep, new, old):
@@ -129,8 +207,3 @@ def _select_rows(keep, new, old):
     if getattr(new, "ndim", 0) >= 1 and new.shape[:1] == keep.shape:
         return jnp.where(keep.reshape((-1,) + (1,) * (new.ndim - 1)), new, old)
     return new
-
-
-def _physical(spec: TuneSpec, U: np.ndarray) -> np.ndarray:
-    is_log = np.asarray([t.log for t in spec.tuned])
-    return np.where(is_log, np.exp(U), U)

@@ -11,6 +11,7 @@ import math
 import warnings
 from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -19,7 +20,9 @@ from masctl.jsonutil import dumps, json_list
 from masctl.metrics import METRIC_NAMES
 from masctl.pareto import hypervolume
 from masctl.results import atomic_write, read_front, write_records
+from masctl.tune import checkpoint
 from masctl.tune.optimise import TuneRun, optimise
+from masctl.tune.smoothed import select
 from masctl.tune.spec import TuneSpec
 
 
@@ -62,14 +65,58 @@ def point_of(spec: TuneSpec, summary: dict) -> tuple[float, float]:
     return mean("triggers"), mean("mae")
 
 
-def tune(spec: TuneSpec, out_dir, front_dir=None, progress: bool = True) -> dict:
-    """Optimise, re-simulate start and results with the hard trigger, write DIR/tuned.json,
-    DIR/history.csv and DIR/tuning.png; returns the JSON document."""
+def tune(
+    spec: TuneSpec,
+    out_dir,
+    front_dir=None,
+    progress: bool = True,
+    resume: bool = False,
+    force: bool = False,
+    max_steps: int | None = None,
+) -> dict | None:
+    """Optimise, select each lambda's result on the tuning seeds, re-simulate start and results
+    with the hard trigger on the held-out seeds; write DIR/tuned.json, DIR/history.csv, then
+    DIR/tuning.png. Returns the JSON document (``figure_error`` set if only the figure failed).
+
+    ``DIR/checkpoint.npz`` and ``DIR/history.csv`` are written after every step; ``resume``
+    continues from the checkpoint, ``force`` replaces the outputs of a non-empty DIR (refused
+    otherwise). ``max_steps`` stops after that many steps of this call and returns None (a hook
+    for tests of kill and resume)."""
     out = Path(out_dir)
     front = None if front_dir is None else _front_points(front_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    run = optimise(spec, progress=progress)
-    summaries = evaluate(spec, [run.start] + run.best)
+    previous = checkpoint.prepare_directory(out, spec, resume=resume, force=force)
+
+    def on_step(run: TuneRun) -> None:
+        checkpoint.save(out / checkpoint.NAME, spec, run)
+        write_records(out / "history.csv", run.history(spec), digits=8)
+
+    run = optimise(spec, progress=progress, resume=previous, max_steps=max_steps, on_step=on_step)
+    if not run.finished(spec):
+        return None
+    write_records(out / "history.csv", run.history(spec), digits=8)
+    start = {t.name: t.start for t in spec.tuned}
+    selected = select(spec, run.iterates, run.last_step())
+    summaries = evaluate(spec, [start] + [row["parameters"] for row in selected])
+    doc = _document(spec, run, start, selected, summaries, front)
+    atomic_write(out / "tuned.json", dumps(doc, indent=2) + "\n")
+    try:  # the figure is optional: everything above is written whatever happens here
+        _plot(out / "tuning.png", spec, run, summaries, front)
+    except Exception as err:  # noqa: BLE001 - any plotting failure is reported, not raised
+        doc["figure_error"] = f"{type(err).__name__}: {err}"
+    if front is not None:
+        doc["front_message"] = f"front: {len(front[0])} points from {Path(front_dir) / 'front.csv'}"
+    return doc
+
+
+def _document(
+    spec: TuneSpec,
+    run: TuneRun,
+    start: dict,
+    selected: list[dict],
+    summaries: list[dict],
+    front: tuple[np.ndarray, np.ndarray] | None,
+) -> dict:
+    """The content of tuned.json (docs/tuning.md, "Outputs")."""
     start_point = point_of(spec, summaries[0])
     entries = []
     for i, lam in enumerate(spec.lambdas):
@@ -77,10 +124,9 @@ def tune(spec: TuneSpec, out_dir, front_dir=None, progress: bool = True) -> dict
         entries.append(
             {
                 "lambda": lam,
-                "parameters": run.best[i],
+                "parameters": selected[i]["parameters"],
                 "metrics": summaries[i + 1],
-                "relaxed_objective": run.best_J[i],
-                "best_step": run.best_step[i],
+                "selection": {k: selected[i][k] for k in ("step", "J", "start_J")},
                 "objective": {
                     "start": _hard_J(spec, start_point, lam),
                     "tuned": _hard_J(spec, point, lam),
@@ -92,17 +138,31 @@ def tune(spec: TuneSpec, out_dir, front_dir=None, progress: bool = True) -> dict
     hv = {"reference": list(start_point), "tuned": hypervolume(tuned_x, tuned_y, start_point)}
     if front is not None:
         hv["front"] = hypervolume(*front, start_point)
-    doc = {
-        "start": {"parameters": run.start, "metrics": summaries[0]},
+    estimator: dict[str, Any]
+    if spec.estimator == "smoothed":
+        estimator = {
+            "pairs": spec.pairs,
+            "sigma": spec.sigma,
+            "direction_seed": spec.direction_seed,
+        }
+    else:
+        estimator = {
+            "temperature": [spec.t_start, spec.t_end, spec.schedule],
+            "window": spec.window,
+        }
+    return {
+        "start": {"parameters": start, "metrics": summaries[0]},
         "tuned": entries if spec.lambda_list else entries[0],
         "agents": [a + 1 for a in spec.agents],
         "tuning": {
             "horizon": spec.scenario.horizon,
             "seeds": list(spec.seeds),
+            "estimator": spec.estimator,
+            **estimator,
             "optimizer": spec.optimizer,
             "learning_rate": spec.learning_rate,
             "steps": spec.steps,
-            "temperature": [spec.t_start, spec.t_end, spec.schedule],
+            "steps_done": run.done,
             "bounds": {
                 t.name: [t.lower, t.upper, "log" if t.log else "linear"] for t in spec.tuned
             },
@@ -116,12 +176,6 @@ def tune(spec: TuneSpec, out_dir, front_dir=None, progress: bool = True) -> dict
         "hypervolume": hv,
         "stopped": run.stopped,
     }
-    atomic_write(out / "tuned.json", dumps(doc, indent=2) + "\n")
-    write_records(out / "history.csv", run.history, digits=8)
-    _plot(out / "tuning.png", spec, run, summaries, front)
-    if front is not None:
-        doc["front_message"] = f"front: {len(front[0])} points from {Path(front_dir) / 'front.csv'}"
-    return doc
 
 
 def _front_points(front_dir) -> tuple[np.ndarray, np.ndarray]:
@@ -141,11 +195,8 @@ def _front_points(front_dir) -> tuple[np.ndarray, np.ndarray]:
 
 def _plot(path: Path, spec: TuneSpec, run: TuneRun, summaries, front) -> None:
     paths = {
-        lam: (
-            [r["triggers"] for r in run.history if r["lambda"] == lam],
-            [r["mae"] for r in run.history if r["lambda"] == lam],
-        )
-        for lam in spec.lambdas
+        lam: (run.triggers[run.recorded[:, i], i], run.mae[run.recorded[:, i], i])
+        for i, lam in enumerate(spec.lambdas)
     }
     results = {lam: point_of(spec, summaries[i + 1]) for i, lam in enumerate(spec.lambdas)}
     plots.plot_tuning(
@@ -155,9 +206,15 @@ def _plot(path: Path, spec: TuneSpec, run: TuneRun, summaries, front) -> None:
         point_of(spec, summaries[0]),
         front=front,
         agents=", ".join(str(a + 1) for a in spec.agents),
-        title=f"tuning path (relaxed, lines; T = {spec.t_start:g} -> {spec.t_end:g}) and "
-        f"hard re-simulation\n(held-out seeds, {spec.eval_scenario.horizon:g} s)",
+        title=f"tuning path ({_path_label(spec)}, lines) and hard re-simulation\n"
+        f"(held-out seeds, {spec.eval_scenario.horizon:g} s)",
     )
+
+
+def _path_label(spec: TuneSpec) -> str:
+    if spec.estimator == "smoothed":
+        return f"smoothed hard model, sigma = {spec.sigma:g}, tuning seeds"
+    return f"relaxed, T = {spec.t_start:g} -> {spec.t_end:g}"
 
 
 def _hard_J(spec: TuneSpec, point, lam) -> float | None:

@@ -24,6 +24,10 @@ class TuneError(ConfigError):
 #: Domains whose parameters are optimised as log(value) by default (when ``lower > 0``).
 LOG_DOMAINS = ("positive", "unit_open", "nonnegative", "nonnegative_or_inf")
 SCHEDULES = ("geometric", "linear", "constant")
+#: Gradient estimators (docs/tuning.md, "Gradient estimators"): antithetic Gaussian smoothing
+#: of the hard objective (`masctl.tune.smoothed`) or reverse mode through the relaxed model
+#: (`masctl.tune.objective`).
+ESTIMATORS = ("smoothed", "relaxed")
 
 
 @dataclass(frozen=True)
@@ -66,6 +70,10 @@ class TuneSpec:
     schedule: str = "geometric"
     window: int = 50
     x64: bool = False
+    estimator: str = "smoothed"
+    pairs: int = 8
+    sigma: float = 0.05
+    direction_seed: int = 0
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -97,7 +105,7 @@ TABLES: dict[str, tuple[str, ...] | None] = {
     "tune": None,  # one sub-table per parameter: TUNE_KEYS
     "optimizer": ("name", "learning_rate", "steps", "clip_norm", "options"),
     "temperature": ("start", "end", "schedule"),
-    "gradient": ("window", "x64"),
+    "gradient": ("estimator", "pairs", "sigma", "direction_seed", "window", "x64"),
     "evaluate": ("seeds", "horizon"),
 }
 TUNE_KEYS = ("lower", "upper", "start", "log")
@@ -217,6 +225,12 @@ def parse_spec(
         schedule=schedule,
         window=check.integer("[gradient] window", grad.get("window", 50), 0),
         x64=check.boolean("[gradient] x64", grad.get("x64", False)),
+        estimator=check.choice(
+            "[gradient] estimator", grad.get("estimator", "smoothed"), ESTIMATORS
+        ),
+        pairs=check.integer("[gradient] pairs", grad.get("pairs", 8), 1),
+        sigma=check.number("[gradient] sigma", grad.get("sigma", 0.05), 0.0, strict=True),
+        direction_seed=check.integer("[gradient] direction_seed", grad.get("direction_seed", 0), 0),
     )
     try:
         spec.make_optimizer()
