@@ -233,27 +233,27 @@ def test_smoothed_gradient_of_a_quadratic(monkeypatch):
 
 
 def test_selection_takes_the_lowest_hard_J_and_else_the_start(monkeypatch):
-    """Per row: the iterate with the lowest hard J on the tuning seeds; a diverged (NaN) iterate
-    never; the exact start where no iterate is strictly lower; a frozen row only up to its
-    last step."""
-    spec = tune.parse_spec(SMOOTHED)  # lambdas 0 and 0.1; tuned c1, rho_bar
-    start = np.asarray([15.0, 0.05])
-    table = {16.0: 0.20, 17.0: np.nan, 18.0: 0.10, 19.0: 0.05}  # mae by c1; start: 0.15
+    """Per row: the iterate with the lowest hard J on the tuning seeds; a diverged (NaN) one
+    never; the exact start where no iterate is strictly lower (a tie keeps the start); a frozen
+    row only up to its last step; a diverged start loses to any finite iterate."""
+    spec = tune.parse_spec(SMOOTHED)  # lambdas 0 and 0.1 (updates are 0 here); c1, rho_bar
+    table = {15.0: 0.15, 16.0: 0.20, 17.0: np.nan, 18.0: 0.10, 19.0: 0.05, 20.0: 0.15}
 
-    def mae(X):
-        return np.asarray([0.15 if np.allclose(x, start) else table[round(x[0])] for x in X])
+    def by_c1(X):
+        return np.asarray([table[round(x[0])] for x in X])
 
-    _fake_hard(monkeypatch, mae)
-    iterates = np.log(
-        [[start, start], [[16.0, 0.05], [16.0, 0.05]], [[17.0, 0.05], [17.0, 0.05]],
-         [[18.0, 0.05], [19.0, 0.05]]]
-    )  # fmt: skip
+    _fake_hard(monkeypatch, by_c1)
+    c1 = [[15.0, 15.0], [16.0, 20.0], [17.0, 17.0], [18.0, 19.0]]  # step x row
+    iterates = np.log([[[c, 0.05] for c in step] for step in c1])
     rows = tune.select(spec, iterates, last=np.asarray([3, 2]))
     assert rows[0]["step"] == 3 and np.isclose(rows[0]["parameters"]["c1"], 18.0)
-    assert rows[1]["step"] == 0 and rows[1]["parameters"] == {"c1": 15.0, "rho_bar": 0.05}
     assert rows[0]["J"] == pytest.approx(0.10) and rows[0]["start_J"] == pytest.approx(0.15)
+    assert rows[1]["step"] == 0 and rows[1]["parameters"] == {"c1": 15.0, "rho_bar": 0.05}
     rows = tune.select(spec, iterates, last=np.asarray([3, 3]))
     assert rows[1]["step"] == 3 and np.isclose(rows[1]["parameters"]["c1"], 19.0)
+    table[15.0] = np.nan  # the start diverges
+    rows = tune.select(spec, iterates, last=np.asarray([1, 1]))
+    assert [row["step"] for row in rows] == [1, 1]
 
 
 @pytest.fixture(scope="module")
@@ -269,16 +269,14 @@ def test_smoothed_tune_selects_on_the_hard_model(smoothed_out):
     (recomputed here with simulate_batch), never above the start's; the history holds the
     smoothed estimates, one row per step and lambda."""
     spec, out, doc = smoothed_out
-    start = doc["start"]["parameters"]
-    for entry in doc["tuned"]:
+    points = [doc["start"]["parameters"]] + [entry["parameters"] for entry in doc["tuned"]]
+    batched = {name: np.asarray([p[name] for p in points]) for name in spec.names}
+    hard = simulate_batch(spec.scenario, batched, seeds=spec.seeds[0]).metrics  # one seed
+    for i, entry in enumerate(doc["tuned"]):
+        J = hard["mae"][:, 0] + entry["lambda"] * hard["triggers"][:, 0] / spec.scenario.n_steps
         sel = entry["selection"]
-        for point, J in ((entry["parameters"], sel["J"]), (start, sel["start_J"])):
-            hard = simulate_batch(
-                spec.scenario, {k: np.asarray([v]) for k, v in point.items()}, seeds=spec.seeds
-            ).metrics
-            n_steps = spec.scenario.n_steps
-            expect = hard["mae"][0, 0] + entry["lambda"] * hard["triggers"][0, 0] / n_steps
-            assert J == pytest.approx(float(expect), rel=1e-6)
+        assert sel["J"] == pytest.approx(float(J[i + 1]), rel=1e-6)
+        assert sel["start_J"] == pytest.approx(float(J[0]), rel=1e-6)
         assert sel["J"] <= sel["start_J"]
     assert any(entry["selection"]["step"] > 0 for entry in doc["tuned"])  # not vacuous
     history = (out / "history.csv").read_text().splitlines()

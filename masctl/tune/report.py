@@ -206,7 +206,7 @@ def _plot(path: Path, spec: TuneSpec, run: TuneRun, summaries, front) -> None:
         point_of(spec, summaries[0]),
         front=front,
         agents=", ".join(str(a + 1) for a in spec.agents),
-        title=f"tuning path ({_path_label(spec)}, lines) and hard re-simulation\n"
+        title=f"tuning path (lines: {_path_label(spec)}) and hard re-simulation\n"
         f"(held-out seeds, {spec.eval_scenario.horizon:g} s)",
     )
 
