@@ -304,6 +304,24 @@ def test_killed_tune_resumes_to_the_same_result(smoothed_out, tmp_path):
     assert resumed["gradient"]["evaluations"] == spec.steps  # all sessions' steps counted
 
 
+@pytest.mark.slow
+def test_killed_relaxed_tune_resumes_to_the_same_result(tmp_path):
+    """The same for the relaxed estimator (its temperature schedule is indexed by the step)."""
+    doc = copy.deepcopy(DOC)
+    doc["objective"]["lambda"] = [0.0, 0.05]
+    spec = tune.parse_spec(doc)
+    full = tune.tune(spec, tmp_path / "full", progress=False)
+    assert tune.tune(spec, tmp_path / "killed", progress=False, max_steps=2) is None
+    resumed = tune.tune(spec, tmp_path / "killed", progress=False, resume=True)
+    assert (tmp_path / "killed" / "history.csv").read_text() == (
+        tmp_path / "full" / "history.csv"
+    ).read_text()
+    assert full is not None and resumed is not None
+    assert {k: v for k, v in full.items() if k != "gradient"} == {
+        k: v for k, v in resumed.items() if k != "gradient"
+    }
+
+
 def test_output_directory_is_never_silently_overwritten(smoothed_out, tmp_path):
     """A non-empty folder is refused (with or without a checkpoint); --resume needs a
     checkpoint of the same settings; --force replaces only tune's own outputs."""

@@ -117,10 +117,10 @@ def prepare_directory(out: Path, spec: TuneSpec, resume: bool, force: bool) -> T
     held = sorted(p.name for p in out.iterdir()) if out.exists() else []
     if held and not force:
         shown = ", ".join(held[:5]) + (", …" if len(held) > 5 else "")
-        hint = "pass --resume to continue the tune checkpointed there, " if path.exists() else ""
+        hint = "--resume to continue the tune checkpointed there, " if path.exists() else ""
         raise TuneError(
-            f"--out {out}: not empty ({shown}); masctl tune does not overwrite it: {hint}"
-            f"pass --force to replace its outputs, or choose another --out"
+            f"--out {out}: not empty ({shown}); masctl tune does not overwrite it: pass {hint}"
+            f"--force to replace its outputs, or choose another --out"
         )
     for name in OUTPUTS if force else ():
         (out / name).unlink(missing_ok=True)
