@@ -120,7 +120,7 @@ def optimise(
                 rows = ", ".join(f"lambda={spec.lambdas[i]:g}" for i in np.flatnonzero(bad))
                 run.stopped = (
                     f"non-finite gradient or objective at step {k} ({rows}): stopped "
-                    f"that tuning; its result is selected among the iterates before it"
+                    f"that tuning; its result is selected among its iterates up to here"
                 )
             norm = np.linalg.norm(G, axis=1)
             G = np.where((active & ~bad)[:, None], G, 0.0)

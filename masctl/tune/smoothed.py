@@ -4,14 +4,15 @@ selection (docs/tuning.md, "Gradient estimators" and "Selection").
 ``J(u) = mean over the tuning seeds [ mae(agents) + lambda * triggers / N_s ]`` of the *hard*
 model at the point ``x = exp(u)`` (log coordinates where `Tuned.log`). Its derivative does not
 exist (the update count is a step function of the gains), and the relaxed model's truncated
-derivative is chaotic at low temperature: its entries reach 1e3-1e6, flip sign between noise
+derivative is chaotic at low temperature: its entries reach 1e4-1e7, flip sign between noise
 seeds and change with the rounding of the compiled code. What this module differentiates
 instead is the Gaussian smoothing ``J_sigma(u) = E[J(u + sigma * eps)]``, ``eps ~ N(0, I)``,
 a smooth function of u whose gradient is estimated from ``P`` antithetic pairs:
 
     g = 1 / (2 sigma P) * sum_k [ J(u + sigma eps_k) - J(u - sigma eps_k) ] eps_k
 
-(Nesterov & Spokoiny 2017, eq. 20; Salimans et al. 2017, "mirrored sampling"). Both halves of
+(Gaussian smoothing: Nesterov & Spokoiny 2017; antithetic or "mirrored" sampling: Salimans et
+al. 2017). Both halves of
 a pair run on the same seeds (common random numbers), so their difference carries the effect of
 the perturbation and little of the noise. Every row of every pair is one run of one batch:
 ``L * 2P * S`` runs per step. The directions come from NumPy's PCG64 seeded by
