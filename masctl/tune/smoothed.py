@@ -12,9 +12,8 @@ a smooth function of u whose gradient is estimated from ``P`` antithetic pairs:
     g = 1 / (2 sigma P) * sum_k [ J(u + sigma eps_k) - J(u - sigma eps_k) ] eps_k
 
 (Gaussian smoothing: Nesterov & Spokoiny 2017; antithetic or "mirrored" sampling: Salimans et
-al. 2017). Both halves of
-a pair run on the same seeds (common random numbers), so their difference carries the effect of
-the perturbation and little of the noise. Every row of every pair is one run of one batch:
+al. 2017). Both halves of a pair run on the same seeds (common random numbers), so their
+difference carries the effect of the perturbation and little of the noise. Every row of every pair is one run of one batch:
 ``L * 2P * S`` runs per step. The directions come from NumPy's PCG64 seeded by
 ``(direction_seed, step)``: the same on every machine and after a resume.
 """
