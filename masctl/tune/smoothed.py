@@ -13,9 +13,10 @@ a smooth function of u whose gradient is estimated from ``P`` antithetic pairs:
 
 (Gaussian smoothing: Nesterov & Spokoiny 2017; antithetic or "mirrored" sampling: Salimans et
 al. 2017). Both halves of a pair run on the same seeds (common random numbers), so their
-difference carries the effect of the perturbation and little of the noise. Every row of every pair is one run of one batch:
-``L * 2P * S`` runs per step. The directions come from NumPy's PCG64 seeded by
-``(direction_seed, step)``: the same on every machine and after a resume.
+difference carries the effect of the perturbation and little of the noise. Every half of
+every pair on every seed is one run of one batch: ``L * 2P * S`` runs per step. The
+directions come from NumPy's PCG64 seeded by ``(direction_seed, step)``: the same on every
+machine and after a resume.
 """
 
 from __future__ import annotations
