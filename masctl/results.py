@@ -26,14 +26,15 @@ from masctl.metrics import ACCURACY, COMMUNICATION, METRIC_NAMES
 
 
 @contextlib.contextmanager
-def atomic_open(path: str | os.PathLike) -> Iterator[IO[str]]:
-    """A text file that replaces ``path`` when the block ends without an exception (readers see
-    the old file or the whole new one); on an exception ``path`` is left as it was."""
+def atomic_open(path: str | os.PathLike, binary: bool = False) -> Iterator[IO[Any]]:
+    """A file (text, or bytes with ``binary``) that replaces ``path`` when the block ends without
+    an exception (readers see the old file or the whole new one); on an exception ``path`` is
+    left as it was."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp")
     try:
-        with open(tmp, "w", newline="") as f:
+        with open(tmp, "wb" if binary else "w", newline=None if binary else "") as f:
             yield f
             f.flush()
             os.fsync(f.fileno())
@@ -42,9 +43,10 @@ def atomic_open(path: str | os.PathLike) -> Iterator[IO[str]]:
         tmp.unlink(missing_ok=True)
 
 
-def atomic_write(path: str | os.PathLike, text: str) -> None:
-    """Write ``text`` to ``path`` so that readers see the old file or the whole new one."""
-    with atomic_open(path) as f:
+def atomic_write(path: str | os.PathLike, text: str | bytes) -> None:
+    """Write ``text`` (or bytes) to ``path`` so that readers see the old file or the whole new
+    one."""
+    with atomic_open(path, binary=isinstance(text, bytes)) as f:
         f.write(text)
 
 
