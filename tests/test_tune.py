@@ -404,6 +404,9 @@ def test_cli_refuses_and_a_failing_figure_keeps_tuned_json(tmp_path, monkeypatch
         (lambda d: d["temperature"].update(start=0.0), "> 0"),
         (lambda d: d["scenario"].update(horizont=1.0), "unknown key"),
         (lambda d: d.pop("tune"), "missing table"),
+        (lambda d: d["tune"].update(trigger_period={"lower": 0.001, "upper": 0.01}), "discrete"),
+        (lambda d: d.update(parameters={"mechanism": 1.0}), "relaxed trigger"),
+        (lambda d: d.update(parameters={"mechanism": 1.0, "trigger_period": 0.0015}), "whole"),
     ],
 )
 def test_invalid_tuning_files(change, message):

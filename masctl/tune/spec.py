@@ -13,7 +13,8 @@ from typing import Any
 import numpy as np
 
 from masctl.config import Checker, ConfigError, read_toml
-from masctl.params import ParameterError, check_value, spec_of
+from masctl.params import ParameterError, check_timing, check_value, spec_of
+from masctl.relaxed import check_relaxable
 from masctl.scenario import Scenario, ScenarioError, scenario_from_mapping
 
 
@@ -236,7 +237,19 @@ def parse_spec(
         spec.make_optimizer()
     except TypeError as err:
         check.fail(f"[optimizer] {name}", str(err))
+    try:
+        check_timing(scenario.dt, base)
+        check_timing(eval_scenario.dt, base)
+        if spec.estimator == "relaxed":
+            check_relaxable(base)
+    except ParameterError as err:
+        check.fail("[parameters]", str(err))
     return spec
+
+
+#: Parameters that take discrete values (a mechanism code, a whole number of steps): swept in a
+#: sweep file's grid, never tuned continuously.
+DISCRETE = ("mechanism", "trigger_period")
 
 
 _REQUIRED = ("objective", "tune", "optimizer", "evaluate")
@@ -249,6 +262,8 @@ def _tuned(check: Checker, name: str, table: Any, base: Any, M: int, n: int) -> 
         spec = spec_of(name, n)
     except ParameterError as err:  # an unknown name, with a suggestion
         check.fail(where, str(err))
+    if name in DISCRETE:
+        check.fail(where, f"{name} takes discrete values; sweep it in a sweep file's [grid]")
     if not isinstance(table, dict):
         check.fail(where, "must be a table with lower and upper")
     check.known(table, TUNE_KEYS, where)
