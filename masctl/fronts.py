@@ -95,14 +95,19 @@ def aggregate(
     )
 
 
-def paper_labels(spec, points: np.ndarray) -> dict[str, int]:
+def paper_labels(spec, points: np.ndarray, columns: dict | None = None) -> dict[str, int]:
     """Point ids of the paper's FT / RT / ST settings among ``points`` (paper preset, every
-    parameter at its paper value, observer on, H = 0 / inf / 0.6); absent ones are omitted."""
+    parameter at its paper value, observer on, H = 0 / inf / 0.6); absent ones are omitted.
+    A search's points come from its results: ``columns`` holds their swept values."""
     scenario = spec.scenario
     if scenario.name != "paper":
         return {}
     defaults = scenario.default_params()
-    design = spec.design(points)
+    if spec.search is None:
+        design = spec.design(points)
+    else:
+        assert columns is not None, "a search's labels need its swept columns"
+        design = spec.design_values(np.stack([columns[a.key] for a in spec.random_axes], 1))
     params = {
         name: np.broadcast_to(np.asarray(value, np.float64), (len(points),) + np.shape(value))
         for name, value in spec.base_params.items()
@@ -167,7 +172,7 @@ def run_pareto(
     spec = None
     if (out_dir / "sweep.toml").exists():
         spec = load_sweep(out_dir / "sweep.toml")
-        points.labels = paper_labels(spec, points.point)
+        points.labels = paper_labels(spec, points.point, points.columns)
     if not len(points.x):
         raise ValueError(f"{out_dir}: no point left after dropping diverged runs")
     front = pareto_front(points.x, points.y)

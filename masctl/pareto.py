@@ -9,6 +9,7 @@ against the same reference point.
 
 from __future__ import annotations
 
+import bisect
 import math
 
 import numpy as np
@@ -65,3 +66,50 @@ def hypervolume(x, y, ref) -> float:
 def default_reference(x, y) -> tuple[float, float]:
     """`REFERENCE_MARGIN` times the largest x and y of the (aggregated, non-diverged) points."""
     return (REFERENCE_MARGIN * float(np.max(x)), REFERENCE_MARGIN * float(np.max(y)))
+
+
+def pareto_ranks(x, y) -> np.ndarray:
+    """Non-dominated sorting: rank 0 is `pareto_front`, rank 1 the front of the rest, and so on
+    (domination as in `pareto_front`). O(n log n) for two objectives: in (x, y) order, a point's
+    rank is the first rank whose latest point does not dominate it."""
+    x, y = np.asarray(x, np.float64), np.asarray(y, np.float64)
+    if x.shape != y.shape or x.ndim != 1:
+        raise ValueError(
+            f"pareto_ranks: x and y must be 1-D of equal length, got {x.shape}, {y.shape}"
+        )
+    if np.isnan(x).any() or np.isnan(y).any():
+        raise ValueError("pareto_ranks: NaN coordinates (drop diverged runs first)")
+    ranks = np.zeros(len(x), dtype=np.int64)
+    lowest: list[float] = []  # per rank: the y of its latest point, the smallest so far
+    at_x: list[float] = []  # per rank: the x of that point
+    for i in np.lexsort((y, x)).tolist():
+        xi, yi = x[i], y[i]
+        r = bisect.bisect_left(lowest, yi)  # ranks with a smaller y dominate the point
+        while r < len(lowest) and lowest[r] == yi and at_x[r] < xi:
+            r += 1
+        if r == len(lowest):
+            lowest.append(yi)
+            at_x.append(xi)
+        else:
+            lowest[r], at_x[r] = yi, xi
+        ranks[i] = r
+    return ranks
+
+
+def hypervolume_improvement(x, y, cand_x, cand_y, ref) -> np.ndarray:
+    """What each candidate point alone would add to the hypervolume of the points ``(x, y)``:
+    ``hypervolume(points + [c]) - hypervolume(points)`` for every candidate ``c``, vectorised."""
+    x, y = np.asarray(x, np.float64), np.asarray(y, np.float64)
+    cx, cy = np.asarray(cand_x, np.float64), np.asarray(cand_y, np.float64)
+    rx, ry = map(float, ref)
+    inside = (x < rx) & (y < ry)
+    idx = pareto_front(x[inside], y[inside]) if inside.any() else np.zeros(0, np.int64)
+    fx, fy = x[inside][idx], y[inside][idx]
+    # Segment j spans [edges[j], edges[j + 1]); there the points dominate every y above level[j].
+    edges = np.concatenate([[-np.inf], fx, [rx]])
+    level = np.concatenate([[ry], fy])
+    lo = np.maximum(cx[:, None], edges[None, :-1])
+    width = np.clip(np.minimum(edges[None, 1:], rx) - lo, 0.0, None)
+    height = np.clip(level[None, :] - cy[:, None], 0.0, None)
+    gain = np.sum(np.where(width > 0, width * height, 0.0), axis=1)
+    return np.where((cx < rx) & (cy < ry), gain, 0.0)

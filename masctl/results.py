@@ -133,7 +133,12 @@ def load_results(path: str | os.PathLike) -> dict[str, np.ndarray]:
     """A results table (``DIR/results.csv``, or the file itself) as columns: numbers as float
     arrays, text columns (``trigger``) as object arrays."""
     path = Path(path)
-    head, rows = read_csv(path / "results.csv" if path.is_dir() else path)
+    return table_from_rows(*read_csv(path / "results.csv" if path.is_dir() else path))
+
+
+def table_from_rows(head: Sequence[str], rows: Sequence[Sequence[str]]) -> dict[str, np.ndarray]:
+    """Rows of strings as `load_results` reads them: numbers as float arrays, text columns as
+    object arrays (each cell converts on its own, so tables of consecutive rows concatenate)."""
     table = {}
     for j, name in enumerate(head):
         col = [row[j] for row in rows]

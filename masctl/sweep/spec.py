@@ -6,6 +6,10 @@ allowed. The design is the Cartesian product of the grid axes (file order, the l
 varying fastest) crossed with the random samples (inner), so point ``p = g * samples + r``; each
 point is replicated over ``seeds`` noise seeds, run ``r = p * seeds + k`` with seed
 ``base_seed + k`` (common random numbers: replicate k of every point sees the same noise).
+
+A search file (docs/search.md) has ``[search]`` instead of ``[grid]`` and ``[random]``: its axes
+are checked here as random axes, its other keys by `masctl.search.spec`, and its points come from
+the search (`SweepSpec.design_values`).
 """
 
 from __future__ import annotations
@@ -31,7 +35,7 @@ class SweepError(ConfigError):
     """A sweep file, design or results directory that masctl refuses."""
 
 
-TABLES = ("scenario", "parameters", "grid", "random", "run")
+TABLES = ("scenario", "parameters", "grid", "random", "run", "search")
 AXIS_FORMS = ("values", "linspace", "logspace")
 RANDOM_KEYS = ("samples", "method", "seed", "skip", "axes")
 RANDOM_AXIS_KEYS = ("low", "high", "log")
@@ -76,6 +80,15 @@ class RandomAxis:
             value = self.low + u * (self.high - self.low)
         return np.clip(value, self.low, self.high)  # rounding must not leave [low, high]
 
+    def unit(self, value: np.ndarray) -> np.ndarray:
+        """The inverse of `scale`: a value's position in the unit interval (outside [0, 1] for
+        a value outside [low, high]; NaN for a value <= 0 on a log axis)."""
+        value = np.asarray(value, np.float64)
+        if self.log:
+            with np.errstate(divide="ignore", invalid="ignore"):
+                return (np.log(value) - np.log(self.low)) / (np.log(self.high) - np.log(self.low))
+        return (value - self.low) / (self.high - self.low)
+
 
 @dataclass(frozen=True)
 class SweepSpec:
@@ -93,6 +106,9 @@ class SweepSpec:
     skip: int = 0
     seeds: int = 1
     base_seed: int = 0
+    #: A search file's ``[search]`` table without its axes (which are ``random_axes``), checked
+    #: by `masctl.search.spec`; None for a sweep file.
+    search: dict | None = field(default=None, compare=False)
 
     @property
     def sha256(self) -> str:
@@ -104,7 +120,15 @@ class SweepSpec:
 
     @property
     def n_points(self) -> int:
+        self._not_a_search()
         return self.n_grid * max(self.samples, 1)
+
+    def _not_a_search(self) -> None:
+        if self.search is not None:
+            raise SweepError(
+                f"{self.source}: a search file ([search] table): its points come from the "
+                f"search; run it with masctl search {self.source} --out DIR"
+            )
 
     @property
     def n_runs(self) -> int:
@@ -129,8 +153,15 @@ class SweepSpec:
     def design(self, points: np.ndarray | None = None) -> Design:
         """Swept values of the given point ids (default: all), as table columns and as batched
         simulator parameters."""
+        self._not_a_search()
         points = np.arange(self.n_points) if points is None else np.asarray(points, np.int64)
         return _design(self, points)
+
+    def design_values(self, values: np.ndarray) -> Design:
+        """The design of explicit values of the random axes, ``(P, n_random_axes)`` in axis
+        order, on top of the base parameters (no grid): a search's points."""
+        values = np.asarray(values, np.float64).reshape(-1, len(self.random_axes))
+        return _design(self, np.arange(len(values)), values)
 
     def runs(self, start: int, stop: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Run ids ``start .. stop-1`` with their point ids and seeds."""
@@ -147,7 +178,7 @@ class Design:
     batched: dict[str, np.ndarray]
 
 
-def _design(spec: SweepSpec, points: np.ndarray) -> Design:
+def _design(spec: SweepSpec, points: np.ndarray, random_values: np.ndarray | None = None) -> Design:
     M = spec.scenario.n_agents
     n_samples = max(spec.samples, 1)
     grid_index, sample_index = points // n_samples, points % n_samples
@@ -194,11 +225,14 @@ def _design(spec: SweepSpec, points: np.ndarray) -> Design:
             columns[axis.key] = values
         set_value(axis.name, axis.agent, values)
     if spec.random_axes:
-        unit = spec.unit_samples()[sample_index]
+        if random_values is None:
+            unit = spec.unit_samples()[sample_index]
+            random_values = np.stack(
+                [a.scale(unit[:, j]) for j, a in enumerate(spec.random_axes)], axis=1
+            )
         for j, random_axis in enumerate(spec.random_axes):
-            values = random_axis.scale(unit[:, j])
-            columns[random_axis.key] = values
-            set_value(random_axis.name, random_axis.agent, values)
+            columns[random_axis.key] = random_values[:, j]
+            set_value(random_axis.name, random_axis.agent, random_values[:, j])
     if trigger is not None:  # FT / RT fix H, ST keeps the point's H (swept or fixed)
         H = batched.get("H")
         H = (
@@ -272,21 +306,24 @@ class _Parser(Checker):
                 self.fail("[random] method", f"{method!r}; allowed: 'sobol', 'uniform'")
             rseed = self.integer("[random] seed", random.get("seed", 0), 0)
             skip = self.integer("[random] skip", random.get("skip", 0), 0)
-            table = random.get("axes")
-            if not isinstance(table, dict) or not table:
-                self.fail(
-                    "[random] axes",
-                    "needs at least one axis, e.g. axes = { c1 = "
-                    "{ low = 5.0, high = 30.0, log = true } }",
-                )
-            axes = tuple(self.random_axis(f"[random] axes.{k}", k, v) for k, v in table.items())
+            axes = self.random_axes("[random]", random.get("axes"))
             if method == "sobol" and len(axes) > MAX_DIMENSIONS:
                 self.fail(
                     "[random] axes",
                     f"{len(axes)} axes; Sobol supports at most "
                     f"{MAX_DIMENSIONS} (use method = 'uniform')",
                 )
-        self.no_conflicts(grid, axes)
+        search = None
+        if "search" in doc:
+            for table_name in ("grid", "random"):
+                if table_name in doc:
+                    self.fail(
+                        f"[{table_name}]",
+                        "a search file has [search] instead of [grid] and [random]",
+                    )
+            search = dict(self.table(doc, "search"))
+            axes = self.random_axes("[search]", search.pop("axes", None))
+        self.no_conflicts(grid, axes, "[random] axes" if search is None else "[search] axes")
         run = self.table(doc, "run")
         for key in run:
             if key not in RUN_KEYS:
@@ -308,7 +345,18 @@ class _Parser(Checker):
             skip,
             seeds,
             base_seed,
+            search,
         )
+
+    def random_axes(self, where: str, table: Any) -> tuple[RandomAxis, ...]:
+        """The ``axes`` table of ``[random]`` or ``[search]``: at least one continuous axis."""
+        if not isinstance(table, dict) or not table:
+            self.fail(
+                f"{where} axes",
+                "needs at least one axis, e.g. axes = { c1 = "
+                "{ low = 5.0, high = 30.0, log = true } }",
+            )
+        return tuple(self.random_axis(f"{where} axes.{k}", k, v) for k, v in table.items())
 
     def check(self, key: str, name: str, value: Any, agent: int | None = None) -> np.ndarray:
         try:
@@ -447,11 +495,16 @@ class _Parser(Checker):
         self.check(f"{key}.high", base, float(high), agent)
         return RandomAxis(name, base, float(low), float(high), log, agent)
 
-    def no_conflicts(self, grid: tuple[Axis, ...], axes: tuple[RandomAxis, ...]) -> None:
+    def no_conflicts(
+        self,
+        grid: tuple[Axis, ...],
+        axes: tuple[RandomAxis, ...],
+        random_where: str = "[random] axes",
+    ) -> None:
         seen: dict[str, str] = {}
         swept: list[Axis | RandomAxis] = [*grid, *axes]
         for axis in swept:
-            where = "[grid]" if isinstance(axis, Axis) else "[random] axes"
+            where = "[grid]" if isinstance(axis, Axis) else random_where
             targets = (
                 [axis.key]
                 if axis.agent is not None
