@@ -3,11 +3,13 @@ plotting never changes the process's matplotlib backend.
 
 `signals` draws recorded run signals (the paper's Figures 4-18 and ``masctl simulate
 --plot``), `topology` the hierarchical trees (Figures 1 and 3), `front` the communication-accuracy
-front of ``masctl pareto``, `tuning` the figure of ``masctl tune``.
+front of ``masctl pareto``, `tuning` the figure of ``masctl tune``, `search` the figure of
+``masctl search``.
 """
 
 from masctl.plots.canvas import AGENT_COLORS, DPI, agent_color
 from masctl.plots.front import plot_front
+from masctl.plots.search import plot_search
 from masctl.plots.signals import (
     RUN_SIGNALS,
     STARTUP,
@@ -47,5 +49,6 @@ __all__ = [
     "draw_topology",
     "plot_topologies",
     "topology_panels",
+    "plot_search",
     "plot_tuning",
 ]

@@ -1,0 +1,86 @@
+"""``masctl search``: multi-objective search over a search file's box (docs/search.md)."""
+
+from __future__ import annotations
+
+import argparse
+
+
+def register(sub) -> None:
+    parser = sub.add_parser(
+        "search",
+        help="multi-objective search of the updates-vs-MAE front over a box of parameters",
+        description="Spend a budget of hard-trigger runs in generations of BATCH runs, each one "
+        "batched simulator call, proposing each generation from every result so far. Writes "
+        "DIR/results.csv (every run, as a sweep's plus a generation column), DIR/search.csv "
+        "(hypervolume per generation), DIR/manifest.json and DIR/search.png; masctl pareto DIR "
+        "reads it like a sweep. Finished generations are saved as they complete; --resume "
+        "continues a killed search, or a finished one with a larger --budget.",
+    )
+    parser.add_argument("file", help="search file (TOML), e.g. sweeps/gains_box.search.toml")
+    parser.add_argument("--out", metavar="DIR", help="results directory")
+    parser.add_argument(
+        "--budget",
+        type=int,
+        default=None,
+        metavar="RUNS",
+        help="runs to spend in all, all seeds counted (default: [search] budget); a multiple "
+        "of the batch",
+    )
+    parser.add_argument(
+        "--resume", action="store_true", help="continue the search in DIR from its last generation"
+    )
+    parser.add_argument(
+        "--check", action="store_true", help="validate the search file, print its size and exit"
+    )
+    parser.add_argument(
+        "--devices",
+        type=int,
+        default=None,
+        metavar="N",
+        help="local devices to shard over (default: all)",
+    )
+    parser.add_argument("--x64", action="store_true", help="simulate in float64")
+    parser.add_argument("--no-plot", action="store_true", help="skip DIR/search.png")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.set_defaults(func=main)
+
+
+def main(args: argparse.Namespace) -> int:
+    """Errors are SearchError (a ValueError), reported by masctl.cli.main with exit status 2."""
+    from masctl.search import SearchError, load_search, run_search
+    from masctl.search.report import format_summary
+
+    spec = load_search(args.file)  # validated before anything runs
+    if args.budget is not None:
+        spec = spec.with_budget(args.budget)
+    axes = ", ".join(a.key for a in spec.axes)
+    print(
+        f"{spec.source}: method {spec.method}, {spec.generations} generations x {spec.batch} "
+        f"runs ({spec.points_per_generation} points x {spec.sweep.seeds} seeds) = {spec.budget} "
+        f"runs over {len(spec.axes)} axes ({axes}), T = {spec.sweep.scenario.horizon:g} s"
+    )
+    if args.check:
+        return 0
+    if not args.out:
+        raise SearchError("--out DIR is required")
+    out = run_search(
+        spec,
+        args.out,
+        resume=args.resume,
+        devices=args.devices,
+        x64=args.x64,
+        progress=not args.quiet,
+        plot=not args.no_plot,
+    )
+    if out.note:
+        print(out.note)
+    print(format_summary(out.summary))
+    print(
+        f"{out.generations_run} generations run ({out.runs_run} runs in {out.seconds:.1f} s), "
+        f"{out.generations_done} of {out.generations_total} done"
+    )
+    if out.results is not None and out.reference is not None:
+        rx, ry = out.reference
+        print(f"results: {out.results}\nsummary: {out.out_dir / 'search.csv'}")
+        print(f"front: masctl pareto {out.out_dir} --agent {spec.agent} --ref {rx!r} {ry!r}")
+    return 0

@@ -1,0 +1,24 @@
+"""Multi-objective search over a box of parameters (``masctl search``, docs/search.md): batched
+generations of hard-trigger runs, each one `masctl.simulate_batch` call, proposed by a stateless
+method from every result so far (`methods`); the file format (`spec`), the generations and
+resume (`execute`), the results directory (`store`) and the figure (`report`)."""
+
+from masctl.search.execute import SUMMARY_COLUMNS, SearchOutcome, run_search
+from masctl.search.methods import METHODS, Archive, make_method
+from masctl.search.spec import SEARCH_KEYS, SearchError, SearchSpec, load_search, parse_search
+from masctl.search.store import SearchStore
+
+__all__ = [
+    "SUMMARY_COLUMNS",
+    "SearchOutcome",
+    "run_search",
+    "METHODS",
+    "Archive",
+    "make_method",
+    "SEARCH_KEYS",
+    "SearchError",
+    "SearchSpec",
+    "load_search",
+    "parse_search",
+    "SearchStore",
+]

@@ -1,0 +1,295 @@
+"""Running a search: generations of one batched simulator call each, resume, outputs.
+
+Generation 0 evaluates the base design (point 0: the file's ``[parameters]`` on top of the
+scenario's defaults, which sets the default reference point) and a space-filling screen of the
+box; every later generation evaluates the points the method proposes from the archive of all
+results so far. Each generation's randomness is ``numpy.random.default_rng([seed,
+generation])`` and the archive is rebuilt from the results as written, so a resumed search
+writes the same bytes as an uninterrupted one.
+"""
+
+from __future__ import annotations
+
+import platform
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from masctl.fronts import aggregate
+from masctl.pareto import REFERENCE_MARGIN, hypervolume, pareto_front
+from masctl.progress import Progress
+from masctl.results import result_rows, results_header, table_from_rows, write_records
+from masctl.search.methods import Archive, initial_design, make_method
+from masctl.search.spec import SearchError, SearchSpec, load_search
+from masctl.search.store import SearchStore
+
+#: Columns of ``search.csv``.
+SUMMARY_COLUMNS = ("generation", "runs", "points", "diverged", "front", "hypervolume")
+
+
+@dataclass
+class SearchOutcome:
+    """What one call of `run_search` did, and the search's state when it returned."""
+
+    out_dir: Path
+    generations_done: int
+    generations_total: int
+    generations_run: int
+    runs_run: int
+    seconds: float
+    reference: tuple[float, float] | None
+    summary: list[dict]
+    results: Path | None
+    note: str | None = None
+
+    @property
+    def hypervolume(self) -> float:
+        return self.summary[-1]["hypervolume"] if self.summary else 0.0
+
+
+class _Table:
+    """The results so far as columns, parsed from their text exactly as `load_results` does."""
+
+    def __init__(self, head: list[str]):
+        self.head = head
+        self.columns: dict[str, np.ndarray] = {}
+
+    def extend(self, rows: list[list[str]]) -> None:
+        new = table_from_rows(self.head, rows)
+        self.columns = {
+            k: np.concatenate([self.columns[k], v]) if self.columns else v for k, v in new.items()
+        }
+
+    def upto(self, generation: int) -> dict[str, np.ndarray]:
+        keep = self.columns["generation"] <= generation
+        return {k: v[keep] for k, v in self.columns.items()}
+
+
+def results_head(spec: SearchSpec) -> list[str]:
+    """A sweep's results columns with ``generation`` after ``seed``."""
+    head = results_header(spec.sweep.columns(), spec.sweep.scenario.n_agents)
+    return head[:3] + ["generation"] + head[3:]
+
+
+def reference_point(spec: SearchSpec, table: dict[str, np.ndarray]) -> tuple[float, float]:
+    """``[search] reference``, else `REFERENCE_MARGIN` times the base point's objectives."""
+    if spec.reference is not None:
+        return spec.reference
+    base = aggregate({k: v[table["point"] == 0] for k, v in table.items()}, *_objectives(spec))
+    if not len(base.x):
+        raise SearchError(
+            f"{spec.source}: the base design (point 0) diverged on every seed, so it cannot set "
+            f"the reference point; give [search] reference = [x, y]"
+        )
+    return (REFERENCE_MARGIN * float(base.x[0]), REFERENCE_MARGIN * float(base.y[0]))
+
+
+def _objectives(spec: SearchSpec) -> tuple:
+    return spec.agent, spec.x, spec.y
+
+
+def archive_of(spec: SearchSpec, table: dict[str, np.ndarray], reference) -> Archive:
+    """The method's view of the results: unit coordinates and aggregated objectives per point."""
+    seeds = spec.sweep.seeds
+    n_points = len(table["point"]) // seeds
+    points = aggregate(table, *_objectives(spec))
+    objectives = np.full((n_points, 2), np.inf)
+    objectives[points.point.astype(np.int64)] = np.stack([points.x, points.y], axis=1)
+    unit = np.stack([axis.unit(table[axis.key][::seeds]) for axis in spec.axes], axis=1)
+    return Archive(np.nan_to_num(unit, nan=-1.0), objectives, reference)
+
+
+def summarise(spec: SearchSpec, table: dict[str, np.ndarray], generation: int, reference) -> dict:
+    """One ``search.csv`` row: the front and hypervolume of the results up to ``generation``,
+    aggregated and measured as `masctl.fronts.run_pareto` does."""
+    points = aggregate(table, *_objectives(spec))
+    front = pareto_front(points.x, points.y)
+    return {
+        "generation": generation,
+        "runs": len(table["run"]),
+        "points": len(table["run"]) // spec.sweep.seeds,
+        "diverged": int(table["diverged"].sum()),
+        "front": len(front),
+        "hypervolume": hypervolume(points.x[front], points.y[front], reference),
+    }
+
+
+def propose(spec: SearchSpec, generation: int, archive: Archive | None) -> np.ndarray:
+    """The axis values of a generation's points, ``(points_per_generation, n_axes)``."""
+    rng = np.random.default_rng([spec.seed, generation])
+    n, d = spec.points_per_generation, len(spec.axes)
+    if generation == 0:
+        unit = initial_design(n - 1, d, rng)
+        screen = np.stack([a.scale(unit[:, j]) for j, a in enumerate(spec.axes)], axis=1)
+        return np.vstack([spec.base_values()[None], screen])
+    assert archive is not None
+    unit = make_method(spec.method).ask(archive, n, rng)
+    return np.stack([a.scale(unit[:, j]) for j, a in enumerate(spec.axes)], axis=1)
+
+
+def evaluate(
+    spec: SearchSpec, generation: int, values: np.ndarray, x64: bool, devices: int | None
+) -> list[list[str]]:
+    """Simulate a generation's points on every seed in one `simulate_batch` call; its rows."""
+    from masctl.runner import simulate_batch
+
+    sweep, seeds = spec.sweep, spec.sweep.seeds
+    first = generation * spec.points_per_generation
+    design = sweep.design_values(values)
+    point = first + np.repeat(np.arange(len(values)), seeds)
+    run = point * seeds + np.tile(np.arange(seeds), len(values))
+    seed = sweep.base_seed + run % seeds
+    out = simulate_batch(
+        sweep.scenario,
+        {k: np.repeat(v, seeds, axis=0) for k, v in design.batched.items()},
+        params=sweep.base_params,
+        seeds=seed,
+        x64=x64,
+        devices=devices,
+    )
+    columns = {k: np.repeat(v, seeds) for k, v in design.columns.items()}
+    rows = result_rows(
+        run, point, seed, sweep.columns(), columns, out.metrics, sweep.scenario.n_agents
+    )
+    return [row[:3] + [str(generation)] + row[3:] for row in rows]
+
+
+def run_search(
+    search: str | Path | SearchSpec,
+    out_dir: str | Path,
+    *,
+    budget: int | None = None,
+    resume: bool = False,
+    x64: bool = False,
+    devices: int | None = None,
+    max_generations: int | None = None,
+    progress: bool = True,
+    plot: bool = True,
+) -> SearchOutcome:
+    """Run (or, with ``resume``, continue) a search into ``out_dir``.
+
+    Arguments:
+        search: a search file path or a `SearchSpec` from `load_search`.
+        out_dir: results directory (created); must be new unless ``resume``.
+        budget: runs to spend in all (default: the file's ``[search] budget``); a resumed
+            search may get a larger one and continues as if it had had it from the start.
+        x64: simulate in float64 (a resumed search keeps its precision).
+        devices: local devices to shard each generation over (default: all).
+        max_generations: stop after running this many generations (tests of kill and resume).
+        progress: draw a progress bar on stderr.
+        plot: draw ``search.png`` when the search ends.
+    """
+    spec = search if isinstance(search, SearchSpec) else load_search(search)
+    if budget is not None:
+        spec = spec.with_budget(budget)
+    store = SearchStore(out_dir)
+    note = store.prepare(spec, resume, x64)
+    head = results_head(spec)
+    table = _Table(head)
+    done = store.generations()
+    for g in range(done):
+        table.extend(store.read_generation(g)[1])
+    reference = reference_point(spec, table.columns) if done else None
+    summary = [summarise(spec, table.upto(g), g, reference) for g in range(done)]
+    todo = list(range(done, spec.generations))[:max_generations]
+    start, t0 = time.strftime("%Y-%m-%dT%H:%M:%S%z"), time.perf_counter()
+    label = f"search {Path(spec.source).name} "
+    with Progress(len(todo) * spec.batch, "runs", label, enabled=progress) as bar:
+        for g in todo:
+            archive = archive_of(spec, table.columns, reference) if g else None
+            rows = evaluate(spec, g, propose(spec, g, archive), x64, devices)
+            store.write_generation(g, head, rows)
+            table.extend(rows)
+            if reference is None:
+                reference = reference_point(spec, table.columns)
+            summary.append(summarise(spec, table.columns, g, reference))
+            write_records(store.summary, summary)
+            bar.update(spec.batch, extra=f"generation {g + 1}/{spec.generations}")
+    seconds = time.perf_counter() - t0
+    sessions = store.record_session(_session(start, len(todo), spec.batch, seconds, x64, devices))
+    done += len(todo)
+    results = None
+    if done == spec.generations:
+        results = store.merge(head, done)
+        assert reference is not None
+        store.write_manifest(_manifest(spec, store, summary, reference, sessions, x64))
+        if plot:
+            from masctl.search.report import plot_search_dir
+
+            plot_search_dir(spec, store, table.columns, summary, reference)
+    return SearchOutcome(
+        store.root,
+        done,
+        spec.generations,
+        len(todo),
+        len(todo) * spec.batch,
+        seconds,
+        reference,
+        summary,
+        results,
+        note,
+    )
+
+
+def _session(start: str, generations: int, batch: int, seconds: float, x64: bool, devices) -> dict:
+    import jax
+
+    local = jax.local_devices()
+    n_dev = max(1, min(devices or len(local), len(local)))
+    runs = generations * batch
+    return {
+        "start": start,
+        "end": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+        "generations": generations,
+        "runs": runs,
+        "seconds": seconds,
+        "runs_per_second": runs / seconds if seconds > 0 else 0.0,
+        "devices": [str(d) for d in local[:n_dev]],
+        "x64": x64,
+    }
+
+
+def _manifest(
+    spec: SearchSpec, store: SearchStore, summary: list[dict], reference, sessions, x64: bool
+) -> dict:
+    import jax
+
+    from masctl import __version__
+    from masctl.search.methods import METHODS
+
+    last = summary[-1]
+    doc = (METHODS[spec.method].__doc__ or "").split("\n\n")[0]
+    return {
+        "search_file": spec.source,
+        "search_sha256": spec.sweep.sha256,
+        "search_text": spec.sweep.text,
+        "method": spec.method,
+        "method_description": " ".join(doc.split()),
+        "seed": spec.seed,
+        "budget": spec.budget,
+        "batch": spec.batch,
+        "generations": len(summary),
+        "agent": spec.agent,
+        "x": spec.x,
+        "y": spec.y,
+        "reference": list(reference),
+        "reference_from": "[search] reference"
+        if spec.reference is not None
+        else f"{REFERENCE_MARGIN} x the base design's (point 0) objectives",
+        "runs": last["runs"],
+        "points": last["points"],
+        "diverged_runs": last["diverged"],
+        "front_points": last["front"],
+        "hypervolume": last["hypervolume"],
+        "cost": "every run is a hard-trigger run of the scenario's horizon; no gradient steps",
+        "x64": x64,
+        "masctl_version": __version__,
+        "jax_version": jax.__version__,
+        "python": platform.python_version(),
+        "host": platform.node(),
+        "start_time": sessions[0]["start"] if sessions else None,
+        "end_time": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+        "sessions": sessions,
+    }
