@@ -99,9 +99,46 @@ def held_out(spec, table: dict, reference) -> dict:
     return {
         "front_points": len(front),
         "hypervolume": searched,
+        "held_out_hypervolume": hypervolume(mean.x, mean.y, reference),
         "held_out_mean": hypervolume(mean.x, mean.y, reference) / searched,
         "held_out_worst_seed": min(singles),
         "seeds": [int(first), int(first + HELD_OUT - 1)],
+    }
+
+
+def jitter(spec, table: dict, n: int = 64, step: float = 0.002) -> dict:
+    """The front point with the median update count, moved ``n`` times by a Gaussian step of
+    ``step`` (unit-cube units) on every axis and simulated on the searched seed: how much the
+    update count and the MAE change under changes too small to matter for design."""
+    from masctl.pareto import pareto_front
+    from masctl.runner import simulate_batch
+
+    x, y, columns = objectives(table, spec)
+    front = pareto_front(x, y)
+    centre = front[len(front) // 2]
+    unit = np.array([a.unit(columns[a.key][centre]) for a in spec.axes])
+    moved = np.clip(unit + step * np.random.default_rng(0).standard_normal((n, len(unit))), 0, 1)
+    values = np.stack([a.scale(moved[:, j]) for j, a in enumerate(spec.axes)], axis=1)
+    design = spec.sweep.design_values(values)
+    out = simulate_batch(
+        spec.sweep.scenario,
+        design.batched,
+        params=spec.sweep.base_params,
+        seeds=spec.sweep.base_seed,
+    )
+    agent = slice(None) if spec.agent == "all" else int(spec.agent) - 1
+    xs = out.metrics[spec.x][:, agent].reshape(n, -1)
+    ys = out.metrics[spec.y][:, agent].reshape(n, -1)
+    xs = xs.sum(axis=1) if spec.agent == "all" else xs[:, 0]
+    ys = ys.mean(axis=1) if spec.agent == "all" else ys[:, 0]
+    return {
+        "point": (float(x[centre]), float(y[centre])),
+        "x_spread": float(np.std(xs) / np.mean(xs)),
+        "y_spread": float(np.std(ys) / np.mean(ys)),
+        "x_range": (float(xs.min()), float(xs.max())),
+        "y_range": (float(ys.min()), float(ys.max())),
+        "n": n,
+        "step": step,
     }
 
 
@@ -122,6 +159,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--horizon", type=float, default=None, help="override [scenario] horizon")
     parser.add_argument("--budget", type=int, default=4096, help="runs per search (4096)")
     parser.add_argument("--batch", type=int, default=None, help="override [search] batch")
+    parser.add_argument("--agent", default=None, help="override [search] agent (N or 'all')")
     parser.add_argument("--sobol", type=int, default=4096, help="Sobol points (4096)")
     parser.add_argument("--methods", default=None, help="comma list (default: all)")
     parser.add_argument("--seeds", default="0,1,2", help="search seeds (default 0,1,2)")
@@ -135,8 +173,10 @@ def main(argv: list[str] | None = None) -> int:
     masctl.configure_cpu()  # the command line's XLA CPU settings, before JAX starts
     from masctl.bench import machine_description
     from masctl.pareto import hypervolume
+    from masctl.results import load_results
     from masctl.scenario import preset
     from masctl.search import METHODS, load_search, run_search
+    from masctl.search.report import format_bounds, front_at_bounds
 
     spec = load_search(args.file)
     if args.quick:
@@ -147,6 +187,8 @@ def main(argv: list[str] | None = None) -> int:
         spec = dataclasses.replace(spec, sweep=dataclasses.replace(spec.sweep, scenario=scenario))
     if args.batch is not None:
         spec = dataclasses.replace(spec, batch=args.batch)
+    if args.agent is not None:
+        spec = dataclasses.replace(spec, agent="all" if args.agent == "all" else int(args.agent))
     methods = args.methods.split(",") if args.methods else list(METHODS)
     seeds = [int(s) for s in args.seeds.split(",")]
     marks = [m for m in 2 ** np.arange(20) if spec.batch <= m <= max(args.budget, args.sobol)]
@@ -178,6 +220,10 @@ def main(argv: list[str] | None = None) -> int:
             hit = [m for m, h in zip(marks, curve) if h >= target]
             reached[key] = int(hit[0]) if hit else None
         report["runs_to_sobol"] = reached
+        first = runs[methods[0], seeds[0]]
+        report["front_at_bounds"] = format_bounds(
+            front_at_bounds(first[0], first[2], reference), first[0]
+        )
         report["held_out"] = {"sobol": held_out(spec, sobol, reference)}
         for method in methods:
             report["held_out"][method] = held_out(spec, runs[method, seeds[0]][2], reference)
@@ -192,9 +238,9 @@ def main(argv: list[str] | None = None) -> int:
                 progress=False,
                 plot=False,
             )
-            from masctl.results import load_results
-
             long_table = load_results(out.out_dir)
+            long_marks = [m for m in 2 ** np.arange(24) if spec.batch <= m <= 10 * args.budget]
+            long_marks.append(10 * args.budget)
             union_x, union_y = [], []
             for seed in seeds:
                 x, y, _ = objectives(runs[best, seed][2], spec)
@@ -216,6 +262,7 @@ def main(argv: list[str] | None = None) -> int:
                 ),
                 "restarts": len(seeds),
                 "held_out": held_out(spec, long_table, reference),
+                "jitter": jitter(s0, runs[best, seeds[0]][2]),
             }
     if args.json:
         print(json.dumps(report, default=float))
@@ -228,7 +275,22 @@ def main(argv: list[str] | None = None) -> int:
         for method in methods:
             key = f"{method}/{seeds[0]}"
             shown[f"search: {method}, seed {seeds[0]}"] = (marks[: len(curves[key])], curves[key])
-        plot_search(args.plot, shown, title=f"{args.file}, T = {spec.sweep.scenario.horizon:g} s")
+        if "long" in report:
+            lo = report["long"]
+            long_marks = [m for m in marks if m <= lo["budget"]] + [lo["budget"]]
+            shown[f"search: {lo['method']}, seed {seeds[0]}, resumed to {lo['budget']} runs"] = (
+                long_marks[: len(lo["curve"])],
+                lo["curve"],
+            )
+        plot_search(
+            args.plot,
+            shown,
+            levels={
+                f"Sobol's {args.sobol} runs": target,
+                f"1.2 x Sobol's {args.sobol} runs": 1.2 * target,
+            },
+            title=f"{args.file}, agent {spec.agent}, T = {spec.sweep.scenario.horizon:g} s",
+        )
     return 0
 
 
@@ -268,12 +330,14 @@ def print_report(report: dict, methods: list[str], seeds: list[int], args) -> No
             f"  {method}: reaches it after {hits} runs (per seed); at {args.budget} runs "
             f"{min(finals):.3f}x-{max(finals):.3f}x it"
         )
+    if report["front_at_bounds"]:
+        print(f"{methods[0]} seed {seeds[0]}: {report['front_at_bounds']}")
     print(f"front re-simulated on {HELD_OUT} unseen seeds (hypervolume kept):")
     for name, h in report["held_out"].items():
         print(
             f"  {name:>10}: {h['front_points']} front points, hypervolume {h['hypervolume']:.4f};"
-            f" seed-mean {h['held_out_mean']:.3f}, worst single seed {h['held_out_worst_seed']:.3f}"
-            f" (seeds {h['seeds'][0]}-{h['seeds'][1]})"
+            f" seed-mean {h['held_out_hypervolume']:.4f} = {h['held_out_mean']:.3f} of it, worst"
+            f" single seed {h['held_out_worst_seed']:.3f} (seeds {h['seeds'][0]}-{h['seeds'][1]})"
         )
     if "long" in report:
         lo = report["long"]
@@ -289,10 +353,20 @@ def print_report(report: dict, methods: list[str], seeds: list[int], args) -> No
             f"{lo['union_of_restarts']:.4f} ({100 * (lo['union_of_restarts'] / base - 1):+.2f}% "
             f"over seed {seeds[0]} alone)"
         )
-        h = lo["held_out"]
+        j = lo["jitter"]
         print(
-            f"  10x front on unseen seeds: seed-mean {h['held_out_mean']:.3f}, worst single "
-            f"seed {h['held_out_worst_seed']:.3f} of its hypervolume"
+            f"jitter at the median front point ({j['point'][0]:.6g}, {j['point'][1]:.6g}) moved "
+            f"{j['n']} times by {j['step']:g} of every axis: updates {100 * j['x_spread']:.2f}% "
+            f"(std/mean; {j['x_range'][0]:.6g}-{j['x_range'][1]:.6g}), MAE "
+            f"{100 * j['y_spread']:.3f}% ({j['y_range'][0]:.6g}-{j['y_range'][1]:.6g})"
+        )
+        h, h0 = lo["held_out"], report["held_out"][lo["method"]]
+        print(
+            f"  10x front on unseen seeds: seed-mean {h['held_out_hypervolume']:.4f} = "
+            f"{h['held_out_mean']:.3f} of its hypervolume, worst single seed "
+            f"{h['held_out_worst_seed']:.3f}; "
+            f"{100 * (h['held_out_hypervolume'] / h0['held_out_hypervolume'] - 1):+.2f}% over "
+            f"the {args.budget}-run front's {h0['held_out_hypervolume']:.4f}"
         )
 
 

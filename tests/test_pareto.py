@@ -11,7 +11,13 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from masctl.fronts import Points, aggregate, paper_labels, reported_points
-from masctl.pareto import default_reference, hypervolume, pareto_front
+from masctl.pareto import (
+    default_reference,
+    hypervolume,
+    hypervolume_improvement,
+    pareto_front,
+    pareto_ranks,
+)
 from masctl.plots import plot_front
 from masctl.sweep import parse_sweep
 
@@ -30,6 +36,35 @@ def brute_front(points) -> set[int]:
         if not dominated:
             keep.add(i)
     return keep
+
+
+@settings(max_examples=100, deadline=None)
+@given(coords)
+def test_ranks_peel_brute_force_fronts(points):
+    """Rank r is the brute-force front of the points left after removing ranks < r."""
+    x = np.asarray([p[0] for p in points], dtype=float)
+    y = np.asarray([p[1] for p in points], dtype=float)
+    ranks = pareto_ranks(x, y)
+    left, r = list(range(len(points))), 0
+    while left:
+        front = {left[i] for i in brute_front([points[j] for j in left])}
+        assert {i for i in left if ranks[i] == r} == front
+        left, r = [i for i in left if i not in front], r + 1
+    assert len(ranks) == len(points) and (not len(ranks) or ranks.max() == r - 1)
+
+
+@settings(max_examples=60, deadline=None)
+@given(coords, coords)
+def test_improvement_is_the_hypervolume_a_candidate_adds(points, candidates):
+    x = np.asarray([p[0] for p in points], dtype=float)
+    y = np.asarray([p[1] for p in points], dtype=float)
+    cx = np.asarray([c[0] - 0.5 for c in candidates], dtype=float)
+    cy = np.asarray([c[1] for c in candidates], dtype=float)
+    ref = (5.5, 5.0)
+    gain = hypervolume_improvement(x, y, cx, cy, ref)
+    before = hypervolume(x, y, ref)
+    want = [hypervolume(np.append(x, a), np.append(y, b), ref) - before for a, b in zip(cx, cy)]
+    np.testing.assert_allclose(gain, want, atol=1e-12)
 
 
 @settings(max_examples=200, deadline=None)

@@ -227,8 +227,10 @@ def test_hypervolume_of_search_csv_is_masctl_pareto_s(finished):
     run_pareto(finished, agent="all", plot=True)  # pareto reads a search directory unchanged
 
 
-def test_search_is_deterministic_and_its_seed_matters(finished, tiny_file, tmp_path):
-    run_search(tiny_file, tmp_path / "again", progress=False, plot=False)
+def test_search_is_deterministic_and_its_seed_matters(finished, tiny_file, tmp_path, capsys):
+    code = main(["search", str(tiny_file), "--out", str(tmp_path / "again"), "--quiet"])
+    out = capsys.readouterr().out
+    assert code == 0 and f"masctl pareto {tmp_path / 'again'} --agent 1 --ref" in out
     assert (tmp_path / "again/results.csv").read_bytes() == (finished / "results.csv").read_bytes()
     other = tmp_path / "other.search.toml"
     other.write_text(TINY.replace("seed = 7", "seed = 8"))
@@ -257,6 +259,8 @@ def test_a_larger_budget_continues_a_finished_search_exactly(finished, tiny_file
     longer = run_search(tiny_file, out, budget=192, resume=True, progress=False, plot=False)
     assert longer.note == "budget 128 -> 192 runs" and longer.generations_run == 1
     assert (out / "results.csv").read_bytes() == (finished / "results.csv").read_bytes()
+    again = run_search(tiny_file, out, resume=True, progress=False, plot=False)
+    assert again.generations_run == 0 and again.generations_total == 3  # keeps its budget
     with pytest.raises(SearchError, match="192 runs are already spent"):
         run_search(tiny_file, out, budget=64, resume=True, progress=False)
     edited = tmp_path / "edited.search.toml"

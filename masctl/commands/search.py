@@ -48,11 +48,11 @@ def register(sub) -> None:
 def main(args: argparse.Namespace) -> int:
     """Errors are SearchError (a ValueError), reported by masctl.cli.main with exit status 2."""
     from masctl.search import SearchError, load_search, run_search
-    from masctl.search.report import format_summary
+    from masctl.search.execute import with_budget
+    from masctl.search.report import format_bounds, format_summary
 
-    spec = load_search(args.file)  # validated before anything runs
-    if args.budget is not None:
-        spec = spec.with_budget(args.budget)
+    file_spec = load_search(args.file)  # validated before anything runs
+    spec = with_budget(file_spec, args.out, args.budget, args.resume)
     axes = ", ".join(a.key for a in spec.axes)
     print(
         f"{spec.source}: method {spec.method}, {spec.generations} generations x {spec.batch} "
@@ -64,8 +64,9 @@ def main(args: argparse.Namespace) -> int:
     if not args.out:
         raise SearchError("--out DIR is required")
     out = run_search(
-        spec,
+        file_spec,
         args.out,
+        budget=args.budget,
         resume=args.resume,
         devices=args.devices,
         x64=args.x64,
@@ -81,6 +82,8 @@ def main(args: argparse.Namespace) -> int:
     )
     if out.results is not None and out.reference is not None:
         rx, ry = out.reference
+        if out.front_at_bounds and format_bounds(out.front_at_bounds, spec):
+            print(format_bounds(out.front_at_bounds, spec))
         print(f"results: {out.results}\nsummary: {out.out_dir / 'search.csv'}")
         print(f"front: masctl pareto {out.out_dir} --agent {spec.agent} --ref {rx!r} {ry!r}")
     return 0

@@ -21,6 +21,7 @@ def plot_search(
     front: np.ndarray | None = None,
     base: tuple[float, float] | None = None,
     reference: tuple[float, float] | None = None,
+    levels: Mapping[str, float] | None = None,
     agent=1,
     x: str = "triggers",
     y: str = "mae",
@@ -29,11 +30,14 @@ def plot_search(
 ) -> Path:
     """``curves``: label -> (runs spent, hypervolume). ``points``: (x, y, generation) of every
     aggregated point, ``front`` the indices of its front, ``base`` the base design's (x, y),
-    ``reference`` the hypervolume reference point; with ``points`` a second panel shows them."""
+    ``reference`` the hypervolume reference point; with ``points`` a second panel shows them.
+    ``levels``: label -> hypervolume, drawn as dashed horizontal lines."""
     fig, axes = subplots(1, 2 if points is not None else 1, figsize=(12 if points else 6, 4.5))
     ax = axes[0] if points is not None else axes
     for label, (runs, hv) in curves.items():
         ax.plot(runs, hv, "-o", ms=3, lw=1.5, label=label)
+    for i, (label, level) in enumerate((levels or {}).items()):
+        ax.axhline(level, ls="--", lw=1, color=f"{0.2 + 0.3 * i:.1f}", label=label)
     ax.set_xscale("log", base=2)
     ax.set_xlabel("runs spent (hard-trigger runs of the horizon, all seeds)")
     ax.set_ylabel("hypervolume of the front so far")

@@ -22,6 +22,7 @@ from masctl.pareto import REFERENCE_MARGIN, hypervolume, pareto_front
 from masctl.progress import Progress
 from masctl.results import result_rows, results_header, table_from_rows, write_records
 from masctl.search.methods import Archive, initial_design, make_method
+from masctl.search.report import front_at_bounds
 from masctl.search.spec import SearchError, SearchSpec, load_search
 from masctl.search.store import SearchStore
 
@@ -43,6 +44,7 @@ class SearchOutcome:
     summary: list[dict]
     results: Path | None
     note: str | None = None
+    front_at_bounds: dict | None = None  # per axis: the front's share at each bound (finished)
 
     @property
     def hypervolume(self) -> float:
@@ -156,6 +158,17 @@ def evaluate(
     return [row[:3] + [str(generation)] + row[3:] for row in rows]
 
 
+def with_budget(
+    spec: SearchSpec, out_dir: str | Path | None, budget: int | None, resume: bool
+) -> SearchSpec:
+    """``spec`` with the budget a run will spend: ``budget`` when given, else a resumed
+    search's own (one extended by ``--budget`` keeps it), else the file's."""
+    if budget is None and resume and out_dir is not None:
+        meta = SearchStore(out_dir).meta()
+        budget = meta["budget"] if meta is not None else None
+    return spec if budget is None else spec.with_budget(budget)
+
+
 def run_search(
     search: str | Path | SearchSpec,
     out_dir: str | Path,
@@ -173,8 +186,9 @@ def run_search(
     Arguments:
         search: a search file path or a `SearchSpec` from `load_search`.
         out_dir: results directory (created); must be new unless ``resume``.
-        budget: runs to spend in all (default: the file's ``[search] budget``); a resumed
-            search may get a larger one and continues as if it had had it from the start.
+        budget: runs to spend in all (default: the file's ``[search] budget``, or a resumed
+            search's own); a resumed search may get a larger one and continues as if it had
+            had it from the start.
         x64: simulate in float64 (a resumed search keeps its precision).
         devices: local devices to shard each generation over (default: all).
         max_generations: stop after running this many generations (tests of kill and resume).
@@ -182,8 +196,7 @@ def run_search(
         plot: draw ``search.png`` when the search ends.
     """
     spec = search if isinstance(search, SearchSpec) else load_search(search)
-    if budget is not None:
-        spec = spec.with_budget(budget)
+    spec = with_budget(spec, out_dir, budget, resume)
     store = SearchStore(out_dir)
     note = store.prepare(spec, resume, x64)
     head = results_head(spec)
@@ -210,11 +223,12 @@ def run_search(
     seconds = time.perf_counter() - t0
     sessions = store.record_session(_session(start, len(todo), spec.batch, seconds, x64, devices))
     done += len(todo)
-    results = None
+    results, bounds = None, None
     if done == spec.generations:
         results = store.merge(head, done)
         assert reference is not None
-        store.write_manifest(_manifest(spec, store, summary, reference, sessions, x64))
+        bounds = front_at_bounds(spec, table.columns, reference)
+        store.write_manifest(_manifest(spec, summary, reference, bounds, sessions, x64))
         if plot:
             from masctl.search.report import plot_search_dir
 
@@ -230,6 +244,7 @@ def run_search(
         summary,
         results,
         note,
+        bounds,
     )
 
 
@@ -252,7 +267,7 @@ def _session(start: str, generations: int, batch: int, seconds: float, x64: bool
 
 
 def _manifest(
-    spec: SearchSpec, store: SearchStore, summary: list[dict], reference, sessions, x64: bool
+    spec: SearchSpec, summary: list[dict], reference, bounds: dict, sessions, x64: bool
 ) -> dict:
     import jax
 
@@ -283,6 +298,7 @@ def _manifest(
         "diverged_runs": last["diverged"],
         "front_points": last["front"],
         "hypervolume": last["hypervolume"],
+        "front_at_bounds": bounds,
         "cost": "every run is a hard-trigger run of the scenario's horizon; no gradient steps",
         "x64": x64,
         "masctl_version": __version__,

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import numpy as np
+
 from masctl.fronts import aggregate
 from masctl.pareto import pareto_front
 from masctl.search.spec import SearchSpec
@@ -36,6 +38,42 @@ def plot_search_dir(
     )
 
 
+#: A front point is "at a bound" of an axis within this share of the axis (unit coordinates).
+AT_BOUND = 0.01
+
+
+def front_at_bounds(spec: SearchSpec, table: dict, reference) -> dict[str, dict[str, float]]:
+    """Per axis, the share of the front's points inside the reference box that sit at its
+    lower and at its upper bound: a front pinned to a bound is limited by the box, not by the
+    search (widen that bound to move it)."""
+    points = aggregate(table, spec.agent, spec.x, spec.y)
+    front = pareto_front(points.x, points.y)
+    front = front[(points.x[front] < reference[0]) & (points.y[front] < reference[1])]
+    out = {}
+    for axis in spec.axes:
+        unit = axis.unit(points.columns[axis.key][front])
+        low = float(np.mean(unit <= AT_BOUND)) if len(front) else 0.0
+        high = float(np.mean(unit >= 1.0 - AT_BOUND)) if len(front) else 0.0
+        out[axis.key] = {"low": low, "high": high}
+    return out
+
+
+def format_bounds(
+    shares: dict[str, dict[str, float]], spec: SearchSpec, least: float = 0.25
+) -> str:
+    """The axes with at least ``least`` of the front at a bound, as one line ('' if none)."""
+    by_key = {a.key: a for a in spec.axes}
+    parts = [
+        f"{key} = {getattr(by_key[key], side):g} ({side}) for {share:.0%}"
+        for key, sides in shares.items()
+        for side, share in sides.items()
+        if share >= least
+    ]
+    if not parts:
+        return ""
+    return "front at the box's bounds: " + ", ".join(parts) + " of its points (widen to move it)"
+
+
 def format_summary(summary: list[dict]) -> str:
     """``search.csv`` as an aligned text table."""
     head = ["generation", "runs", "points", "diverged", "front", "hypervolume"]
@@ -46,4 +84,4 @@ def format_summary(summary: list[dict]) -> str:
     return "\n".join(lines)
 
 
-__all__ = ["plot_search_dir", "format_summary"]
+__all__ = ["plot_search_dir", "front_at_bounds", "format_bounds", "format_summary"]

@@ -46,18 +46,18 @@ def greedy_improvement(
     ``front`` plus the rows already chosen; stops early when no row adds any."""
     fx, fy = front[:, 0], front[:, 1]
     chosen: list[int] = []
-    available = np.ones(len(predicted), dtype=bool)
-    for _ in range(k):
-        gain = hypervolume_improvement(fx, fy, predicted[:, 0], predicted[:, 1], reference)
-        gain[~available] = -1.0
-        best = int(np.argmax(gain))
-        if gain[best] <= 0.0:
+    live = np.arange(len(predicted))  # a row's gain only shrinks as the front grows: once 0,
+    for _ in range(k):  # it stays 0 and leaves the pool
+        gain = hypervolume_improvement(fx, fy, predicted[live, 0], predicted[live, 1], reference)
+        live, gain = live[gain > 0.0], gain[gain > 0.0]
+        if not len(live):
             break
-        chosen.append(best)
-        available[best] = False
-        fx, fy = np.append(fx, predicted[best, 0]), np.append(fy, predicted[best, 1])
+        best = int(np.argmax(gain))
+        chosen.append(int(live[best]))
+        fx, fy = np.append(fx, predicted[live[best], 0]), np.append(fy, predicted[live[best], 1])
         keep = pareto_front(fx, fy)
         fx, fy = fx[keep], fy[keep]
+        live = np.delete(live, best)
     return chosen
 
 
