@@ -250,6 +250,7 @@ def main(argv: list[str] | None = None) -> int:
                 "method": best,
                 "budget": 10 * args.budget,
                 "hypervolume": out.hypervolume,
+                "marks": long_marks,
                 "curve": prefix_curve(
                     long_table,
                     spec,
@@ -277,11 +278,9 @@ def main(argv: list[str] | None = None) -> int:
             shown[f"search: {method}, seed {seeds[0]}"] = (marks[: len(curves[key])], curves[key])
         if "long" in report:
             lo = report["long"]
-            long_marks = [m for m in marks if m <= lo["budget"]] + [lo["budget"]]
-            shown[f"search: {lo['method']}, seed {seeds[0]}, resumed to {lo['budget']} runs"] = (
-                long_marks[: len(lo["curve"])],
-                lo["curve"],
-            )
+            del shown[f"search: {lo['method']}, seed {seeds[0]}"]  # the prefix of this curve
+            label = f"search: {lo['method']}, seed {seeds[0]} (resumed to {lo['budget']} runs)"
+            shown = {label: (lo["marks"], lo["curve"]), **shown}
         plot_search(
             args.plot,
             shown,

@@ -18,19 +18,22 @@ import numpy as np
 REFERENCE_MARGIN = 1.1
 
 
+def _coordinates(x, y, who: str) -> tuple[np.ndarray, np.ndarray]:
+    x, y = np.asarray(x, np.float64), np.asarray(y, np.float64)
+    if x.shape != y.shape or x.ndim != 1:
+        raise ValueError(f"{who}: x and y must be 1-D of equal length, got {x.shape}, {y.shape}")
+    if np.isnan(x).any() or np.isnan(y).any():
+        raise ValueError(f"{who}: NaN coordinates (drop diverged runs first)")
+    return x, y
+
+
 def pareto_front(x, y) -> np.ndarray:
     """Indices of the non-dominated points minimising both ``x`` and ``y``, sorted by ``x``.
 
     A point is dominated when another is no worse in both coordinates and strictly better in
     one; identical points do not dominate each other (all copies stay). O(n log n).
     """
-    x, y = np.asarray(x, np.float64), np.asarray(y, np.float64)
-    if x.shape != y.shape or x.ndim != 1:
-        raise ValueError(
-            f"pareto_front: x and y must be 1-D of equal length, got {x.shape}, {y.shape}"
-        )
-    if np.isnan(x).any() or np.isnan(y).any():
-        raise ValueError("pareto_front: NaN coordinates (drop diverged runs first)")
+    x, y = _coordinates(x, y, "pareto_front")
     order = np.lexsort((y, x))
     keep, best = [], math.inf  # best: the smallest y among points strictly before the group
     i = 0
@@ -72,13 +75,7 @@ def pareto_ranks(x, y) -> np.ndarray:
     """Non-dominated sorting: rank 0 is `pareto_front`, rank 1 the front of the rest, and so on
     (domination as in `pareto_front`). O(n log n) for two objectives: in (x, y) order, a point's
     rank is the first rank whose latest point does not dominate it."""
-    x, y = np.asarray(x, np.float64), np.asarray(y, np.float64)
-    if x.shape != y.shape or x.ndim != 1:
-        raise ValueError(
-            f"pareto_ranks: x and y must be 1-D of equal length, got {x.shape}, {y.shape}"
-        )
-    if np.isnan(x).any() or np.isnan(y).any():
-        raise ValueError("pareto_ranks: NaN coordinates (drop diverged runs first)")
+    x, y = _coordinates(x, y, "pareto_ranks")
     ranks = np.zeros(len(x), dtype=np.int64)
     lowest: list[float] = []  # per rank: the y of its latest point, the smallest so far
     at_x: list[float] = []  # per rank: the x of that point

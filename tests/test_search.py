@@ -76,6 +76,7 @@ def finished(tiny_file, tmp_path_factory) -> Path:
         ("axes = {}", "[search] axes", "needs at least one axis"),
         ("axes = { c1 = { low = 5.0 } }", "[search] axes.c1.high", "finite number"),
         ("axes = { cc1 = { low = 1.0, high = 2.0 } }", "[search] axes.cc1", "Did you mean 'c1'"),
+        ("axes = { trigger = { low = 0, high = 1 } }", "[search] axes.trigger", "H = 0, inf or"),
     ],
 )
 def test_bad_search_table_is_refused_naming_the_key(change, key, fragment):

@@ -3,10 +3,10 @@ generations of hard-trigger runs, each one `masctl.simulate_batch` call, propose
 method from every result so far (`methods`); the file format (`spec`), the generations and
 resume (`execute`), the results directory (`store`) and the figure (`report`)."""
 
-from masctl.search.execute import SUMMARY_COLUMNS, SearchOutcome, run_search
+from masctl.search.execute import SearchOutcome, run_search
 from masctl.search.methods import METHODS, Archive, make_method
 from masctl.search.spec import SEARCH_KEYS, SearchError, SearchSpec, load_search, parse_search
-from masctl.search.store import SearchStore
+from masctl.search.store import SUMMARY_COLUMNS, SearchStore
 
 __all__ = [
     "SUMMARY_COLUMNS",

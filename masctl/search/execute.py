@@ -10,7 +10,6 @@ writes the same bytes as an uninterrupted one.
 
 from __future__ import annotations
 
-import platform
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -24,10 +23,7 @@ from masctl.results import result_rows, results_header, table_from_rows, write_r
 from masctl.search.methods import Archive, initial_design, make_method
 from masctl.search.report import front_at_bounds
 from masctl.search.spec import SearchError, SearchSpec, load_search
-from masctl.search.store import SearchStore
-
-#: Columns of ``search.csv``.
-SUMMARY_COLUMNS = ("generation", "runs", "points", "diverged", "front", "hypervolume")
+from masctl.search.store import SearchStore, manifest, now, session
 
 
 @dataclass
@@ -207,7 +203,7 @@ def run_search(
     reference = reference_point(spec, table.columns) if done else None
     summary = [summarise(spec, table.upto(g), g, reference) for g in range(done)]
     todo = list(range(done, spec.generations))[:max_generations]
-    start, t0 = time.strftime("%Y-%m-%dT%H:%M:%S%z"), time.perf_counter()
+    start, t0 = now(), time.perf_counter()
     label = f"search {Path(spec.source).name} "
     with Progress(len(todo) * spec.batch, "runs", label, enabled=progress) as bar:
         for g in todo:
@@ -221,14 +217,14 @@ def run_search(
             write_records(store.summary, summary)
             bar.update(spec.batch, extra=f"generation {g + 1}/{spec.generations}")
     seconds = time.perf_counter() - t0
-    sessions = store.record_session(_session(start, len(todo), spec.batch, seconds, x64, devices))
+    sessions = store.record_session(session(start, len(todo), spec.batch, seconds, x64, devices))
     done += len(todo)
     results, bounds = None, None
     if done == spec.generations:
         results = store.merge(head, done)
         assert reference is not None
         bounds = front_at_bounds(spec, table.columns, reference)
-        store.write_manifest(_manifest(spec, summary, reference, bounds, sessions, x64))
+        store.write_manifest(manifest(spec, summary, reference, bounds, sessions, x64))
         if plot:
             from masctl.search.report import plot_search_dir
 
@@ -246,66 +242,3 @@ def run_search(
         note,
         bounds,
     )
-
-
-def _session(start: str, generations: int, batch: int, seconds: float, x64: bool, devices) -> dict:
-    import jax
-
-    local = jax.local_devices()
-    n_dev = max(1, min(devices or len(local), len(local)))
-    runs = generations * batch
-    return {
-        "start": start,
-        "end": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
-        "generations": generations,
-        "runs": runs,
-        "seconds": seconds,
-        "runs_per_second": runs / seconds if seconds > 0 else 0.0,
-        "devices": [str(d) for d in local[:n_dev]],
-        "x64": x64,
-    }
-
-
-def _manifest(
-    spec: SearchSpec, summary: list[dict], reference, bounds: dict, sessions, x64: bool
-) -> dict:
-    import jax
-
-    from masctl import __version__
-    from masctl.search.methods import METHODS
-
-    last = summary[-1]
-    doc = (METHODS[spec.method].__doc__ or "").split("\n\n")[0]
-    return {
-        "search_file": spec.source,
-        "search_sha256": spec.sweep.sha256,
-        "search_text": spec.sweep.text,
-        "method": spec.method,
-        "method_description": " ".join(doc.split()),
-        "seed": spec.seed,
-        "budget": spec.budget,
-        "batch": spec.batch,
-        "generations": len(summary),
-        "agent": spec.agent,
-        "x": spec.x,
-        "y": spec.y,
-        "reference": list(reference),
-        "reference_from": "[search] reference"
-        if spec.reference is not None
-        else f"{REFERENCE_MARGIN} x the base design's (point 0) objectives",
-        "runs": last["runs"],
-        "points": last["points"],
-        "diverged_runs": last["diverged"],
-        "front_points": last["front"],
-        "hypervolume": last["hypervolume"],
-        "front_at_bounds": bounds,
-        "cost": "every run is a hard-trigger run of the scenario's horizon; no gradient steps",
-        "x64": x64,
-        "masctl_version": __version__,
-        "jax_version": jax.__version__,
-        "python": platform.python_version(),
-        "host": platform.node(),
-        "start_time": sessions[0]["start"] if sessions else None,
-        "end_time": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
-        "sessions": sessions,
-    }

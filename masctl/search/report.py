@@ -7,7 +7,7 @@ import numpy as np
 from masctl.fronts import aggregate
 from masctl.pareto import pareto_front
 from masctl.search.spec import SearchSpec
-from masctl.search.store import SearchStore
+from masctl.search.store import SUMMARY_COLUMNS, SearchStore
 
 
 def plot_search_dir(
@@ -76,7 +76,7 @@ def format_bounds(
 
 def format_summary(summary: list[dict]) -> str:
     """``search.csv`` as an aligned text table."""
-    head = ["generation", "runs", "points", "diverged", "front", "hypervolume"]
+    head = list(SUMMARY_COLUMNS)
     rows = [[str(r[k]) if k != "hypervolume" else f"{r[k]:.6g}" for k in head] for r in summary]
     widths = [max(len(h), *(len(row[j]) for row in rows)) for j, h in enumerate(head)]
     lines = ["  ".join(h.rjust(w) for h, w in zip(head, widths))]

@@ -18,7 +18,7 @@ import numpy as np
 
 from masctl.config import Checker, read_toml
 from masctl.metrics import ACCURACY, COMMUNICATION
-from masctl.sweep.spec import SweepError, SweepSpec, _Parser
+from masctl.sweep.spec import CATEGORICAL, SweepError, SweepSpec, _Parser
 
 
 class SearchError(SweepError):
@@ -103,10 +103,17 @@ def _parse(doc: Mapping[str, Any], text: str, source: str) -> SearchSpec:
         check.fail("[search]", "missing table (a sweep file without one runs with masctl sweep)")
     check.table(doc, "search")
     check.known(doc["search"], SEARCH_KEYS, "[search]")
+    axes = doc["search"].get("axes")
+    for name in axes if isinstance(axes, dict) else ():
+        if name in CATEGORICAL:
+            fixed = "H = 0, inf or 0.6 for FT, RT, ST" if name == "trigger" else "observer = 0 or 1"
+            check.fail(
+                f"[search] axes.{name}",
+                f"{name} is categorical and a search's axes are continuous; fix it in "
+                f"[parameters] ({fixed}) and run one search per value",
+            )
     try:
         sweep = _Parser(source).parse(doc, text)
-    except SearchError:
-        raise
     except SweepError as err:
         raise SearchError(str(err)) from None
     table = {**DEFAULTS, **(sweep.search or {})}

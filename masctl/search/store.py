@@ -20,14 +20,21 @@ generation in flight, and ``--resume`` continues from the first missing one.
 from __future__ import annotations
 
 import json
+import platform
+import sys
+import time
 from collections.abc import Sequence
 from pathlib import Path
 
 from masctl.jsonutil import dumps
+from masctl.pareto import REFERENCE_MARGIN
 from masctl.results import atomic_write, read_csv, write_csv
 from masctl.search.spec import SearchError, SearchSpec
 
 FORMAT = 1
+
+#: Columns of ``search.csv``.
+SUMMARY_COLUMNS = ("generation", "runs", "points", "diverged", "front", "hypervolume")
 
 
 class SearchStore:
@@ -144,3 +151,72 @@ class SearchStore:
     def write_manifest(self, manifest: dict) -> Path:
         atomic_write(self.manifest, dumps(manifest, indent=1) + "\n")
         return self.manifest
+
+
+def now() -> str:
+    return time.strftime("%Y-%m-%dT%H:%M:%S%z")
+
+
+def session(start: str, generations: int, batch: int, seconds: float, x64: bool, devices) -> dict:
+    """One invocation's record for ``parts/sessions.json``."""
+    import jax
+
+    local = jax.local_devices()
+    n_dev = max(1, min(devices or len(local), len(local)))
+    runs = generations * batch
+    return {
+        "start": start,
+        "end": now(),
+        "generations": generations,
+        "runs": runs,
+        "seconds": seconds,
+        "runs_per_second": runs / seconds if seconds > 0 else 0.0,
+        "devices": [str(d) for d in local[:n_dev]],
+        "x64": x64,
+    }
+
+
+def manifest(
+    spec: SearchSpec, summary: list[dict], reference, bounds: dict, sessions, x64: bool
+) -> dict:
+    """The content of ``manifest.json`` of a finished search."""
+    import jax
+
+    from masctl import __version__
+    from masctl.search.methods import METHODS
+
+    last = summary[-1]
+    doc = (sys.modules[METHODS[spec.method].__module__].__doc__ or "").split("\n\n")[0]
+    return {
+        "search_file": spec.source,
+        "search_sha256": spec.sweep.sha256,
+        "search_text": spec.sweep.text,
+        "method": spec.method,
+        "method_description": " ".join(doc.split()),
+        "seed": spec.seed,
+        "budget": spec.budget,
+        "batch": spec.batch,
+        "generations": len(summary),
+        "agent": spec.agent,
+        "x": spec.x,
+        "y": spec.y,
+        "reference": list(reference),
+        "reference_from": "[search] reference"
+        if spec.reference is not None
+        else f"{REFERENCE_MARGIN} x the base design's (point 0) objectives",
+        "runs": last["runs"],
+        "points": last["points"],
+        "diverged_runs": last["diverged"],
+        "front_points": last["front"],
+        "hypervolume": last["hypervolume"],
+        "front_at_bounds": bounds,
+        "cost": "every run is a hard-trigger run of the scenario's horizon; no gradient steps",
+        "x64": x64,
+        "masctl_version": __version__,
+        "jax_version": jax.__version__,
+        "python": platform.python_version(),
+        "host": platform.node(),
+        "start_time": sessions[0]["start"] if sessions else None,
+        "end_time": now(),
+        "sessions": sessions,
+    }
