@@ -157,6 +157,12 @@ def load_results(path: str | os.PathLike) -> dict[str, np.ndarray]:
             f"{path}: line {bad + 2} has {len(rows[bad])} cells, the header {len(head)}: the "
             f"table is damaged (merge the sweep again: masctl sweep --merge DIR)"
         )
+    return table_from_rows(head, rows)
+
+
+def table_from_rows(head: Sequence[str], rows: Sequence[Sequence[str]]) -> dict[str, np.ndarray]:
+    """Rows of strings as `load_results` reads them: numbers as float arrays, text columns as
+    object arrays (each cell converts on its own, so tables of consecutive rows concatenate)."""
     table = {}
     for j, name in enumerate(head):
         col = [row[j] for row in rows]

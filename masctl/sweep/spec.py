@@ -6,11 +6,16 @@ allowed. The design is the Cartesian product of the grid axes (file order, the l
 varying fastest) crossed with the random samples (inner), so point ``p = g * samples + r``; each
 point is replicated over ``seeds`` noise seeds, run ``r = p * seeds + k`` with seed
 ``base_seed + k`` (common random numbers: replicate k of every point sees the same noise).
+
+A search file (docs/search.md) has ``[search]`` instead of ``[grid]`` and ``[random]``: its axes
+are checked here as random axes, its other keys by `masctl.search.spec`, and its points come from
+the search (`SweepSpec.design_values`).
 """
 
 from __future__ import annotations
 
 import hashlib
+import itertools
 import math
 import re
 from collections.abc import Mapping
@@ -32,7 +37,7 @@ class SweepError(ConfigError):
     """A sweep file, design or results directory that masctl refuses."""
 
 
-TABLES = ("scenario", "parameters", "grid", "random", "run")
+TABLES = ("scenario", "parameters", "grid", "random", "run", "search")
 AXIS_FORMS = ("values", "linspace", "logspace")
 RANDOM_KEYS = ("samples", "method", "seed", "skip", "axes")
 RANDOM_AXIS_KEYS = ("low", "high", "log")
@@ -94,6 +99,15 @@ class RandomAxis:
             value = self.low + u * (self.high - self.low)
         return np.clip(value, self.low, self.high)  # rounding must not leave [low, high]
 
+    def unit(self, value: np.ndarray) -> np.ndarray:
+        """The inverse of `scale`: a value's position in the unit interval (outside [0, 1] for
+        a value outside [low, high]; NaN for a value <= 0 on a log axis)."""
+        value = np.asarray(value, np.float64)
+        if self.log:
+            with np.errstate(divide="ignore", invalid="ignore"):
+                return (np.log(value) - np.log(self.low)) / (np.log(self.high) - np.log(self.low))
+        return (value - self.low) / (self.high - self.low)
+
 
 @dataclass(frozen=True)
 class SweepSpec:
@@ -111,6 +125,9 @@ class SweepSpec:
     skip: int = 0
     seeds: int = 1
     base_seed: int = 0
+    #: A search file's ``[search]`` table without its axes (which are ``random_axes``), checked
+    #: by `masctl.search.spec`; None for a sweep file.
+    search: dict | None = field(default=None, compare=False)
 
     @property
     def sha256(self) -> str:
@@ -122,7 +139,15 @@ class SweepSpec:
 
     @property
     def n_points(self) -> int:
+        self._not_a_search()
         return self.n_grid * max(self.samples, 1)
+
+    def _not_a_search(self) -> None:
+        if self.search is not None:
+            raise SweepError(
+                f"{self.source}: a search file ([search] table): its points come from the "
+                f"search; run it with masctl search {self.source} --out DIR"
+            )
 
     @property
     def n_runs(self) -> int:
@@ -154,8 +179,15 @@ class SweepSpec:
     def design(self, points: np.ndarray | None = None) -> Design:
         """Swept values of the given point ids (default: all), as table columns and as batched
         simulator parameters."""
+        self._not_a_search()
         points = np.arange(self.n_points) if points is None else np.asarray(points, np.int64)
         return _design(self, points)
+
+    def design_values(self, values: np.ndarray) -> Design:
+        """The design of explicit values of the random axes, ``(P, n_random_axes)`` in axis
+        order, on top of the base parameters (no grid): a search's points."""
+        values = np.asarray(values, np.float64).reshape(-1, len(self.random_axes))
+        return _design(self, np.arange(len(values)), values)
 
     def runs(self, start: int, stop: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Run ids ``start .. stop-1`` with their point ids and seeds."""
@@ -243,7 +275,7 @@ class _Columns:
         return np.full(self.P, value)
 
 
-def _design(spec: SweepSpec, points: np.ndarray) -> Design:
+def _design(spec: SweepSpec, points: np.ndarray, random_values: np.ndarray | None = None) -> Design:
     n_samples = max(spec.samples, 1)
     grid_index, sample_index = points // n_samples, points % n_samples
     out = _Columns(spec, len(points))
@@ -256,9 +288,13 @@ def _design(spec: SweepSpec, points: np.ndarray) -> Design:
         values = np.asarray(axis.values, dtype=np.float64)[digit]
         out.set(axis, values)
     if spec.random_axes:
-        unit = spec.unit_samples(sample_index)
+        if random_values is None:  # the design's own samples (a search passes its points)
+            unit = spec.unit_samples(sample_index)
+            random_values = np.stack(
+                [a.scale(unit[:, j]) for j, a in enumerate(spec.random_axes)], axis=1
+            )
         for j, random_axis in enumerate(spec.random_axes):
-            out.set(random_axis, random_axis.scale(unit[:, j]))
+            out.set(random_axis, random_values[:, j])
     columns, batched = out.columns, out.batched
     if trigger is not None:  # after every axis: FT / RT fix H, the others keep the point's H
         H = out._leaf("H", per_agent=False)
@@ -358,21 +394,24 @@ class _Parser(Checker):
                 self.fail(
                     "[random] skip", f"skip + samples = {skip + samples:,}; allowed: at most 2**32"
                 )
-            table = random.get("axes")
-            if not isinstance(table, dict) or not table:
-                self.fail(
-                    "[random] axes",
-                    "needs at least one axis, e.g. axes = { c1 = "
-                    "{ low = 5.0, high = 30.0, log = true } }",
-                )
-            axes = tuple(self.random_axis(f"[random] axes.{k}", k, v) for k, v in table.items())
+            axes = self.random_axes("[random]", random.get("axes"))
             if method == "sobol" and len(axes) > MAX_DIMENSIONS:
                 self.fail(
                     "[random] axes",
                     f"{len(axes)} axes; Sobol supports at most "
                     f"{MAX_DIMENSIONS} (use method = 'uniform')",
                 )
-        self.no_conflicts(grid, axes)
+        search = None
+        if "search" in doc:
+            for table_name in ("grid", "random"):
+                if table_name in doc:
+                    self.fail(
+                        f"[{table_name}]",
+                        "a search file has [search] instead of [grid] and [random]",
+                    )
+            search = dict(self.table(doc, "search"))
+            axes = self.random_axes("[search]", search.pop("axes", None))
+        self.no_conflicts(grid, axes, "[random] axes" if search is None else "[search] axes")
         run = self.table(doc, "run")
         for key in run:
             if key not in RUN_KEYS:
@@ -394,6 +433,7 @@ class _Parser(Checker):
             skip,
             seeds,
             base_seed,
+            search,
         )
         self.check_timing(spec)
         return spec
@@ -408,12 +448,20 @@ class _Parser(Checker):
             if not swept & {"trigger", *TIMING_PARAMETERS}:
                 check_timing(dt, spec.base_params)
                 return
+            if spec.search is not None:  # a search's box: its corners bound the θ_d check
+                corners = np.asarray(
+                    list(itertools.product(*[(a.low, a.high) for a in spec.random_axes]))
+                )
+                batched = spec.design_values(corners).batched
+                check_timing(dt, spec.base_params, batched, rows="corner of the box")
+                return
             for start in range(0, spec.n_points, chunk):
                 points = np.arange(start, min(start + chunk, spec.n_points))
                 batched = spec.design(points).batched
                 check_timing(dt, spec.base_params, batched, rows="point", first_row=start)
         except ParameterError as err:
-            self.fail("[grid]" if spec.grid else "[parameters]", str(err))
+            where = "[search] axes" if spec.search is not None else "[grid]"
+            self.fail(where if spec.grid or spec.search is not None else "[parameters]", str(err))
 
     def design_size(self, doc: Mapping) -> None:
         """Refuse a design larger than `MAX_RUNS` runs, or a grid axis longer than
@@ -446,6 +494,16 @@ class _Parser(Checker):
                 f"{count:,} runs ({' x '.join(sizes)}); allowed: at most {MAX_RUNS:,} runs per "
                 f"sweep (split the study into several sweep files)",
             )
+
+    def random_axes(self, where: str, table: Any) -> tuple[RandomAxis, ...]:
+        """The ``axes`` table of ``[random]`` or ``[search]``: at least one continuous axis."""
+        if not isinstance(table, dict) or not table:
+            self.fail(
+                f"{where} axes",
+                "needs at least one axis, e.g. axes = { c1 = "
+                "{ low = 5.0, high = 30.0, log = true } }",
+            )
+        return tuple(self.random_axis(f"{where} axes.{k}", k, v) for k, v in table.items())
 
     def check(self, key: str, name: str, value: Any, agent: int | None = None) -> np.ndarray:
         try:
@@ -621,13 +679,18 @@ class _Parser(Checker):
         self.check(f"{key}.high", base, float(high), agent)
         return RandomAxis(name, base, float(low), float(high), log, agent)
 
-    def no_conflicts(self, grid: tuple[Axis, ...], axes: tuple[RandomAxis, ...]) -> None:
+    def no_conflicts(
+        self,
+        grid: tuple[Axis, ...],
+        axes: tuple[RandomAxis, ...],
+        random_where: str = "[random] axes",
+    ) -> None:
         """Each parameter (or agent) is swept once: across the axes, and within each trigger's
         sub-grid together with the other axes (two sub-grids may share a parameter)."""
         seen: dict[str, str] = {}
         swept: list[Axis | RandomAxis] = [*grid, *axes]
         for axis in swept:
-            where = "[grid]" if isinstance(axis, Axis) else "[random] axes"
+            where = "[grid]" if isinstance(axis, Axis) else random_where
             self.claim(seen, axis, f"{where} {axis.key}")
         for axis in grid:
             for name, sub in zip(axis.values, axis.branches):
