@@ -4,7 +4,8 @@ Two layers:
 
 * building blocks that take plain arrays (time first, as `masctl.simulate` records them) and a
   `Scenario` (for the event markers: fault onsets and topology switches), each writing one PNG
-  and returning its path; `masctl.reproduce` composes them into the paper's Figures 1-18;
+  and returning its path as a `masctl.plots.canvas.SavedFigure`, which carries the arrays drawn
+  on every axes; `masctl.reproduce` composes them into the paper's Figures 1-18;
 * `run_figures(result, out_dir)`, the standard figures of one `RunResult`, recorded with
   `RUN_SIGNALS` (used by ``masctl simulate --plot DIR``).
 
@@ -24,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from masctl.plots.canvas import AGENT_COLORS, agent_color, save, subplots
+from masctl.plots.canvas import AGENT_COLORS, SavedFigure, agent_color, save, subplots
 
 #: Signals `run_figures` needs; pass as ``record=`` to `masctl.simulate`.
 RUN_SIGNALS = ("y", "target", "y_d", "tau1", "w", "v", "triggered")
@@ -107,7 +108,7 @@ def _note_clip(ax, peak: float | None) -> None:
         )
 
 
-def _finish(fig, path: Path | str) -> Path:
+def _finish(fig, path: Path | str) -> SavedFigure:
     return save(fig, path)
 
 

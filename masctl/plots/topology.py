@@ -5,13 +5,13 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from pathlib import Path
+from dataclasses import dataclass
 
 import numpy as np
 from matplotlib.patches import Circle, FancyArrowPatch
 
-from masctl.plots.canvas import save, subplots
-from masctl.topology import LEADER, hierarchy
+from masctl.plots.canvas import SavedFigure, save, subplots
+from masctl.topology import LEADER, Hierarchy, hierarchy
 
 # ---------------------------------------------------------------------------------------------
 # topology: layered signed graphs
@@ -30,8 +30,30 @@ def _layout(h) -> dict[int, tuple[float, float]]:
     return pos
 
 
-def draw_topology(ax, adjacency, leader_weights, title: str = "") -> None:
-    """Draw one mode as a layered signed graph on ``ax``.
+@dataclass(frozen=True)
+class TopologyDrawing:
+    """What a topology panel draws: the tree (`masctl.topology.Hierarchy`), node positions
+    (``LEADER`` = the leader) and every edge ``(source, receiver, weight, on_tree)``."""
+
+    hierarchy: Hierarchy
+    positions: dict[int, tuple[float, float]]
+    edges: tuple[tuple[int, int, float, bool], ...]
+
+
+def topology_data(adjacency, leader_weights) -> TopologyDrawing:
+    """The panel of one mode ``(A, l)``: its hierarchy, the layered layout and the edges, leader
+    edges first, then ``j -> i`` in row order; ``on_tree`` marks ``j = p(i)``."""
+    A, lw = np.asarray(adjacency, dtype=float), np.asarray(leader_weights, dtype=float)
+    h = hierarchy(A, lw)
+    M = A.shape[0]
+    edges = [(LEADER, i, float(lw[i])) for i in range(M) if lw[i] != 0]
+    edges += [(j, i, float(A[i, j])) for i in range(M) for j in range(M) if A[i, j] != 0]
+    marked = tuple((src, dst, w, int(h.parents[dst]) == src) for src, dst, w in edges)
+    return TopologyDrawing(h, _layout(h), marked)
+
+
+def draw_topology(ax, adjacency, leader_weights, title: str = "") -> TopologyDrawing:
+    """Draw one mode as a layered signed graph on ``ax``; returns what it drew.
 
     Nodes are placed in the BFS layers of the hierarchical algorithm (leader on top); every
     edge ``j -> i`` (agent i receives from j, weight ``a_ij``; the leader's ``l_i``) is drawn
@@ -39,15 +61,10 @@ def draw_topology(ax, adjacency, leader_weights, title: str = "") -> None:
     edges (``i``'s parent) are thick, the others thin and faded. Node colour = group X1 (tracks
     y_d) or X2 (tracks -y_d); the hierarchical gain a_i and target κ_i are written beside.
     """
-    A, lw = np.asarray(adjacency, dtype=float), np.asarray(leader_weights, dtype=float)
-    h = hierarchy(A, lw)
-    pos = _layout(h)
-    M = A.shape[0]
-    edges = [(LEADER, i, lw[i]) for i in range(M) if lw[i] != 0]
-    edges += [(j, i, A[i, j]) for i in range(M) for j in range(M) if A[i, j] != 0]
+    drawing = topology_data(adjacency, leader_weights)
+    h, pos = drawing.hierarchy, drawing.positions
     radius = 0.2
-    for src, dst, weight in edges:
-        tree = int(h.parents[dst]) == src
+    for src, dst, weight, tree in drawing.edges:
         (x0, y0), (x1, y1) = pos[src], pos[dst]
         same_layer_or_up = y1 >= y0
         rad = 0.0 if tree else (0.35 if same_layer_or_up else 0.18)
@@ -124,6 +141,7 @@ def draw_topology(ax, adjacency, leader_weights, title: str = "") -> None:
         + "}"
     )
     ax.set_title(f"{title}\n{group_text}" if title else group_text, fontsize=10)
+    return drawing
 
 
 def _topology_legend(fig) -> None:
@@ -152,15 +170,15 @@ def plot_topologies(
     panels: Sequence[tuple[str, object, object]],
     path,
     title: str = "Hierarchical decomposition of the signed topology",
-) -> Path:
-    """Figs. 1 and 3: one layered-graph panel per ``(panel title, A, l)``, side by side."""
+) -> SavedFigure:
+    """Figs. 1 and 3: one layered-graph panel per ``(panel title, A, l)``, side by side; the
+    returned path carries each panel's `TopologyDrawing` as ``data["panels"]``."""
     fig, axes = subplots(1, len(panels), figsize=(5.6 * len(panels), 5.6), squeeze=False)
-    for ax, (label, A, lw) in zip(axes[0], panels):
-        draw_topology(ax, A, lw, label)
+    drawings = [draw_topology(ax, A, lw, label) for ax, (label, A, lw) in zip(axes[0], panels)]
     _topology_legend(fig)
     fig.suptitle(title, fontsize=12)
     fig.tight_layout(rect=(0, 0.1, 1, 0.96))
-    return save(fig, path)
+    return save(fig, path, data={"panels": drawings})
 
 
 def topology_panels(scenario) -> list[tuple[str, np.ndarray, np.ndarray]]:
