@@ -215,6 +215,21 @@ def _deriv(cfg, st, t, v, xi):
     return d
 
 
+def _lumped_disturbance(cfg, C, d, v, t):
+    """SPEC §3 what the observer estimates: D_{i,k} = dpi_{i,k}/dt - pi_{i,k+1} - F_{i,k}
+    (pi_{i,n+1} := v_i), with dpi_1/dt = Gamma diota_1/dt + dphi/dt (phi = bias sin t)."""
+    M, n = cfg["M"], cfg["n"]
+    out = np.zeros((M, n))
+    for i in range(M):
+        gain, _ = _sensor(cfg, i, t)
+        bias_rate = cfg["sensor_bias"][i] * math.cos(t) if t > cfg["sensor_onset"][i] else 0.0
+        for k in range(n):
+            rate = gain * d["iota"][i, 0] + bias_rate if k == 0 else d["iota"][i, k]
+            nxt = C["pi"][i, k + 1] if k < n - 1 else v[i]
+            out[i, k] = rate - nxt - C["F"][i, k]
+    return out
+
+
 def _axpy(st, a, d):
     return {key: st[key] + a * d[key] for key in STATE_KEYS}
 
@@ -254,7 +269,7 @@ def reference_run(cfg, noise, n_steps, integrator="rk4"):
 
     rec = {key: np.zeros((n_steps, M)) for key in ("tau1", "true_err", "w", "v", "Delta")}
     rec["triggered"] = np.zeros((n_steps, M), dtype=bool)
-    for key in ("iota", "Dhat", "z", "alpha"):
+    for key in ("iota", "Dhat", "D_true", "z", "alpha"):
         rec[key] = np.zeros((n_steps, M, n))
     diverged = False
     zero_noise = np.zeros((M, n))
@@ -299,8 +314,9 @@ def reference_run(cfg, noise, n_steps, integrator="rk4"):
 
             # (4) advance t_s -> t_s + dt with the new v and the noise draw held;
             #     the first stage is recomputed with the new v
+            k1 = _deriv(cfg, st, s * dt, v, xi)
+            rec["D_true"][s] = _lumped_disturbance(cfg, C, k1, v, t)
             if integrator == "rk4":
-                k1 = _deriv(cfg, st, s * dt, v, xi)
                 k2 = _deriv(cfg, _axpy(st, 0.5 * dt, k1), s * dt + 0.5 * dt, v, xi)
                 k3 = _deriv(cfg, _axpy(st, 0.5 * dt, k2), s * dt + 0.5 * dt, v, xi)
                 k4 = _deriv(cfg, _axpy(st, dt, k3), s * dt + 1.0 * dt, v, xi)
@@ -309,7 +325,7 @@ def reference_run(cfg, noise, n_steps, integrator="rk4"):
                     for key in STATE_KEYS
                 }
             else:
-                st = _axpy(st, dt, _deriv(cfg, st, s * dt, v, xi))
+                st = _axpy(st, dt, k1)
 
             # (5) exact dynamic-threshold update with sigma taken after the decision
             for i in range(M):
