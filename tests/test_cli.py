@@ -1,12 +1,12 @@
 """``masctl simulate`` from the command line: JSON output, the table, clear errors."""
 
-import json
 import os
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
+from strict_json import loads as strict_loads
 
 from masctl.cli import main
 
@@ -32,7 +32,7 @@ def test_json_is_one_object_with_the_documented_keys(capsys):
         "3",
     )
     assert code == 0
-    data = json.loads(out)  # exactly one JSON document on stdout
+    data = strict_loads(out)  # exactly one strict JSON document on stdout
     assert set(data) >= {"agents", "diverged", "parameters", "scenario"}
     assert [a["agent"] for a in data["agents"]] == [1, 2, 3, 4]
     for row in data["agents"]:
@@ -86,20 +86,39 @@ def test_cache_directory_follows_the_environment(tmp_path):
     assert cache_dir({}) == Path("~/.cache/masctl/xla").expanduser()
 
 
+#: Runs ``masctl.cli.main(argv)`` and prints JAX's persistent-cache events as JSON on stderr.
+COUNT_CACHE_EVENTS = """
+import json, sys
+import jax.monitoring
+counts = {}
+jax.monitoring.register_event_listener(lambda e, **_: counts.__setitem__(e, counts.get(e, 0) + 1))
+from masctl.cli import main
+code = main(sys.argv[1:])
+print(json.dumps(counts), file=sys.stderr)
+sys.exit(code)
+"""
+
+
 def test_compiled_programs_are_written_once_and_read_back(tmp_path):
-    """Two `masctl simulate` processes on one cache: the second compiles nothing new (every
-    compile is cached here, however short) and prints the same numbers."""
+    """Two `masctl simulate` processes on one cache: the first writes every program it compiles
+    (cache misses), the second reads every one back (cache hits, no miss: nothing recompiled)
+    and prints the same numbers."""
     cache = tmp_path / "cache"
     env = dict(
         os.environ, MASCTL_CACHE_DIR=str(cache), JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS="0"
     )
-    cmd = [sys.executable, "-m", "masctl.cli", "simulate", "--horizon", "0.2", "--json"]
-    first = subprocess.run(cmd, env=env, capture_output=True, text=True, check=True)
+    argv = ["simulate", "--horizon", "0.02", "--integrator", "euler", "--json"]
+    cmd = [sys.executable, "-c", COUNT_CACHE_EVENTS, *argv]
+    runs = [subprocess.run(cmd, env=env, capture_output=True, text=True, check=True)]
     written = sorted(path.name for path in cache.iterdir())
     assert any(name.startswith("jit__compiled") for name in written), written
-    second = subprocess.run(cmd, env=env, capture_output=True, text=True, check=True)
+    runs.append(subprocess.run(cmd, env=env, capture_output=True, text=True, check=True))
+    first, second = (strict_loads(r.stderr.strip().splitlines()[-1]) for r in runs)
+    hits, misses = "/jax/compilation_cache/cache_hits", "/jax/compilation_cache/cache_misses"
+    assert first.get(hits, 0) == 0 and first[misses] >= 1, first
+    assert second[hits] == first[misses] and second.get(misses, 0) == 0, second
     assert sorted(path.name for path in cache.iterdir()) == written
-    assert json.loads(second.stdout) == json.loads(first.stdout)
+    assert strict_loads(runs[1].stdout) == strict_loads(runs[0].stdout)
 
 
 def test_an_uncreatable_cache_directory_leaves_the_cache_off(tmp_path, capsys):
