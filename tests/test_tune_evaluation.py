@@ -1,0 +1,168 @@
+"""`masctl tune`'s hard re-evaluation and report: the held-out seeds and horizon, per-agent
+means and standard deviations over the seeds that did not diverge, ``point_of``, the hard J,
+``dominates_start``, the hypervolume beyond the start point and strict JSON output.
+
+Expected numbers come from `masctl.simulate` of each point and held-out seed. The report tests
+hand `tune` a fixed optimisation result in place of `optimise` (the relaxed gradient loop,
+tested in tests/test_tune.py and tests/test_gradient_window.py), so that what is checked here,
+what `tune` does with a result, runs on known points in seconds.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+
+import numpy as np
+import pytest
+from strict_json import loads
+
+import masctl
+from masctl import tune
+from masctl.cli import main
+from masctl.metrics import METRIC_NAMES
+from masctl.tune.optimise import TuneRun
+
+DOC = {
+    "scenario": {"preset": "paper", "horizon": 0.02, "integrator": "euler"},
+    "objective": {"agents": [1, 2], "lambda": [0.0, 0.5, 1.0], "seeds": [0, 1]},
+    "tune": {
+        "c1": {"lower": 5.0, "upper": 40.0},
+        "nu1": {"lower": 5.0, "upper": 40.0},
+        "filter_a1": {"lower": 50.0, "upper": 2e5},
+    },
+    "optimizer": {"name": "adam", "learning_rate": 0.05, "steps": 1},
+    "evaluate": {"seeds": [7, 8], "horizon": 0.03},
+}
+START = {"c1": 15.0, "nu1": 15.0, "filter_a1": 100.0}
+BEST = [  # one per lambda: dominates the start / lower MAE, same updates / diverges
+    {"c1": 15.0, "nu1": 25.0, "filter_a1": 100.0},
+    {"c1": 20.0, "nu1": 15.0, "filter_a1": 100.0},
+    {"c1": 15.0, "nu1": 15.0, "filter_a1": 1e5},
+]
+AGENTS = [0, 1]
+EVAL = masctl.paper_scenario(horizon=0.03, integrator="euler")  # written out, not spec's
+
+
+@pytest.fixture(scope="module")
+def spec():
+    return tune.parse_spec(DOC)
+
+
+def simulated(spec, point):
+    """Metrics of ``point`` on each held-out seed at the evaluation horizon, ``(seeds, M)``."""
+    runs = [masctl.simulate(EVAL, spec.base, overrides=point, seed=seed).metrics for seed in (7, 8)]
+    return {name: np.stack([r[name] for r in runs]) for name in (*METRIC_NAMES, "diverged")}
+
+
+def expected_point(spec, point):
+    """(updates, MAE) over agents 1 and 2 and the seeds that did not diverge (NaN if none)."""
+    m = simulated(spec, point)
+    ok = ~m["diverged"].astype(bool)
+    if not ok.any():
+        return math.nan, math.nan
+    return tuple(float(m[name][ok][:, AGENTS].mean()) for name in ("triggers", "mae"))
+
+
+def test_evaluate_uses_the_held_out_seeds_and_horizon(spec):
+    points = [START, BEST[0]]
+    summaries = tune.evaluate(spec, points)
+    for point, summary in zip(points, summaries):
+        m = simulated(spec, point)
+        assert summary["seeds"] == [7, 8] and summary["diverged"] == 0
+        for name in METRIC_NAMES:
+            np.testing.assert_allclose(summary[name]["mean"], m[name].mean(axis=0), rtol=1e-6)
+            np.testing.assert_allclose(summary[name]["std"], m[name].std(axis=0), rtol=1e-5)
+        assert tune.point_of(spec, summary) == pytest.approx(expected_point(spec, point))
+    # a tuning seed gives other numbers: the comparison above can fail
+    tuning = masctl.simulate(spec.eval_scenario, spec.base, overrides=START, seed=0).metrics
+    assert not np.allclose(tuning["mae"], summaries[0]["mae"]["mean"], rtol=1e-4)
+
+
+def test_evaluate_reports_a_diverged_point_as_null(spec):
+    (summary,) = tune.evaluate(spec, [BEST[2]])
+    assert summary["diverged"] == 2
+    assert summary["mae"]["mean"] == [None] * 4 and summary["triggers"]["std"] == [None] * 4
+    x, y = tune.point_of(spec, summary)
+    assert math.isnan(x) and math.isnan(y)
+
+
+def fixed_run(spec) -> TuneRun:
+    """An optimisation result: the start and `BEST`, a two-step history per lambda."""
+    history = [
+        {"step": k, "lambda": lam, "temperature": 0.1, "J": 0.1, "mae": 0.1, "triggers": 20.0}
+        | {"grad_norm": 1.0, **START}
+        for k in range(2)
+        for lam in spec.lambdas
+    ]
+    gradient = {
+        "compile_seconds": 1.0,
+        "seconds_per_eval": 0.5,
+        "evaluations": 2,
+        "window": spec.window,
+        "batch": 6,
+        "horizon": spec.scenario.horizon,
+        "peak_rss_bytes": 2**30,
+    }
+    return TuneRun(dict(START), copy.deepcopy(BEST), [0.1] * 3, [1] * 3, history, None, gradient)
+
+
+@pytest.fixture
+def fixed_optimise(monkeypatch, spec):
+    monkeypatch.setattr("masctl.tune.report.optimise", lambda s, progress=True: fixed_run(s))
+
+
+def test_tune_report_dominance_hard_objective_and_hypervolume(spec, fixed_optimise, tmp_path):
+    doc = tune.tune(spec, tmp_path, progress=False)
+    saved = loads((tmp_path / "tuned.json").read_text())  # strict JSON: no NaN, no Infinity
+    assert saved["tuned"] == doc["tuned"] and saved["hypervolume"] == doc["hypervolume"]
+    sx, sy = expected_point(spec, START)
+    n_eval = 30  # the evaluation horizon's steps, not the tuning horizon's 20
+    assert doc["evaluation"]["seeds"] == [7, 8] and doc["evaluation"]["horizon"] == 0.03
+    assert doc["hypervolume"]["reference"] == pytest.approx([sx, sy])
+    dominates = []
+    for entry, lam, point in zip(doc["tuned"], spec.lambdas, BEST):
+        assert entry["lambda"] == lam and entry["parameters"] == point
+        tx, ty = expected_point(spec, point)
+        assert entry["objective"]["start"] == pytest.approx(sy + lam * sx / n_eval)
+        if math.isnan(ty):
+            assert entry["objective"]["tuned"] is None
+        else:
+            assert entry["objective"]["tuned"] == pytest.approx(ty + lam * tx / n_eval)
+        assert entry["dominates_start"] is bool(tx < sx and ty < sy)
+        dominates.append(entry["dominates_start"])
+    assert dominates == [True, False, False]  # better in both / in MAE only / diverged
+    tx, ty = expected_point(spec, BEST[0])  # the only point inside the start's box
+    assert doc["hypervolume"]["tuned"] == pytest.approx((sx - tx) * (sy - ty), rel=1e-5)
+
+
+def test_cli_tune_exit_codes(spec, fixed_optimise, tmp_path, capsys):
+    good = tmp_path / "t.toml"
+    good.write_text(_toml(DOC))
+    assert main(["tune", str(good), "--out", str(tmp_path / "out"), "--quiet"]) == 0
+    out = capsys.readouterr().out
+    assert "dominates start" in out and "hypervolume" in out
+    assert loads((tmp_path / "out" / "tuned.json").read_text())["agents"] == [1, 2]
+    bad = copy.deepcopy(DOC)
+    bad["evaluate"]["seeds"] = [1, 9]  # a tuning seed
+    (tmp_path / "bad.toml").write_text(_toml(bad))
+    assert main(["tune", str(tmp_path / "bad.toml"), "--out", str(tmp_path / "o2")]) == 2
+    assert "held-out" in capsys.readouterr().err
+    assert main(["tune", str(tmp_path / "missing.toml"), "--out", str(tmp_path / "o3")]) == 2
+    assert main(["tune", str(good), "--out", str(tmp_path / "o4"), "--steps", "0"]) == 2
+    assert not (tmp_path / "o2").exists() and not (tmp_path / "o4").exists()
+
+
+def _toml(doc) -> str:
+    lines = []
+    for table, value in doc.items():
+        if table == "tune":
+            for name, sub in value.items():
+                lines.append(f"[tune.{name}]")
+                lines += [f"{k} = {v!r}" for k, v in sub.items()]
+            continue
+        lines.append(f"[{table}]")
+        for k, v in value.items():
+            text = f'"{v}"' if isinstance(v, str) else repr(v)
+            lines.append(f"{k} = {text}")
+    return "\n".join(lines) + "\n"
