@@ -1,8 +1,7 @@
 """``masctl bench`` and `masctl.bench.measure_throughput` (no timing thresholds: CI is noisy)."""
 
-import json
-
 import pytest
+from strict_json import loads
 
 from masctl import cli
 from masctl.bench import measure_throughput
@@ -12,7 +11,7 @@ KEYS = {"runs_per_second", "compile_seconds", "batch", "horizon", "dtype"}
 
 def test_bench_json(capsys):
     assert cli.main(["bench", "--batch", "4", "--horizon", "0.05", "--repeats", "1", "--json"]) == 0
-    out = json.loads(capsys.readouterr().out)
+    out = loads(capsys.readouterr().out)
     assert set(out) == KEYS
     assert out["batch"] == 4 and out["horizon"] == 0.05 and out["dtype"] == "float32"
     assert out["runs_per_second"] > 0 and out["compile_seconds"] >= 0

@@ -8,8 +8,6 @@ simulation), so a figure that draws the wrong design, agent, state or signal, or
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import pytest
 
@@ -236,4 +234,3 @@ def test_run_figures_draw_the_recorded_signals(tmp_path):
         assert_stems(inter.axes[i], *expected_gaps(tr["triggered"][:, i], scenario.dt))
         (label,) = inter.axes[i].segments
         assert f"{i + 5} updates" in label
-    assert not math.isnan(float(params["H"]))

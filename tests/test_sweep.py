@@ -4,7 +4,6 @@ crash safety and resume (masctl.sweep)."""
 from __future__ import annotations
 
 import hashlib
-import json
 import os
 import socket
 import subprocess
@@ -13,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from strict_json import loads
 
 from masctl.sweep import SweepError, load_sweep, merge_sweep, parse_sweep, run_sweep, sobol
 from masctl.sweep.spec import SweepSpec
@@ -296,7 +296,7 @@ def test_kill_and_resume(tiny_file, reference, tmp_path):
     assert second.chunks_skipped == 2 and second.chunks_run == 4
     assert "chunk size 2" in second.note
     assert (tmp_path / "results.csv").read_text() == reference
-    manifest = json.loads((tmp_path / "manifest.json").read_text())
+    manifest = loads((tmp_path / "manifest.json").read_text())
     assert manifest["sweep_sha256"] == hashlib.sha256(TINY.encode()).hexdigest()
     assert manifest["sweep_text"] == TINY and len(manifest["sessions"]) == 2
     for key in ("masctl_version", "jax_version", "devices", "start_time", "end_time"):
@@ -365,7 +365,7 @@ def test_two_processes_jax_distributed_device_count_invariance(tiny_file, refere
     assert [p.returncode for p in procs] == [0, 0], logs
     assert "results:" in logs[0] and "2 chunks run" in logs[1]
     assert (out / "results.csv").read_text() == reference
-    manifest = json.loads((out / "manifest.json").read_text())
+    manifest = loads((out / "manifest.json").read_text())
     assert manifest["processes"] == 2 and len(manifest["devices"]) == 2
 
 

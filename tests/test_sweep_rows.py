@@ -10,10 +10,10 @@ Every sweep runs on one device (``devices=1``): its calls then have the shape of
 from __future__ import annotations
 
 import itertools
-import json
 import shutil
 
 import pytest
+from strict_json import loads
 
 import masctl
 from masctl.metrics import METRIC_NAMES
@@ -111,7 +111,7 @@ def test_rows_equal_simulate_for_their_parameters_and_seed(
     outcome = run_sweep(sweep_file, tmp_path, chunk_size=chunk_size, devices=1, progress=False)
     assert outcome.runs_run == 32 and outcome.chunks_total == -(-32 // chunk_size)
     assert_rows(tmp_path, expected32)
-    manifest = json.loads((tmp_path / "manifest.json").read_text())
+    manifest = loads((tmp_path / "manifest.json").read_text())
     assert manifest["diverged_runs"] == sum(r[-1] == "1" for r in expected32) == 16
     assert manifest["runs"] == 32 and manifest["points"] == 16
 
