@@ -194,6 +194,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--no-cache", action="store_true", help="no shared XLA cache")
     parser.add_argument("--json", metavar="FILE", default=None, help="write the outcomes")
     parser.add_argument("--keep", action="store_true", help="keep the work folder")
+    parser.add_argument(
+        "--no-baseline", action="store_true", help="skip the unmutated run (quick checks)"
+    )
     args = parser.parse_args(argv)
 
     modules, mutants = load()
@@ -262,8 +265,10 @@ def run_all(mutants, modules, base: Path, work: Path, args) -> list[Outcome]:
     # The unmutated tree must pass every test file first (this also fills the XLA cache).
     files = sorted({t for _, tests in runnable for t in tests})
     env = environment(base, cache)
-    baseline: dict[str, tuple[str, str]] = {}
+    baseline: dict[str, tuple[str, str]] = {t: ("passed", "") for t in files}
     with ThreadPoolExecutor(max(1, args.jobs)) as pool:
+        if args.no_baseline:
+            files = []
         results = pool.map(lambda t: run_tests(base, [t], args.timeout, env), files)
         for test, (status, seconds, tail) in zip(files, results):
             baseline[test] = (status, tail)
