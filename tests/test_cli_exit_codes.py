@@ -20,7 +20,7 @@ integrator = "euler"
 
 [grid]
 trigger = { values = ["RT", "ST"] }
-filter_a1 = [100.0, 1e5]
+filter_a1 = [100.0, 200.0, 1e5]
 """
 
 
@@ -94,11 +94,11 @@ def test_sweep_resume_merge_and_pareto_exit_codes(sweep_file, tmp_path, capsys):
     code, _, err = run(capsys, "sweep", sweep_file, "--out", out, *common)
     assert code == 2 and "--resume" in err  # the directory already holds this sweep
     code, text, _ = run(capsys, "sweep", sweep_file, "--out", out, "--resume", *common)
-    assert code == 0 and "0 chunks run, 4 already done" in text
+    assert code == 0 and "0 chunks run, 6 already done" in text
     code, text, _ = run(capsys, "sweep", "--merge", out)
     assert code == 0 and "merged" in text
     manifest = loads((out / "manifest.json").read_text())
-    assert manifest["diverged_runs"] == 2 and manifest["runs"] == 4
+    assert manifest["diverged_runs"] == 2 and manifest["runs"] == 6
     for name in ("parts/sweep.json", "parts/process-0.json"):
         loads((out / name).read_text())
 
@@ -131,7 +131,7 @@ def test_sweep_bad_input_exits_2(sweep_file, tmp_path, capsys):
     code, text, _ = run(
         capsys, "sweep", sweep_file, "--out", out, "--quiet", "--devices", "1", *split
     )
-    assert code == 0 and "2 chunks run" in text and "--merge" in text
+    assert code == 0 and "3 chunks run" in text and "--merge" in text
     code, _, err = run(capsys, "sweep", "--merge", out)
     assert code == 2 and "chunks missing" in err
     code, _, err = run(capsys, "sweep", other, "--out", out, "--resume", "--quiet")

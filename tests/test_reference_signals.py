@@ -12,7 +12,6 @@ from test_reference import cfg_for, early_events_scenario
 import masctl
 from masctl.noise import draw_noise
 
-
 #: Centres not symmetric about 0: with the paper's -3..3 a sign slip in (π - ς_j) only
 #: relabels the nodes and changes nothing.
 SHIFTED_CENTERS = (-2.5, -1.5, -0.5, 0.5, 1.5, 2.5, 3.5)

@@ -32,7 +32,7 @@ varpi2 = 0.12
 [grid]
 trigger = { values = ["FT", "ST"] }
 "c1[2]" = [12.0, 18.0]
-filter_a1 = [100.0, 1e5]
+filter_a1 = [100.0, 300.0, 1e5]
 
 [random]
 samples = 2
@@ -51,7 +51,7 @@ def expected_runs():
     axes in file order with the last varying fastest, the random samples inside each grid
     point (Sobol points 0 and 0.5 of [10, 20)), seeds inside each point."""
     runs = []
-    grid = itertools.product(("FT", "ST"), (12.0, 18.0), (100.0, 1e5))
+    grid = itertools.product(("FT", "ST"), (12.0, 18.0), (100.0, 300.0, 1e5))
     points = [(g, nu1) for g in grid for nu1 in (10.0, 15.0)]
     for point, ((mech, c1_2, a1), nu1) in enumerate(points):
         overrides = {
@@ -90,7 +90,7 @@ def expected_rows(x64: bool) -> list[list[str]]:
 
 
 @pytest.fixture(scope="module")
-def expected32():
+def expected():
     rows = expected_rows(x64=False)
     assert any(r[-1] == "1" for r in rows) and any(r[-1] == "0" for r in rows)
     return rows
@@ -104,27 +104,27 @@ def assert_rows(out_dir, expected):
         assert got == want, (got, want)
 
 
-@pytest.mark.parametrize("chunk_size", [5, 32])
+@pytest.mark.parametrize("chunk_size", [5, 48])
 def test_rows_equal_simulate_for_their_parameters_and_seed(
-    sweep_file, expected32, tmp_path, chunk_size
+    sweep_file, expected, tmp_path, chunk_size
 ):
     outcome = run_sweep(sweep_file, tmp_path, chunk_size=chunk_size, devices=1, progress=False)
-    assert outcome.runs_run == 32 and outcome.chunks_total == -(-32 // chunk_size)
-    assert_rows(tmp_path, expected32)
+    assert outcome.runs_run == 48 and outcome.chunks_total == -(-48 // chunk_size)
+    assert_rows(tmp_path, expected)
     manifest = loads((tmp_path / "manifest.json").read_text())
-    assert manifest["diverged_runs"] == sum(r[-1] == "1" for r in expected32) == 16
-    assert manifest["runs"] == 32 and manifest["points"] == 16
+    assert manifest["diverged_runs"] == sum(r[-1] == "1" for r in expected) == 16
+    assert manifest["runs"] == 48 and manifest["points"] == 24
 
 
-def test_rows_after_a_crash_and_resume(sweep_file, expected32, tmp_path):
+def test_rows_after_a_crash_and_resume(sweep_file, expected, tmp_path):
     first = run_sweep(sweep_file, tmp_path, chunk_size=6, devices=1, max_chunks=2, progress=False)
     assert first.results is None
     second = run_sweep(sweep_file, tmp_path, chunk_size=6, devices=1, resume=True, progress=False)
-    assert second.chunks_skipped == 2 and second.chunks_run == 4
-    assert_rows(tmp_path, expected32)
+    assert second.chunks_skipped == 2 and second.chunks_run == 6
+    assert_rows(tmp_path, expected)
 
 
-def test_rows_of_a_two_process_split(sweep_file, expected32, tmp_path):
+def test_rows_of_a_two_process_split(sweep_file, expected, tmp_path):
     for pid in (1, 0):
         out = run_sweep(
             sweep_file,
@@ -135,9 +135,9 @@ def test_rows_of_a_two_process_split(sweep_file, expected32, tmp_path):
             num_processes=2,
             progress=False,
         )
-        assert out.results is None and out.chunks_run == (3 if pid == 0 else 2)
+        assert out.results is None and out.chunks_run == (4 if pid == 0 else 3)
     merge_sweep(tmp_path)
-    assert_rows(tmp_path, expected32)
+    assert_rows(tmp_path, expected)
 
 
 def test_merge_refuses_part_files_that_do_not_hold_each_run_once(sweep_file, tmp_path):
