@@ -197,7 +197,16 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--no-baseline", action="store_true", help="skip the unmutated run (quick checks)"
     )
+    parser.add_argument(
+        "--table",
+        nargs=2,
+        metavar=("BEFORE", "AFTER"),
+        help="print the Markdown before/after tables of two --json files and exit",
+    )
     args = parser.parse_args(argv)
+    if args.table:
+        print(markdown(*(json.loads(Path(f).read_text()) for f in args.table)))
+        return 0
 
     modules, mutants = load()
     if args.only:
@@ -326,6 +335,43 @@ def report(outcomes: list[Outcome]) -> None:
     if issue:
         killed = sum(o.status == "killed" for o in issue)
         print(f"\nthe issue's bug classes: {killed} of {len(issue)} killed")
+
+
+def _rates(outcomes: list[dict]) -> dict[str, dict[str, int]]:
+    per: dict[str, dict[str, int]] = defaultdict(lambda: defaultdict(int))
+    for o in outcomes:
+        for key in (o["module"], "total"):
+            per[key][o["status"]] += 1
+    return per
+
+
+def _cell(c: dict[str, int]) -> str:
+    live = c["killed"] + c["survived"]
+    return f"{c['killed']}/{live} ({100 * c['killed'] / live:.0f}%)" if live else "-"
+
+
+def markdown(before: list[dict], after: list[dict]) -> str:
+    """Per-module kill rates (killed / non-equivalent) before and after, and the issue's bug
+    classes, as Markdown tables."""
+    b, a = _rates(before), _rates(after)
+    lines = [
+        "| module | mutants | equivalent | killed before | killed after | survivors after |",
+        "|---|---:|---:|---:|---:|---:|",
+    ]
+    for module in [m for m in a if m != "total"] + ["total"]:
+        ca, cb = a[module], b.get(module, defaultdict(int))
+        lines.append(
+            f"| {module} | {sum(ca.values())} | {ca['equivalent']} | {_cell(cb)} | {_cell(ca)} "
+            f"| {ca['survived']} |"
+        )
+    status = {o["id"]: o["status"] for o in before}
+    lines += ["", "| bug class (mutant) | module | before | after |", "|---|---|---|---|"]
+    for o in after:
+        if o["issue"]:
+            lines.append(
+                f"| `{o['id']}` | {o['module']} | {status.get(o['id'], '-')} | {o['status']} |"
+            )
+    return "\n".join(lines)
 
 
 if __name__ == "__main__":
