@@ -209,13 +209,11 @@ def main(argv: list[str] | None = None) -> int:
         return 0
 
     modules, mutants = load()
-    if args.only:
-        unknown = set(args.only) - set(modules)
-        if unknown:
-            parser.error(f"unknown module(s) {sorted(unknown)}; known: {', '.join(modules)}")
-        mutants = [m for m in mutants if m.module in args.only]
-    if args.id:
-        mutants = [m for m in mutants if m.id in args.id]
+    unknown = set(args.only) - set(modules)
+    if unknown:
+        parser.error(f"unknown module(s) {sorted(unknown)}; known: {', '.join(modules)}")
+    if args.only or args.id:  # the union of the modules and mutants named
+        mutants = [m for m in mutants if m.module in args.only or m.id in args.id]
 
     work = Path(tempfile.mkdtemp(prefix="masctl-mutants-"))
     try:
