@@ -19,8 +19,10 @@ SHIFTED_CENTERS = (-2.5, -1.5, -0.5, 0.5, 1.5, 2.5, 3.5)
 
 def test_recorded_lumped_disturbance_matches_the_reference():
     """D = dπ/dt - π_{k+1} - F: through the actuator fault, the sensor fault (whose bias rate
-    enters dπ₁/dt) and the switch."""
-    scenario = early_events_scenario(integrator="euler", rbf_centers=SHIFTED_CENTERS)
+    enters dπ₁/dt) and the switch; and the metrics, summed over four noise blocks."""
+    scenario = early_events_scenario(
+        integrator="euler", rbf_centers=SHIFTED_CENTERS, noise_block=64
+    )
     params = scenario.default_params()
     record = ("D_true", "triggered", "tau1")
     ours = masctl.simulate(scenario, params, seed=2, x64=True, record=record)
@@ -37,6 +39,9 @@ def test_recorded_lumped_disturbance_matches_the_reference():
         np.testing.assert_allclose(D_ours[:, k], D_ref[:, k], rtol=0, atol=1e-6 * scale)
     sensor = int(0.12 / scenario.dt) + 1  # after the sensor fault of agent 1: its bias rate
     np.testing.assert_allclose(D_ours[sensor:, 0, 0], D_ref[sensor:, 0, 0], rtol=1e-7, atol=1e-9)
+    for name in ("mae", "mae_true", "min_inter_event", "mean_inter_event"):
+        np.testing.assert_allclose(ours.metrics[name], ref["metrics"][name], rtol=1e-7)
+    np.testing.assert_array_equal(ours.metrics["triggers"], ref["metrics"]["triggers"])
 
 
 def test_three_state_errors_match_the_reference():
