@@ -320,7 +320,8 @@ def report(outcomes: list[Outcome]) -> None:
         f"{'module':12} {'mutants':>7} {'killed':>6} {'survived':>8} {'equiv.':>6} "
         f"{'stale':>5} {'other':>5} {'kill rate':>9}"
     )
-    for module, c in per.items():
+    for module in [m for m in per if m != "total"] + ["total"]:
+        c = per[module]
         tried = sum(c.values())
         live = c["killed"] + c["survived"]
         other = c["invalid"] + c["untested"]
