@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import copy
 import math
+import tomllib
 
 import numpy as np
 import pytest
@@ -23,17 +24,38 @@ from masctl.cli import main
 from masctl.metrics import METRIC_NAMES
 from masctl.tune.optimise import TuneRun
 
-DOC = {
-    "scenario": {"preset": "paper", "horizon": 0.02, "integrator": "euler"},
-    "objective": {"agents": [1, 2], "lambda": [0.0, 0.5, 1.0], "seeds": [0, 1]},
-    "tune": {
-        "c1": {"lower": 5.0, "upper": 40.0},
-        "nu1": {"lower": 5.0, "upper": 40.0},
-        "filter_a1": {"lower": 50.0, "upper": 2e5},
-    },
-    "optimizer": {"name": "adam", "learning_rate": 0.05, "steps": 1},
-    "evaluate": {"seeds": [7, 8], "horizon": 0.03},
-}
+TUNING_FILE = """\
+[scenario]
+preset = "paper"
+horizon = 0.02
+integrator = "euler"
+
+[objective]
+agents = [1, 2]
+lambda = [0.0, 0.5, 1.0]
+seeds = [0, 1]
+
+[tune.c1]
+lower = 5.0
+upper = 40.0
+
+[tune.nu1]
+lower = 5.0
+upper = 40.0
+
+[tune.filter_a1]
+lower = 50.0
+upper = 2e5
+
+[optimizer]
+name = "adam"
+learning_rate = 0.05
+steps = 1
+
+[evaluate]
+seeds = [7, 8]
+horizon = 0.03
+"""
 START = {"c1": 15.0, "nu1": 15.0, "filter_a1": 100.0}
 BEST = [  # one per lambda: dominates the start / lower MAE, same updates / diverges
     {"c1": 15.0, "nu1": 25.0, "filter_a1": 100.0},
@@ -46,7 +68,7 @@ EVAL = masctl.paper_scenario(horizon=0.03, integrator="euler")  # written out, n
 
 @pytest.fixture(scope="module")
 def spec():
-    return tune.parse_spec(DOC)
+    return tune.parse_spec(tomllib.loads(TUNING_FILE))
 
 
 def simulated(spec, point):
@@ -138,31 +160,15 @@ def test_tune_report_dominance_hard_objective_and_hypervolume(spec, fixed_optimi
 
 def test_cli_tune_exit_codes(spec, fixed_optimise, tmp_path, capsys):
     good = tmp_path / "t.toml"
-    good.write_text(_toml(DOC))
+    good.write_text(TUNING_FILE)
     assert main(["tune", str(good), "--out", str(tmp_path / "out"), "--quiet"]) == 0
     out = capsys.readouterr().out
     assert "dominates start" in out and "hypervolume" in out
     assert loads((tmp_path / "out" / "tuned.json").read_text())["agents"] == [1, 2]
-    bad = copy.deepcopy(DOC)
-    bad["evaluate"]["seeds"] = [1, 9]  # a tuning seed
-    (tmp_path / "bad.toml").write_text(_toml(bad))
-    assert main(["tune", str(tmp_path / "bad.toml"), "--out", str(tmp_path / "o2")]) == 2
+    bad = tmp_path / "bad.toml"
+    bad.write_text(TUNING_FILE.replace("seeds = [7, 8]", "seeds = [1, 9]"))  # a tuning seed
+    assert main(["tune", str(bad), "--out", str(tmp_path / "o2")]) == 2
     assert "held-out" in capsys.readouterr().err
     assert main(["tune", str(tmp_path / "missing.toml"), "--out", str(tmp_path / "o3")]) == 2
     assert main(["tune", str(good), "--out", str(tmp_path / "o4"), "--steps", "0"]) == 2
     assert not (tmp_path / "o2").exists() and not (tmp_path / "o4").exists()
-
-
-def _toml(doc) -> str:
-    lines = []
-    for table, value in doc.items():
-        if table == "tune":
-            for name, sub in value.items():
-                lines.append(f"[tune.{name}]")
-                lines += [f"{k} = {v!r}" for k, v in sub.items()]
-            continue
-        lines.append(f"[{table}]")
-        for k, v in value.items():
-            text = f'"{v}"' if isinstance(v, str) else repr(v)
-            lines.append(f"{k} = {text}")
-    return "\n".join(lines) + "\n"
