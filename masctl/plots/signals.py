@@ -4,7 +4,7 @@ Two layers:
 
 * building blocks that take plain arrays (time first, as `masctl.simulate` records them) and a
   `Scenario` (for the event markers: fault onsets and topology switches), each writing one PNG
-  and returning its path as a `masctl.plots.canvas.SavedFigure`, which carries the arrays drawn
+  and returning its path as a `masctl.plots.drawn.SavedFigure`, which carries the arrays drawn
   on every axes; `masctl.reproduce` composes them into the paper's Figures 1-18;
 * `run_figures(result, out_dir)`, the standard figures of one `RunResult`, recorded with
   `RUN_SIGNALS` (used by ``masctl simulate --plot DIR``).
@@ -25,7 +25,8 @@ from typing import Any
 
 import numpy as np
 
-from masctl.plots.canvas import AGENT_COLORS, SavedFigure, agent_color, save, subplots
+from masctl.plots.canvas import AGENT_COLORS, agent_color, save, subplots
+from masctl.plots.drawn import SavedFigure
 
 #: Signals `run_figures` needs; pass as ``record=`` to `masctl.simulate`.
 RUN_SIGNALS = ("y", "target", "y_d", "tau1", "w", "v", "triggered")

@@ -10,7 +10,8 @@ from dataclasses import dataclass
 import numpy as np
 from matplotlib.patches import Circle, FancyArrowPatch
 
-from masctl.plots.canvas import SavedFigure, save, subplots
+from masctl.plots.canvas import save, subplots
+from masctl.plots.drawn import SavedFigure
 from masctl.topology import LEADER, Hierarchy, hierarchy
 
 # ---------------------------------------------------------------------------------------------
