@@ -7,15 +7,16 @@ repository, run the tests meant to kill it, and report which survive (docs/mutat
     .venv/bin/python tests/mutants.py --rev main      # mutate the tree of a git revision,
                                                       # with that revision's own tests
 
-A mutant is one exact snippet of one file and its replacement. It is ``stale`` when the
-snippet is no longer in the file (or occurs more than once), so the list survives code changes
-and says what to update. Each mutant runs its module's test files (``[modules.NAME] tests``)
-plus its own ``tests``, in a copy of the tree (hard links, the mutated file written anew: the
-working tree is never edited), with ``-x -n 0``, the repository's virtual environment and
-``PYTHONPATH`` pointing at the copy. A failing test or a timeout kills the mutant; ``equivalent``
-marks one that no test can kill, with the reason (it still runs: one that is killed is reported
-killed, its note wrong). Before the mutants, every test file runs once on the unmutated copy: a
-file that fails there marks its mutants ``invalid`` instead of killed.
+A mutant is one exact snippet of one file and its replacement (or a list of versions of the
+same code, the first found applied). It is ``stale`` when no snippet is in the file exactly
+once, so the list survives code changes and says what to update. Each mutant runs its
+module's test files (``[modules.NAME] tests``) plus its own ``tests``, in a copy of the tree
+(hard links, the mutated file written anew: the working tree is never edited), with ``-x -n 0``,
+the repository's virtual environment and ``PYTHONPATH`` pointing at the copy. A failing test or
+a timeout kills the mutant; ``equivalent`` marks one that no test can kill, with the reason (it
+still runs: one that is killed is reported killed, its note wrong). Before the mutants, every
+test file runs once on the unmutated copy: a file that fails there marks its mutants
+``invalid`` instead of killed.
 
 Compiled XLA programs are shared between the runs through JAX's persistent cache (in the work
 folder), so a mutant outside the compiled model costs no compilation; ``--no-cache`` turns it
@@ -49,8 +50,8 @@ class Mutant:
     id: str
     module: str
     file: str
-    original: str
-    replacement: str
+    original: str | list[str]
+    replacement: str | list[str]
     tests: list[str] = field(default_factory=list)
     equivalent: str = ""
     issue: bool = False
@@ -88,15 +89,34 @@ def test_files(m: Mutant, modules: dict[str, list[str]], tree: Path) -> list[str
     return out
 
 
-def applies(m: Mutant, tree: Path) -> str | None:
-    """None if the snippet occurs exactly once in the file, else why the mutant is stale."""
+def alternatives(m: Mutant) -> list[tuple[str, str]]:
+    """(original, replacement) pairs: one, or several versions of the same code (the first that
+    occurs exactly once in the file is applied)."""
+    originals = [m.original] if isinstance(m.original, str) else list(m.original)
+    replacements = [m.replacement] if isinstance(m.replacement, str) else list(m.replacement)
+    if len(originals) != len(replacements):
+        raise SystemExit(f"mutant {m.id}: as many replacements as originals, please")
+    return list(zip(originals, replacements))
+
+
+def snippet(m: Mutant, tree: Path) -> tuple[str, str] | str:
+    """The (original, replacement) that applies to ``tree``, or why the mutant is stale."""
     path = tree / m.file
     if not path.exists():
         return f"{m.file} does not exist"
-    count = path.read_text().count(m.original)
-    if count != 1:
-        return f"snippet found {count} times in {m.file}"
-    return None
+    text = path.read_text()
+    counts = []
+    for original, replacement in alternatives(m):
+        counts.append(text.count(original))
+        if counts[-1] == 1:
+            return original, replacement
+    return f"snippet found {'/'.join(map(str, counts))} times in {m.file}"
+
+
+def applies(m: Mutant, tree: Path) -> str | None:
+    """None if a snippet of the mutant occurs exactly once in its file, else why it is stale."""
+    found = snippet(m, tree)
+    return found if isinstance(found, str) else None
 
 
 def copy_tree(src: Path, dst: Path, link: bool) -> None:
@@ -177,7 +197,9 @@ def mutate(m: Mutant, base: Path, work: Path) -> Path:
     tree = work / f"mutant-{m.id}"
     copy_tree(base, tree, link=True)
     target = tree / m.file
-    text = target.read_text().replace(m.original, m.replacement)
+    found = snippet(m, base)
+    assert not isinstance(found, str), found  # stale mutants never get here
+    text = target.read_text().replace(*found)
     target.unlink()  # a hard link to the base copy: write a new file instead
     target.write_text(text)
     return tree

@@ -142,10 +142,12 @@ def test_rows_of_a_two_process_split(sweep_file, expected, tmp_path):
 
 def test_merge_refuses_part_files_that_do_not_hold_each_run_once(sweep_file, tmp_path):
     run_sweep(sweep_file, tmp_path, chunk_size=8, devices=1, progress=False)
+    merged = (tmp_path / "results.csv").read_text()
     parts = tmp_path / "parts"
     shutil.copy(parts / "part-000001.csv", parts / "part-000002.csv")  # runs 8-15 twice
-    with pytest.raises(SweepError, match="exactly once"):
+    with pytest.raises(SweepError, match="part"):
         merge_sweep(tmp_path)
+    assert (tmp_path / "results.csv").read_text() == merged  # nothing half-written
 
 
 def test_float64_rows_equal_float64_simulate(sweep_file, tmp_path):

@@ -9,6 +9,8 @@ relative rule applies while ``|v| < H`` (so ``|v| = H`` takes the fixed rule Ï–Ì
 
 from __future__ import annotations
 
+import inspect
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -31,9 +33,15 @@ def loop(dtype, **values):
 
 
 def decide(dtype, v, w, H, Delta=DELTA):
+    """`trigger.decide` for one agent holding ``v`` with threshold ``Delta``; the state of any
+    other mechanism starts at zero, and a decide that also takes the step index and dt is
+    called at step 1 of dt = 1e-3 (the paper's eq. 10 does not depend on either)."""
     p = loop(dtype, H=H)
     arr = lambda x: jnp.full((1, 1), x, dtype)  # noqa: E731
-    state, fired, sigma = trigger.decide(p, trigger.TriggerState(arr(v), arr(Delta)), arr(w))
+    rest = [jnp.zeros((1, 1), dtype) for _ in trigger.TriggerState._fields[2:]]
+    state = trigger.TriggerState(arr(v), arr(Delta), *rest)
+    step = (jnp.int32(1), 1e-3) if len(inspect.signature(trigger.decide).parameters) > 3 else ()
+    state, fired, sigma = trigger.decide(p, state, arr(w), *step)
     return bool(fired[0, 0]), float(state.v[0, 0]), float(sigma[0, 0])
 
 
