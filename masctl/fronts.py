@@ -231,7 +231,8 @@ def run_pareto(
     out_dir = Path(out_dir)
     if ref is not None and not all(math.isfinite(r) and r >= 0 for r in ref):
         raise ValueError(
-            f"reference point {tuple(ref)}: allowed: two finite numbers >= 0 (updates, error)"
+            f"reference point (--ref) {tuple(ref)}: allowed: two finite numbers >= 0 "
+            "(updates, error)"
         )
     table = load_results(out_dir / "results.csv")
     points = aggregate(table, agent, x, y, worst_case)

@@ -4,12 +4,12 @@ strict JSON for diverged runs. One compiled shape (a recorded 0.02 s run) plus o
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 
 import numpy as np
 import pytest
+from strict_json import loads as strict_loads
 
 from masctl.cli import build_parser, main
 from masctl.params import ParameterError
@@ -32,15 +32,6 @@ def argparse_error(capsys, *argv) -> str:
     return capsys.readouterr().err.strip().splitlines()[-1]
 
 
-def _strict(text: str):
-    """JSON that refuses NaN and Infinity (strict JSON, as any parser reads it)."""
-
-    def refuse(name):
-        raise ValueError(f"non-standard JSON constant {name}")
-
-    return json.loads(text, parse_constant=refuse)
-
-
 # --- simulate: a diverged run, a failing figure, an unwritable folder -------------------------
 
 
@@ -50,7 +41,7 @@ def test_diverged_run_prints_null_json_and_draws_its_figures(capsys, tmp_path):
         "--json", "--plot", tmp_path / "fig",
     )  # fmt: skip
     assert code == 0
-    doc = _strict(out)
+    doc = strict_loads(out)
     assert doc["diverged"] is True and doc["agents"][0]["mae"] is None
     names = sorted(p.name for p in (tmp_path / "fig").iterdir())
     assert names == [".masctl.json", "control.png", "inter_event.png", "outputs.png"] + [
@@ -69,7 +60,7 @@ def test_a_failing_figure_keeps_the_printed_result(capsys, tmp_path, monkeypatch
         capsys, "simulate", "--horizon", "0.02", "--integrator", "euler", "--json",
         "--plot", tmp_path / "fig",
     )  # fmt: skip
-    assert code == 1 and _strict(out)["diverged"] is False
+    assert code == 1 and strict_loads(out)["diverged"] is False
     assert err == "masctl simulate: error: figures not written: disk full\n"
 
 
@@ -161,7 +152,7 @@ def test_tune_with_a_diverging_start_writes_strict_json(tmp_path, capsys):
     path.write_text(TUNE)
     code, out, _ = run(capsys, "tune", path, "--out", tmp_path / "o", "--quiet")
     assert code == 0 and "start            : diverged" in out
-    doc = _strict((tmp_path / "o" / "tuned.json").read_text())
+    doc = strict_loads((tmp_path / "o" / "tuned.json").read_text())
     assert doc["start"]["metrics"]["diverged"] == 1
     assert doc["start"]["metrics"]["mae"]["mean"] == [None] * 4
     assert doc["hypervolume"]["reference"] == [None, None]
@@ -369,7 +360,7 @@ def test_pareto_reference_point_must_be_finite_and_nonnegative(tmp_path, capsys,
     code, _, err = run(capsys, "pareto", tmp_path / "r", "--no-plot", "--ref", *ref)
     shown = tuple(float(r) for r in ref)
     assert code == 2 and err == (
-        f"masctl pareto: error: reference point {shown}: allowed: two finite numbers >= 0 "
+        f"masctl pareto: error: reference point (--ref) {shown}: allowed: two finite numbers >= 0 "
         f"(updates, error)\n"
     )
     assert not (tmp_path / "r" / "front.csv").exists()

@@ -3,12 +3,11 @@ end-to-end sweep + pareto commands (masctl.fronts)."""
 
 from __future__ import annotations
 
-import json
-
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from strict_json import loads as strict_loads
 
 from masctl.fronts import Points, aggregate, paper_labels, reported_points
 from masctl.pareto import (
@@ -179,7 +178,7 @@ def test_end_to_end_sweep_and_pareto(tmp_path, capsys):
     captured = capsys.readouterr()
     assert "12 runs" in captured.out and "runs/s" in captured.out
     assert "runs/s" in captured.err and "left" in captured.err  # the progress bar
-    manifest = json.loads((out / "manifest.json").read_text())
+    manifest = strict_loads((out / "manifest.json").read_text())
     assert manifest["runs"] == 12 and manifest["runs_per_second"] > 0
     assert main(["pareto", str(out)]) == 0
     text = capsys.readouterr().out

@@ -4,11 +4,11 @@ front, the generations, determinism, resume and budget extension, and the output
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
 import pytest
+from strict_json import loads as strict_loads
 
 from masctl.cli import main
 from masctl.fronts import run_pareto
@@ -209,14 +209,14 @@ def test_search_writes_every_run_with_its_generation(finished, tiny_file):
         ["2", "192", "96"],
     ]
     assert (finished / "search.png").stat().st_size > 10_000
-    manifest = json.loads((finished / "manifest.json").read_text())
+    manifest = strict_loads((finished / "manifest.json").read_text())
     assert manifest["method"] == "surrogate" and manifest["runs"] == 192
     assert "no gradient steps" in manifest["cost"]
 
 
 def test_hypervolume_of_search_csv_is_masctl_pareto_s(finished):
     """The same number from the same results, and the reference is 1.1 x point 0's objectives."""
-    manifest = json.loads((finished / "manifest.json").read_text())
+    manifest = strict_loads((finished / "manifest.json").read_text())
     ref = tuple(manifest["reference"])
     table = load_results(finished)
     base = table["point"] == 0

@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from strict_json import loads as strict_loads
 from test_sweep import TINY as SWEEP_TINY
 
 import masctl.runner
@@ -172,7 +173,7 @@ def test_a_lost_sweep_json_is_a_clear_error(tiny_file, tmp_path, capsys):
 
 def test_resume_in_another_precision_is_refused(tiny_file, reference, tmp_path):
     _sweep(tiny_file, tmp_path, max_chunks=2)
-    identity = json.loads((tmp_path / "parts" / "sweep.json").read_text())["identity"]
+    identity = strict_loads((tmp_path / "parts" / "sweep.json").read_text())["identity"]
     assert identity["precision"] == "float32"
     assert set(identity) == {"precision", "masctl", "jax", "jaxlib", "platform", "xla_flags"}
     with pytest.raises(SweepError) as info:
@@ -181,7 +182,7 @@ def test_resume_in_another_precision_is_refused(tiny_file, reference, tmp_path):
         f"{tmp_path}: refusing to resume: its precision is 'float32', this run's is "
         f"'float64'; resume with the precision it was started with (--x64 is float64)"
     )
-    meta = json.loads((tmp_path / "parts" / "sweep.json").read_text())
+    meta = strict_loads((tmp_path / "parts" / "sweep.json").read_text())
     meta["identity"]["jax"] = "0.0.1"
     (tmp_path / "parts" / "sweep.json").write_text(json.dumps(meta))
     with pytest.raises(SweepError, match="its jax is '0.0.1', this run's is"):

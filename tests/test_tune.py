@@ -11,6 +11,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from strict_json import loads as strict_loads
 
 from masctl import tune
 from masctl.noise import seed_keys
@@ -296,8 +297,8 @@ def test_killed_tune_resumes_to_the_same_result(smoothed_out, tmp_path):
     assert tune.tune(spec, out, progress=False, resume=True, max_steps=2) is None
     resumed = tune.tune(spec, out, progress=False, resume=True)
     assert (out / "history.csv").read_text() == (full / "history.csv").read_text()
-    saved = json.loads((out / "tuned.json").read_text())
-    for a, b in ((saved, json.loads((full / "tuned.json").read_text())), (resumed, doc)):
+    saved = strict_loads((out / "tuned.json").read_text())
+    for a, b in ((saved, strict_loads((full / "tuned.json").read_text())), (resumed, doc)):
         assert {k: v for k, v in a.items() if k != "gradient"} == {
             k: v for k, v in b.items() if k != "gradient"
         }
@@ -366,7 +367,7 @@ def test_cli_refuses_and_a_failing_figure_keeps_tuned_json(tmp_path, monkeypatch
     out = tmp_path / "out"
     assert main(["tune", str(path), "--out", str(out), "--steps", "1", "--quiet"]) == 1
     assert "could not draw" in capsys.readouterr().err
-    doc = json.loads((out / "tuned.json").read_text())
+    doc = strict_loads((out / "tuned.json").read_text())
     assert doc["tuning"]["steps_done"] == 1 and (out / "history.csv").exists()
     assert not (out / "tuning.png").exists()
 
@@ -456,7 +457,7 @@ def test_cli_writes_outputs(tmp_path):
     path = tmp_path / "t.toml"
     path.write_text(_toml(DOC))
     assert main(["tune", str(path), "--out", str(tmp_path / "out"), "--steps", "2", "--quiet"]) == 0
-    doc = json.loads((tmp_path / "out" / "tuned.json").read_text())
+    doc = strict_loads((tmp_path / "out" / "tuned.json").read_text())
     assert set(doc) >= {"start", "tuned", "gradient", "hypervolume"}
     assert set(doc["tuned"]["parameters"]) == {"c1", "rho_bar"}
     assert len(doc["start"]["metrics"]["mae"]["mean"]) == 4

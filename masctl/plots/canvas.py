@@ -15,6 +15,8 @@ from typing import Any
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from masctl.plots.drawn import SavedFigure
+
 #: Resolution of the PNG files.
 DPI = 110
 
@@ -48,10 +50,17 @@ def subplots(nrows: int = 1, ncols: int = 1, *, figsize=None, dpi=None, **kwargs
     return fig, fig.subplots(nrows, ncols, **kwargs)
 
 
-def save(fig: Figure, path: Path | str, dpi: float | None = DPI, title: str | None = None) -> Path:
+def save(
+    fig: Figure,
+    path: Path | str,
+    dpi: float | None = DPI,
+    title: str | None = None,
+    data: dict[str, Any] | None = None,
+) -> SavedFigure:
     """Write ``fig`` as PNG to ``path`` (parent folders created; atomically, so a failure leaves
     the old file), stamped ``Software: masctl`` and ``title`` (`png_text` reads them back);
-    returns the path."""
+    returns the path with what the figure draws and the plot function's ``data``
+    (`masctl.plots.drawn.SavedFigure`)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     metadata = {"Software": "masctl", **({"Title": title} if title else {})}
@@ -61,7 +70,7 @@ def save(fig: Figure, path: Path | str, dpi: float | None = DPI, title: str | No
         os.replace(tmp, path)
     finally:
         tmp.unlink(missing_ok=True)
-    return path
+    return SavedFigure.of(path, fig, data)
 
 
 def png_text(path: Path | str) -> dict[str, str]:
