@@ -102,6 +102,13 @@ def test_search_and_sweep_files_are_told_apart(capsys, tiny_file):
     assert "run it with masctl search" in capsys.readouterr().err
     assert main(["search", str(tiny_file), "--check", "--budget", "100"]) == 2
     assert "--budget: 100 runs is not a whole number of generations" in capsys.readouterr().err
+    for devices in ("0", "-1"):  # refused by argparse, as masctl sweep refuses them
+        with pytest.raises(SystemExit) as stop:
+            main(["search", str(tiny_file), "--check", "--devices", devices])
+        assert stop.value.code == 2
+        assert (
+            f"argument --devices: '{devices}': allowed: an integer >= 1" in capsys.readouterr().err
+        )
 
 
 def test_a_base_value_that_differs_between_agents_needs_a_per_agent_axis():

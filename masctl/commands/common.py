@@ -103,6 +103,18 @@ def positive_int(text: str) -> int:
     return value
 
 
+def add_devices_argument(parser: argparse.ArgumentParser) -> None:
+    """--devices N (>= 1; default: every local device) and --x64, as sweep and search take them."""
+    parser.add_argument(
+        "--devices",
+        type=positive_int,
+        default=None,
+        metavar="N",
+        help="local devices to shard over (default: all)",
+    )
+    parser.add_argument("--x64", action="store_true", help="simulate in float64")
+
+
 def parse_sets(items: list[str]) -> dict[str, str]:
     out = {}
     for item in items:

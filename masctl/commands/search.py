@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from masctl.commands.common import add_devices_argument
+
 
 def register(sub) -> None:
     parser = sub.add_parser(
@@ -32,14 +34,7 @@ def register(sub) -> None:
     parser.add_argument(
         "--check", action="store_true", help="validate the search file, print its size and exit"
     )
-    parser.add_argument(
-        "--devices",
-        type=int,
-        default=None,
-        metavar="N",
-        help="local devices to shard over (default: all)",
-    )
-    parser.add_argument("--x64", action="store_true", help="simulate in float64")
+    add_devices_argument(parser)
     parser.add_argument("--no-plot", action="store_true", help="skip DIR/search.png")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     parser.set_defaults(func=main)

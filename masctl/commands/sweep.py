@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import os
 
-from masctl.commands.common import positive_int
+from masctl.commands.common import add_devices_argument, positive_int
 
 
 def register(sub) -> None:
@@ -40,14 +40,7 @@ def register(sub) -> None:
         metavar="N",
         help="runs per compiled batch (default 256; one compilation serves all)",
     )
-    parser.add_argument(
-        "--devices",
-        type=positive_int,
-        default=None,
-        metavar="N",
-        help="local devices to shard over (default: all)",
-    )
-    parser.add_argument("--x64", action="store_true", help="simulate in float64")
+    add_devices_argument(parser)
     parser.add_argument(
         "--merge",
         metavar="DIR",
