@@ -141,6 +141,11 @@ class Scenario:
             raise ScenarioError(
                 f"initial_state: every agent needs the same n >= 2 states, got {self.initial_state}"
             )
+        if not all(math.isfinite(x) for row in self.initial_state for x in row):
+            raise ScenarioError(
+                f"initial_state = {self.initial_state}: allowed: finite numbers (a non-finite "
+                f"start diverges at step 0)"
+            )
         for label, value in (("horizon", self.horizon), ("dt", self.dt)):
             if not (math.isfinite(value) and value > 0):
                 raise ScenarioError(f"{label} = {value}: allowed values are finite numbers > 0")
@@ -160,8 +165,12 @@ class Scenario:
             )
         if len(self.disturbance) < 1:
             raise ScenarioError("disturbance: give at least one state's terms")
-        if not self.rbf_centers or not (self.rbf_width > 0):
-            raise ScenarioError("rbf_centers must be non-empty and rbf_width > 0")
+        if not self.rbf_centers or not all(math.isfinite(c) for c in self.rbf_centers):
+            raise ScenarioError(
+                f"rbf_centers = {self.rbf_centers}: allowed: finite numbers, one or more"
+            )
+        if not (math.isfinite(self.rbf_width) and self.rbf_width > 0):
+            raise ScenarioError(f"rbf_width = {self.rbf_width}: allowed: a finite number > 0")
         if isinstance(self.noise_block, bool) or not isinstance(self.noise_block, int | np.integer):
             raise ScenarioError(f"noise_block = {self.noise_block!r}: allowed: an integer >= 1")
         if self.noise_block < 1:

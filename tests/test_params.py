@@ -1,6 +1,7 @@
 """Parameter registry: names, defaults, parsing, validation messages."""
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -56,3 +57,21 @@ def test_bad_values_name_the_parameter_and_what_is_allowed(name, value, fragment
     with pytest.raises(ParameterError) as err:
         with_overrides(default_params(4, 2), {name: value}, 4, 2)
     assert fragment in str(err.value) and repr(name) in str(err.value)
+
+
+@pytest.mark.parametrize(
+    "field,value,message",
+    [
+        ("initial_state", ((math.nan, 0.0),) * 4, "initial_state = "),
+        ("initial_state", ((0.0, math.inf),) * 4, "allowed: finite numbers"),
+        ("rbf_width", math.inf, "rbf_width = inf: allowed: a finite number > 0"),
+        ("rbf_width", 0.0, "rbf_width = 0.0: allowed: a finite number > 0"),
+        ("rbf_centers", (0.0, math.nan), "rbf_centers = (0.0, nan): allowed: finite numbers"),
+        ("rbf_centers", (), "rbf_centers = (): allowed: finite numbers, one or more"),
+    ],
+)
+def test_scenario_refuses_non_finite_fields(field, value, message):
+    from masctl.scenario import ScenarioError, paper_scenario
+
+    with pytest.raises(ScenarioError, match=re.escape(message)):
+        paper_scenario().replace(**{field: value})
