@@ -106,7 +106,8 @@ def hypervolume_improvement(x, y, cand_x, cand_y, ref) -> np.ndarray:
     edges = np.concatenate([[-np.inf], fx, [rx]])
     level = np.concatenate([[ry], fy])
     lo = np.maximum(cx[:, None], edges[None, :-1])
-    width = np.clip(np.minimum(edges[None, 1:], rx) - lo, 0.0, None)
+    width = np.minimum(edges[None, 1:], rx) - lo
     height = np.clip(level[None, :] - cy[:, None], 0.0, None)
-    gain = np.sum(np.where(width > 0, width * height, 0.0), axis=1)
-    return np.where((cx < rx) & (cy < ry), gain, 0.0)
+    # A segment left of the candidate has width <= 0, one above it height 0: a candidate outside
+    # the box adds nothing, as `hypervolume` counts it.
+    return np.sum(np.where(width > 0, width * height, 0.0), axis=1)

@@ -157,6 +157,31 @@ def test_a_deleted_or_foreign_part(tiny_file, reference, tmp_path):
     assert (tmp_path / "results.csv").read_text() == reference
 
 
+def test_a_sound_part_of_the_wrong_shape_is_refused():
+    """`verified` checks what a chunk must hold beyond the checksum: a self-consistent part
+    (its end line matches its text) with other columns, another row count or other run ids
+    than the chunk's is refused, each with its own reason; the part as written is accepted."""
+    from masctl.sweep.parts import part_text, verified
+
+    head = ["run", "c1", "mae_1"]
+    rows = [["4", "15", "0.02"], ["5", "16", "0.03"]]
+    sound = part_text(2, head, rows).encode()
+    assert verified(sound, 2, head, range(4, 6)) == ("4,15,0.02\n5,16,0.03\n", None)
+    cases = {
+        "its columns differ from the sweep's": (sound, ["run", "c2", "mae_1"], range(4, 6)),
+        "2 rows, expected 3": (sound, head, range(4, 7)),
+        "row of run 6 malformed": (sound, head, range(6, 8)),  # another chunk size's ids
+        "1 rows, expected 2": (part_text(2, head, rows[:1]).encode(), head, range(4, 6)),
+        "row of run 5 malformed": (
+            part_text(2, head, [rows[0], ["5", "16"]]).encode(),
+            head,
+            range(4, 6),
+        ),
+    }
+    for reason, (raw, want_head, runs) in cases.items():
+        assert verified(raw, 2, want_head, runs) == ("", reason), reason
+
+
 def test_a_lost_sweep_json_is_a_clear_error(tiny_file, tmp_path, capsys):
     _sweep(tiny_file, tmp_path, max_chunks=3)
     (tmp_path / "parts" / "sweep.json").unlink()

@@ -257,6 +257,48 @@ def test_selection_takes_the_lowest_hard_J_and_else_the_start(monkeypatch):
     assert [row["step"] for row in rows] == [1, 1]
 
 
+def test_hard_metrics_are_means_over_the_agents_and_tuning_seeds_of_simulate():
+    """`hard_metrics` of K points: per point the mean over the tuning seeds of the mean over
+    the objective's agents, each run as `masctl.simulate` gives it (two agents, two seeds,
+    so that a mix-up of points and seeds or a dropped agent set shows)."""
+    from masctl import simulate
+    from masctl.tune.smoothed import hard_metrics
+
+    doc = copy.deepcopy(SMOOTHED)
+    doc["objective"] |= {"agents": [1, 3], "seeds": [0, 5]}
+    spec = tune.parse_spec(doc)
+    X = np.asarray([[15.0, 0.05], [30.0, 0.5], [20.0, 0.2]])  # c1, rho_bar
+    mae, triggers = hard_metrics(spec, X)
+    for k, point in enumerate(X):
+        runs = [
+            simulate(spec.scenario, spec.base, overrides=dict(zip(spec.names, point)), seed=seed)
+            for seed in (0, 5)
+        ]
+        for got, name in ((mae[k], "mae"), (triggers[k], "triggers")):
+            want = np.mean([run.metrics[name][[0, 2]].mean() for run in runs])
+            assert got == pytest.approx(want, rel=1e-6), (k, name)
+    assert len(set(np.round(mae, 9))) == 3  # the points differ, so a mix-up cannot agree
+
+
+def test_smoothed_perturbations_stay_inside_the_bounds(monkeypatch):
+    """Every perturbed point of a step at a bound (large sigma) is a valid parameter set."""
+    seen = []
+
+    def record(X):
+        seen.append(np.array(X))
+        return np.zeros(len(X))
+
+    _fake_hard(monkeypatch, record)
+    spec = tune.parse_spec(SMOOTHED | {"gradient": {"pairs": 16, "sigma": 2.0}})
+    U = np.log([[40.0, 0.01], [14.5, 1.0]])  # c1 at its upper / lower, rho_bar at the others
+    tune.smoothed_step(spec, U, step=0)
+    X = np.concatenate(seen)
+    assert X.shape == (2 * 2 * 16, 2)
+    assert X[:, 0].min() >= 14.5 and X[:, 0].max() <= 40.0
+    assert X[:, 1].min() >= 0.01 and X[:, 1].max() <= 1.0
+    assert np.isclose(X[:, 0], 40.0).any() and np.isclose(X[:, 1], 0.01).any()  # clipped
+
+
 @pytest.fixture(scope="module")
 def smoothed_out(tmp_path_factory):
     """One uninterrupted smoothed tune (4 steps) into a folder, with its document."""
