@@ -109,6 +109,31 @@ def test_evaluate_reports_a_diverged_point_as_null(spec):
     assert math.isnan(x) and math.isnan(y)
 
 
+def test_evaluate_means_over_the_seeds_that_did_not_diverge(spec, monkeypatch):
+    """A point that diverges on one held-out seed (seed 7 made NaN, as a diverged run is
+    reported) and not on the other: its mean is the other seed's value, its spread 0."""
+    import masctl.runner
+
+    expected = simulated(spec, START)  # before the patch: seed 7 and seed 8, unchanged
+    real = masctl.runner.simulate_batch
+
+    def first_run_diverged(*args, **kwargs):
+        out = real(*args, **kwargs)
+        for name in METRIC_NAMES:
+            out.metrics[name] = np.array(out.metrics[name], np.float64)
+            out.metrics[name][0] = np.nan
+        out.metrics["diverged"] = np.array(out.metrics["diverged"])
+        out.metrics["diverged"][0] = True
+        return out
+
+    monkeypatch.setattr(masctl.runner, "simulate_batch", first_run_diverged)
+    (summary,) = tune.evaluate(spec, [START])
+    assert summary["diverged"] == 1
+    for name in METRIC_NAMES:
+        np.testing.assert_allclose(summary[name]["mean"], expected[name][1], rtol=1e-6)
+        np.testing.assert_allclose(summary[name]["std"], 0.0, atol=0.0)
+
+
 def fixed_run(spec) -> TuneRun:
     """A finished one-step optimisation of every lambda row, from the start."""
     L = len(spec.lambdas)
