@@ -55,6 +55,27 @@ def test_simulate_json_of_an_rt_run_is_strict(capsys):
 
 
 @pytest.mark.parametrize(
+    "argv,shown",
+    [
+        ([], "trigger ST (H = 0.6)"),
+        (["--trigger", "RT"], "trigger RT (H = inf)"),
+        (
+            ["--trigger", "periodic", "--set", "trigger_period=0.01"],
+            "trigger periodic (every 0.01 s)",
+        ),
+        (
+            ["--trigger", "dynamic", "--set", "trigger_theta=2"],
+            "trigger dynamic (beta = 1, theta = 2,",
+        ),
+        (["--trigger", "continuous"], "trigger continuous"),
+    ],
+)
+def test_simulate_table_names_the_trigger(capsys, argv, shown):
+    code, out, _ = run(capsys, "simulate", *TINY, *argv)
+    assert code == 0 and shown in out.splitlines()[0]
+
+
+@pytest.mark.parametrize(
     "argv,fragment",
     [
         (["--horizon", "0"], "horizon = 0.0"),

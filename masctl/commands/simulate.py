@@ -86,12 +86,32 @@ def result_json(result) -> dict:
     }
 
 
+def _trigger_text(params) -> str:
+    """The run's trigger and what sets it, e.g. ``ST (H = 0.6)``, ``periodic (every 0.005 s)``."""
+    from masctl.paper import trigger_label
+
+    def first(name: str) -> float:
+        return float(np.ravel(params[name])[0])
+
+    name = trigger_label(first("mechanism"), float(np.max(params["H"])))
+    if name in ("FT", "RT", "ST"):
+        return f"{name} (H = {float(np.max(params['H'])):g})"
+    if name == "periodic":
+        return f"periodic (every {first('trigger_period'):g} s)"
+    if name == "dynamic":
+        return (
+            f"dynamic (beta = {first('trigger_beta'):g}, theta = {first('trigger_theta'):g}, "
+            f"eta0 = {first('trigger_eta0'):g})"
+        )
+    return name
+
+
 def print_table(result) -> None:
     scn = result.scenario
     print(
         f"scenario {scn.name}: {scn.n_agents} agents x {scn.n_states} states, "
         f"T = {scn.horizon:g} s, dt = {scn.dt:g} s, {scn.integrator}, seed {result.seed}, "
-        f"H = {float(np.max(result.parameters['H'])):g}"
+        f"trigger {_trigger_text(result.parameters)}"
     )
     header = (
         f"{'agent':>5} {'mae':>10} {'mae_true':>10} {'updates':>8} {'min gap [s]':>12} "
