@@ -355,7 +355,7 @@ def report(outcomes: list[Outcome]) -> None:
     issue = [o for o in outcomes if o.mutant.issue]
     if issue:
         killed = sum(o.status == "killed" for o in issue)
-        print(f"\nthe issue's bug classes: {killed} of {len(issue)} killed")
+        print(f"\nthe listed bug classes (issue = true): {killed} of {len(issue)} killed")
 
 
 def _rates(outcomes: list[dict]) -> dict[str, dict[str, int]]:
