@@ -201,3 +201,14 @@ def test_reference_adapter_gets_the_papers_values():
     assert cfg["Gamma_bar"] == GAINS["Gamma_bar"] and cfg["eta_bar"] == 0.5
     np.testing.assert_array_equal(cfg["iota0"], IOTA0)
     assert cfg["centers"] == CENTERS and cfg["width"] == WIDTH
+
+
+def test_the_numpy_ports_values_are_these():
+    """`benchmarks/numpy_baseline.py`, the NumPy port that masctl's speed is measured against,
+    writes the paper's values out on its own; they must be the ones above, or the speed-up
+    would compare two models."""
+    from test_numpy_baseline import baseline
+
+    port = baseline.PAPER_PARAMS
+    for name, value in GAINS.items():
+        np.testing.assert_array_equal(np.asarray(port[name], np.float64), value, err_msg=name)
