@@ -5,10 +5,17 @@ from __future__ import annotations
 
 import json
 import math
+import time
 from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
+
+
+def timestamp() -> str:
+    """The local time as ISO 8601 with its UTC offset (``2026-12-17T06:18:58+0000``): the form
+    of every time in masctl's JSON records (manifests, session logs, locks)."""
+    return time.strftime("%Y-%m-%dT%H:%M:%S%z")
 
 
 def json_number(x: Any) -> float | None:

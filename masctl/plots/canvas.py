@@ -8,7 +8,6 @@ all figures live here too.
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 from typing import Any
 
@@ -16,6 +15,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from masctl.plots.drawn import SavedFigure
+from masctl.results import atomic_open
 
 #: Resolution of the PNG files.
 DPI = 110
@@ -61,15 +61,9 @@ def save(
     the old file), stamped ``Software: masctl`` and ``title`` (`png_text` reads them back);
     returns the path with what the figure draws and the plot function's ``data``
     (`masctl.plots.drawn.SavedFigure`)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     metadata = {"Software": "masctl", **({"Title": title} if title else {})}
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    try:
-        fig.savefig(tmp, dpi=dpi, format="png", metadata=metadata)
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
+    with atomic_open(path, binary=True) as f:
+        fig.savefig(f, dpi=dpi, format="png", metadata=metadata)
     return SavedFigure.of(path, fig, data)
 
 

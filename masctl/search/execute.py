@@ -17,13 +17,14 @@ from pathlib import Path
 import numpy as np
 
 from masctl.fronts import aggregate
+from masctl.jsonutil import timestamp
 from masctl.pareto import REFERENCE_MARGIN, hypervolume, pareto_front
 from masctl.progress import Progress
 from masctl.results import result_rows, results_header, table_from_rows, write_records
 from masctl.search.methods import Archive, initial_design, make_method
 from masctl.search.report import front_at_bounds
 from masctl.search.spec import SearchError, SearchSpec, load_search
-from masctl.search.store import SearchStore, manifest, now, session
+from masctl.search.store import SearchStore, manifest, session
 
 
 @dataclass
@@ -203,7 +204,7 @@ def run_search(
     reference = reference_point(spec, table.columns) if done else None
     summary = [summarise(spec, table.upto(g), g, reference) for g in range(done)]
     todo = list(range(done, spec.generations))[:max_generations]
-    start, t0 = now(), time.perf_counter()
+    start, t0 = timestamp(), time.perf_counter()
     label = f"search {Path(spec.source).name} "
     with Progress(len(todo) * spec.batch, "runs", label, enabled=progress) as bar:
         for g in todo:

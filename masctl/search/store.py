@@ -22,11 +22,10 @@ from __future__ import annotations
 import json
 import platform
 import sys
-import time
 from collections.abc import Sequence
 from pathlib import Path
 
-from masctl.jsonutil import dumps
+from masctl.jsonutil import dumps, timestamp
 from masctl.pareto import REFERENCE_MARGIN
 from masctl.results import atomic_write, read_csv, write_csv
 from masctl.search.spec import SearchError, SearchSpec
@@ -153,10 +152,6 @@ class SearchStore:
         return self.manifest
 
 
-def now() -> str:
-    return time.strftime("%Y-%m-%dT%H:%M:%S%z")
-
-
 def session(start: str, generations: int, batch: int, seconds: float, x64: bool, devices) -> dict:
     """One invocation's record for ``parts/sessions.json``."""
     import jax
@@ -166,7 +161,7 @@ def session(start: str, generations: int, batch: int, seconds: float, x64: bool,
     runs = generations * batch
     return {
         "start": start,
-        "end": now(),
+        "end": timestamp(),
         "generations": generations,
         "runs": runs,
         "seconds": seconds,
@@ -217,6 +212,6 @@ def manifest(
         "python": platform.python_version(),
         "host": platform.node(),
         "start_time": sessions[0]["start"] if sessions else None,
-        "end_time": now(),
+        "end_time": timestamp(),
         "sessions": sessions,
     }

@@ -21,11 +21,12 @@ from pathlib import Path
 import numpy as np
 
 from masctl import limits
+from masctl.jsonutil import timestamp
 from masctl.progress import Progress
 from masctl.results import result_rows, results_header
 from masctl.sweep.cluster import barrier
 from masctl.sweep.spec import SweepError, SweepSpec, load_sweep
-from masctl.sweep.store import SweepStore, _now
+from masctl.sweep.store import SweepStore
 
 DEFAULT_CHUNK_SIZE = 256
 
@@ -251,7 +252,7 @@ def _run_share(
         runs_todo = min(runs_todo, max_chunks * chunk_size)
     local = jax.local_devices()
     n_dev = max(1, min(devices or len(local), len(local)))
-    start, t0, runs_run, chunks_run = _now(), time.perf_counter(), 0, 0
+    start, t0, runs_run, chunks_run = timestamp(), time.perf_counter(), 0, 0
     label = f"sweep {Path(spec.source).name} " + (f"[{pid}/{nproc}] " if nproc > 1 else "")
     try:
         with Progress(runs_todo, "runs", label, enabled=progress) as bar:
@@ -294,7 +295,7 @@ def _run_share(
             "process_id": pid,
             "num_processes": nproc,
             "start": start,
-            "end": _now(),
+            "end": timestamp(),
             "chunks": chunks_run,
             "runs": runs_run,
             "seconds": seconds,

@@ -16,6 +16,7 @@ import time
 from collections.abc import Iterator
 from pathlib import Path
 
+from masctl.jsonutil import timestamp
 from masctl.sweep.spec import SweepError
 
 
@@ -89,6 +90,6 @@ def _acquire(path: Path, root: Path) -> None:
             path.unlink(missing_ok=True)  # a stale lock: its process is gone
             continue
         with os.fdopen(fd, "w") as f:
-            json.dump({**_lock_owner(), "since": time.strftime("%Y-%m-%dT%H:%M:%S%z")}, f)
+            json.dump({**_lock_owner(), "since": timestamp()}, f)
         return
     raise SweepError(f"{root}: could not take the lock {path}; try again")

@@ -27,11 +27,10 @@ import itertools
 import json
 import platform
 import re
-import time
 from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
 
-from masctl.jsonutil import dumps
+from masctl.jsonutil import dumps, timestamp
 from masctl.results import atomic_open, atomic_write, csv_text, results_header
 from masctl.sweep.lock import held
 from masctl.sweep.parts import part_text, verified
@@ -313,7 +312,7 @@ class SweepStore:
             "devices": sorted({d for s in sessions for d in s["devices"]}),
             "processes": max((s["num_processes"] for s in sessions), default=1),
             "start_time": min((s["start"] for s in sessions), default=None),
-            "end_time": _now(),
+            "end_time": timestamp(),
             "runs": meta["n_runs"],
             "points": meta["n_points"],
             "chunk_size": meta["chunk_size"],
@@ -338,7 +337,3 @@ def _json_list(path: Path) -> list:
     except (OSError, ValueError):
         return []
     return value if isinstance(value, list) else []
-
-
-def _now() -> str:
-    return time.strftime("%Y-%m-%dT%H:%M:%S%z")
