@@ -39,14 +39,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 def add_limit_arguments(parser: argparse.ArgumentParser) -> None:
     """--max-steps and --memory-limit (every command; `masctl.limits`)."""
-    from masctl.commands.common import positive_int
+    from masctl.commands.common import argument_type, positive_int
     from masctl.limits import DEFAULT_MAX_STEPS, parse_size
-
-    def size(text: str) -> int:
-        try:
-            return parse_size(text)
-        except ValueError as err:
-            raise argparse.ArgumentTypeError(str(err)) from None
 
     group = parser.add_argument_group("resource limits (checked before any work)")
     group.add_argument(
@@ -58,7 +52,7 @@ def add_limit_arguments(parser: argparse.ArgumentParser) -> None:
     )
     group.add_argument(
         "--memory-limit",
-        type=size,
+        type=argument_type(parse_size),
         default=None,
         metavar="SIZE",
         help="memory a command may plan to use, e.g. 64G (default: what the machine has available)",

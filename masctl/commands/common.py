@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import argparse
+from collections.abc import Callable
+from typing import TypeVar
 
 import numpy as np
 
@@ -10,6 +12,8 @@ from masctl.config import SEED_LIMIT
 from masctl.paper import trigger_name, trigger_overrides
 from masctl.params import ParameterError, check_timing, parse_value, spec_of, with_overrides
 from masctl.scenario import Scenario, preset
+
+T = TypeVar("T")
 
 
 def add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
@@ -59,11 +63,21 @@ def add_parameter_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def _trigger(text: str) -> str:
-    try:
-        return trigger_name(text)
-    except ParameterError as err:
-        raise argparse.ArgumentTypeError(str(err)) from None
+def argument_type(parse: Callable[[str], T]) -> Callable[[str], T]:
+    """An argparse type from a parser that raises ValueError (`ParameterError` included): its
+    message becomes argparse's error for the argument."""
+
+    def convert(text: str) -> T:
+        try:
+            return parse(text)
+        except ValueError as err:
+            raise argparse.ArgumentTypeError(str(err)) from None
+
+    convert.__name__ = parse.__name__
+    return convert
+
+
+_trigger = argument_type(trigger_name)
 
 
 def scenario_from_args(args: argparse.Namespace) -> Scenario:
