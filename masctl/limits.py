@@ -150,9 +150,10 @@ def check_steps(scenario: Any, x64: bool) -> int:
 
 
 def call_bytes(
-    scenario: Any, runs: int, dtype_bytes: int, record: tuple[str, ...] = (), every: int = 1
+    scenario: Any, runs: int, dtype_bytes: int, record: tuple[str, ...] = ()
 ) -> dict[str, int]:
-    """What one compiled call of ``runs`` runs holds at once, by item (bytes)."""
+    """What one compiled call of ``runs`` runs holds at once, by item (bytes); recorded signals
+    are held for every step inside the call (decimation by ``every`` happens after it)."""
     M, n, N = scenario.n_agents, scenario.n_states, len(scenario.rbf_centers)
     K = scenario.noise_block
     steps = -(-scenario.n_steps // K) * K
@@ -216,7 +217,7 @@ def check_run(
     ``--memory-limit``)."""
     check_steps(scenario, x64)
     b = 8 if x64 else 4
-    on_device = call_bytes(scenario, call, b, record, every)
+    on_device = call_bytes(scenario, call, b, record)
     host = host_bytes(scenario, batch, b, record, every)
     hint = "shorten the horizon or record fewer signals" if record else "use fewer runs per call"
     if scenario.noise_block > 10_000:

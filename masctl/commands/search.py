@@ -77,8 +77,9 @@ def main(args: argparse.Namespace) -> int:
     )
     if out.results is not None and out.reference is not None:
         rx, ry = out.reference
-        if out.front_at_bounds and format_bounds(out.front_at_bounds, spec):
-            print(format_bounds(out.front_at_bounds, spec))
+        bounds = format_bounds(out.front_at_bounds, spec) if out.front_at_bounds else ""
+        if bounds:
+            print(bounds)
         print(f"results: {out.results}\nsummary: {out.out_dir / 'search.csv'}")
         print(f"front: masctl pareto {out.out_dir} --agent {spec.agent} --ref {rx!r} {ry!r}")
     return 0

@@ -93,9 +93,10 @@ def _trigger_text(params) -> str:
     def first(name: str) -> float:
         return float(np.ravel(params[name])[0])
 
-    name = trigger_label(first("mechanism"), float(np.max(params["H"])))
+    H = float(np.max(params["H"]))
+    name = trigger_label(first("mechanism"), H)
     if name in ("FT", "RT", "ST"):
-        return f"{name} (H = {float(np.max(params['H'])):g})"
+        return f"{name} (H = {H:g})"
     if name == "periodic":
         return f"periodic (every {first('trigger_period'):g} s)"
     if name == "dynamic":

@@ -9,7 +9,7 @@ import sys
 def register(sub) -> None:
     parser = sub.add_parser(
         "tune",
-        help="tune gains by gradient descent on the relaxed (smooth-trigger) model",
+        help="tune gains and thresholds with optax on a smoothed-gradient (or relaxed) objective",
         description="Tune the parameters listed in a TOML file (see sweeps/paper.tune.toml) with "
         "an optax optimiser on J = mae + lambda * triggers / N_steps, averaged over the "
         "tuning seeds: by default on the gradient of the Gaussian-smoothed hard model "
