@@ -81,6 +81,7 @@ def step_cost(horizon: float, batch: int, x64: bool = False) -> dict:
     from masctl import runner
     from masctl.noise import seed_keys
     from masctl.params import expand_params
+    from masctl.simulation import LoopOptions
 
     if x64:
         jax.config.update("jax_enable_x64", True)
@@ -88,7 +89,7 @@ def step_cost(horizon: float, batch: int, x64: bool = False) -> dict:
     scenario = masctl.paper_scenario(horizon=horizon)
     leaves = expand_params(scenario, scenario.default_params(), batch, dtype)
     keys = seed_keys(np.arange(batch))
-    closed = runner._compiled.trace(scenario, leaves, keys, (), 1, 1).jaxpr
+    closed = runner._compiled.trace(scenario, leaves, keys, LoopOptions(), 1).jaxpr
     raw_f, raw_t = _xla_cost(closed)
     flops, trans = true_cost(closed)
     run_steps = scenario.n_steps * batch

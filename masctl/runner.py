@@ -32,7 +32,7 @@ from masctl.params import (
     with_overrides,
 )
 from masctl.scenario import Scenario
-from masctl.simulation import RECORDABLE, simulate_core
+from masctl.simulation import RECORDABLE, LoopOptions, simulate_core
 
 #: Runs per device are padded to a multiple of this, so every run sits in full SIMD vectors
 #: and gets bit-identical arithmetic whatever the batch size or its position in the batch:
@@ -82,15 +82,14 @@ def run(
     dtype = jnp.asarray(params["c1"]).dtype
     dtype = dtype if jnp.issubdtype(dtype, jnp.floating) else jnp.float32
     leaves = expand_params(scenario, params, 1, dtype)
-    result, trajectory = simulate_core(
-        scenario, leaves, jax.random.key_data(key)[None], tuple(record), every
-    )
+    options = LoopOptions(record=tuple(record), every=every)
+    result, trajectory = simulate_core(scenario, leaves, jax.random.key_data(key)[None], options)
     return ({k: v[0] for k, v in result.items()}, {k: v[:, 0] for k, v in trajectory.items()})
 
 
-@functools.partial(jax.jit, static_argnames=("scenario", "record", "every", "n_devices"))
-def _compiled(scenario, leaves, key_data, record, every, n_devices):
-    core = functools.partial(simulate_core, scenario, record=record, every=every)
+@functools.partial(jax.jit, static_argnames=("scenario", "options", "n_devices"))
+def _compiled(scenario, leaves, key_data, options, n_devices):
+    core = functools.partial(simulate_core, scenario, options=options)
     if n_devices == 1:
         return core(leaves, key_data)
     mesh = Mesh(np.asarray(jax.local_devices()[:n_devices]), ("batch",))
@@ -269,12 +268,13 @@ def simulate_batch(
     # (eager JAX broadcasts and re-sharding cost time per call, and at the whole padded shape
     # they would compile anew for every batch size). Keys per call: one shape, one compile.
     leaves = expand_params(scenario, base, padded, dtype, batched_padded, xp=np)
+    options = LoopOptions(record=tuple(record), every=every)
     parts = []
     for start in range(0, padded, call):  # same shape every call: one compilation
         rows = slice(start, start + call)
         call_leaves = {k: v[rows] for k, v in leaves.items()}
         keys = seed_keys(seeds_padded[rows])
-        parts.append(_compiled(scenario, call_leaves, keys, tuple(record), every, n_dev))
+        parts.append(_compiled(scenario, call_leaves, keys, options, n_dev))
     result = {k: np.concatenate([np.asarray(p[0][k]) for p in parts])[:size] for k in parts[0][0]}
     trajectory = {
         k: np.concatenate([np.asarray(p[1][k]) for p in parts], axis=1)[:, :size]

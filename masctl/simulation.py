@@ -14,7 +14,7 @@ steps). The integrators are `masctl.integrators`; the smooth trigger for gradien
 from __future__ import annotations
 
 import functools
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any, NamedTuple
 
@@ -97,20 +97,25 @@ def _largest_magnitude(x: ContinuousState, trig: trigger.TriggerState):
     return functools.reduce(jnp.maximum, per_leaf)
 
 
-def _max_rows(x):
-    """``max(x, axis=0)`` of a ``(rows, B)`` array by halving with elementwise maxima (NaN
-    propagates, and a maximum is exact in any order: the same value as the reduction).
+#: Elements of the largest reduce that XLA's CPU backend compiles into the loop's own code: from
+#: 4,096 input elements it offloads a max-reduce to a YNNPACK fusion, which keeps the step loop
+#: from being compiled as one function and doubles the cost of every run-step.
+INLINE_REDUCE_ELEMENTS = 4095
 
-    A reduce over many rows becomes a YNNPACK fusion that keeps XLA from compiling the step loop
-    as one function (from about 5,000 reduced elements: 8 agents at 64 runs per device), which
-    doubles the cost of every run-step; elementwise maxima keep it one function at any M."""
-    while x.shape[0] > 1:
+
+def _max_rows(x):
+    """``max(x, axis=0)`` of a ``(rows, B)`` array: rows halved with elementwise maxima until
+    at most `INLINE_REDUCE_ELEMENTS` elements are left, then one reduce (NaN propagates, and a
+    maximum is exact in any order: the same value as one reduction). A small leaf is one
+    reduce, as a plain ``jnp.max``; a large network's leaves stay out of YNNPACK, so the step
+    loop is one function at any M."""
+    while x.shape[0] > 1 and x.size > INLINE_REDUCE_ELEMENTS:
         half = x.shape[0] // 2
         top = jnp.maximum(x[:half], x[half : 2 * half])
         if x.shape[0] % 2:
             top = jnp.maximum(top, x[2 * half :])  # the odd row, against every row (idempotent)
         x = top
-    return x[0]
+    return jnp.max(x, axis=0)
 
 
 class HardLaw:
@@ -223,23 +228,13 @@ def simulate_core(
     scenario: Scenario,
     leaves: Mapping[str, jnp.ndarray],
     key_data,
-    record: Sequence[str] = (),
-    every: int = 1,
-    relaxed: bool = False,
-    remat: bool = False,
-    grad_window: int = 0,
-    options: LoopOptions | None = None,
+    options: LoopOptions = LoopOptions(),
 ):
     """Simulate a batch; ``leaves`` are ``(B, M)`` arrays, ``key_data`` the ``(B, ...)`` raw
-    PRNG key data. Returns metrics ``(B, M)`` (``diverged`` ``(B,)``) and the recorded signals
-    with time first and batch second.
-
-    ``options`` (a `LoopOptions`) holds the loop's static choices; the keywords ``record``,
-    ``every``, ``relaxed``, ``remat`` and ``grad_window`` build one when it is not given.
+    PRNG key data, ``options`` the loop's static choices (`LoopOptions`). Returns metrics
+    ``(B, M)`` (``diverged`` ``(B,)``) and the recorded signals with time first and batch
+    second.
     """
-    if options is None:
-        law = "relaxed" if relaxed else "hard"
-        options = LoopOptions(tuple(record), every, law, remat, grad_window)
     p, carry0 = initial_carry(scenario, leaves, options.law == "relaxed")
     dtype = carry0.trig.v.dtype
     K = scenario.noise_block

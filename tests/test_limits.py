@@ -138,12 +138,14 @@ def test_signal_sizes_match_the_simulator():
 
     from masctl.noise import seed_keys
     from masctl.params import expand_params
-    from masctl.simulation import RECORDABLE, signal_values, simulate_core
+    from masctl.simulation import RECORDABLE, LoopOptions, signal_values, simulate_core
 
     scn = paper_scenario(horizon=0.01, integrator="euler")
     leaves = expand_params(scn, scn.default_params(), 3, jnp.float32, xp=np)
     shapes = jax.eval_shape(
-        lambda p, k: simulate_core(scn, p, k, RECORDABLE)[1], leaves, seed_keys(np.arange(3))
+        lambda p, k: simulate_core(scn, p, k, LoopOptions(record=tuple(RECORDABLE)))[1],
+        leaves,
+        seed_keys(np.arange(3)),
     )
     for name, shape in shapes.items():
         per_run_step = int(np.prod(shape.shape)) // (scn.n_steps * 3)
@@ -252,12 +254,14 @@ def test_estimates_bound_xlas_memory_analysis(noise_block, runs, record):
     from masctl.noise import seed_keys
     from masctl.params import expand_params
     from masctl.runner import _compiled
+    from masctl.simulation import LoopOptions
 
     scn = paper_scenario(
         horizon=2 * noise_block * 1e-3, integrator="euler", noise_block=noise_block
     )
     leaves = expand_params(scn, scn.default_params(), runs, jnp.float32, xp=np)
-    compiled = _compiled.lower(scn, leaves, seed_keys(np.arange(runs)), record, 1, 1).compile()
+    keys = seed_keys(np.arange(runs))
+    compiled = _compiled.lower(scn, leaves, keys, LoopOptions(record=tuple(record)), 1).compile()
     analysis = compiled.memory_analysis()
     xla = analysis.temp_size_in_bytes + analysis.output_size_in_bytes
     estimate = sum(limits.call_bytes(scn, runs, 4, record).values())

@@ -165,3 +165,16 @@ def test_example_dwell_trigger_keeps_its_dwell_and_is_st_at_zero(dwell):
         gaps = np.diff(np.flatnonzero(np.r_[True, fired[1:, agent]]))
         assert gaps.min() >= 4  # never two updates closer than T_d = 4 steps
     assert out.metrics["triggers"][2].sum() < out.metrics["triggers"][0].sum()
+
+
+def test_front_colours_are_the_registry_entries(dwell, monkeypatch):
+    """A trigger's points and front take the colour its registry entry gives (a plug-in's
+    too); a name with none takes the figure's next colour."""
+    from masctl.plots.front import OTHER_COLORS, group_color
+
+    shipped = [a.name for m in mechanisms.registered()[:4] for a in m.names()]
+    colours = [group_color(name, 0) for name in shipped]
+    assert all(colours) and len(set(colours)) == len(shipped)  # one colour each
+    assert group_color("dwell", 3) == OTHER_COLORS[3]
+    monkeypatch.setattr(type(mechanisms.registered()[mechanisms.code_of("dwell")]), "color", "C6")
+    assert group_color("dwell", 3) == "C6"

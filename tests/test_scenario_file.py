@@ -423,23 +423,30 @@ def test_memory_estimate_of_a_large_network_grows_linearly_in_the_agents():
     assert sizes[4096]["clock tables"] < 20 * 4096 * 250 * 3 * 4
 
 
-def test_largest_magnitude_takes_no_reduction_and_equals_the_max():
-    """The divergence check's max over a run's states is elementwise maxima (a reduction over
-    many rows is a YNNPACK fusion that keeps the step loop from being one function once the
-    network has more than a few agents): the same value, NaN propagated, no reduce op."""
+def test_largest_magnitude_stays_out_of_ynnpack_and_equals_the_max():
+    """The divergence check's max over a run's states: a small leaf is one plain reduce, a large
+    network's leaf is halved by elementwise maxima first, so no reduce reaches XLA's YNNPACK
+    offload (which keeps the step loop from being one function): the same value, NaN
+    propagated."""
     import jax
     import jax.numpy as jnp
 
-    from masctl.simulation import _max_rows
+    from masctl.simulation import INLINE_REDUCE_ELEMENTS, _max_rows
 
     rng = np.random.default_rng(0)
     for rows in (1, 2, 3, 7, 56, 113):
-        x = rng.normal(size=(rows, 5)).astype(np.float32)
+        x = rng.normal(size=(rows, 64)).astype(np.float32)
         np.testing.assert_array_equal(_max_rows(jnp.asarray(x)), x.max(axis=0))
     x[17, 2] = np.nan
     assert np.isnan(np.asarray(_max_rows(jnp.asarray(x)))[2])
-    text = jax.jit(_max_rows).lower(jnp.zeros((113, 64), jnp.float32)).as_text()
-    assert "reduce" not in text
+
+    def compiled(f, rows):
+        return jax.jit(f).lower(jnp.zeros((rows, 64), jnp.float32)).compile().as_text()
+
+    small = INLINE_REDUCE_ELEMENTS // 64
+    one = jax.jit(_max_rows).lower(jnp.zeros((small, 64), jnp.float32)).as_text()
+    assert one.count("stablehlo.reduce") == 1 and "slice" not in one  # one reduce, as jnp.max
+    assert "__ynn_fusion" not in compiled(lambda x: _max_rows(jnp.abs(x)), 16 * small)
 
 
 @pytest.mark.slow  # a sweep of its own shape (3 agents): a compile of a few seconds

@@ -18,7 +18,7 @@ from masctl.noise import seed_keys
 from masctl.params import expand_params
 from masctl.runner import simulate_batch
 from masctl.scenario import paper_scenario
-from masctl.simulation import simulate_core
+from masctl.simulation import LoopOptions, simulate_core
 
 DOC = {
     "scenario": {"preset": "paper", "horizon": 0.1, "integrator": "euler"},
@@ -85,7 +85,7 @@ def test_relaxed_tends_to_hard_as_temperature_goes_to_zero():
     def relaxed(T):
         leaves = expand_params(scn, base, 1, jnp.float32)
         leaves["temperature"] = jnp.full((1, 4), T, jnp.float32)
-        return simulate_core(scn, leaves, _keys([0]), relaxed=True)[0]
+        return simulate_core(scn, leaves, _keys([0]), LoopOptions(law="relaxed"))[0]
 
     mae_err, trig_err = [], []
     for T in (1.0, 0.1, 0.01, 0.001):
@@ -107,7 +107,7 @@ def test_truncated_loop_matches_simulate_core():
     scn = paper_scenario(horizon=0.05, noise_block=20, integrator="euler")
     leaves = expand_params(scn, scn.default_params(), 2, jnp.float32)
     leaves["temperature"] = jnp.full((2, 4), 0.1, jnp.float32)
-    exact = simulate_core(scn, leaves, _keys([0, 1]), relaxed=True)[0]
+    exact = simulate_core(scn, leaves, _keys([0, 1]), LoopOptions(law="relaxed"))[0]
     cut = jax.jit(lambda lv: tune.relaxed_metrics(scn, lv, _keys([0, 1]), window=10))(leaves)
     for name in ("mae", "mae_true", "triggers"):
         np.testing.assert_allclose(exact[name], cut[name], rtol=1e-5)

@@ -94,6 +94,15 @@ def trigger_label(code: float, values: Mapping[str, Any]) -> str:
     return _REGISTRY[int(code)].name
 
 
+def trigger_color(name: str) -> str:
+    """The figure colour of the trigger name ``name`` ("" for none, or a name not registered)."""
+    for m in _REGISTRY:
+        for a in m.names():
+            if a.name == name:
+                return a.color
+    return ""
+
+
 def trigger_help() -> str:
     """The trigger names with what each sets, for ``--trigger``'s help."""
     items = [f"{a.name} ({a.help})" if a.help else a.name for m in _REGISTRY for a in m.names()]

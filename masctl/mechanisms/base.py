@@ -45,12 +45,15 @@ class Alias:
     """A trigger name that selects a mechanism (``--trigger``, a sweep's ``trigger`` axis).
 
     ``fixed``: parameters the name pins wherever it is used (FT's H = 0); ``default``:
-    parameters ``--trigger`` sets and a sweep point keeps its own value of (ST's H)."""
+    parameters ``--trigger`` sets and a sweep point keeps its own value of (ST's H);
+    ``color``: its points and front in figures (a matplotlib colour; empty: the next free
+    colour of the figure)."""
 
     name: str
     fixed: Mapping[str, float] = field(default_factory=dict)
     default: Mapping[str, float] = field(default_factory=dict)
     help: str = ""
+    color: str = ""
 
 
 @dataclass(frozen=True)
@@ -71,12 +74,14 @@ class Mechanism:
     * ``timing_parameters``: the parameters its `check` reads (values depend on dt);
     * ``discrete``: its parameters that take whole steps or codes (grid axes only);
     * ``label``: a short description for tables, figures and help;
+    * ``color``: the colour of its points and fronts in figures, where it has no aliases;
     * ``relaxed``: its smooth form, or None (then ``masctl tune`` refuses it);
     * ``signals``: recordable signals of its state, name -> function of the state.
     """
 
     name: str = ""
     label: str = ""
+    color: str = ""
     aliases: tuple[Alias, ...] = ()
     parameters: tuple[ParamSpec, ...] = ()
     timing_parameters: tuple[str, ...] = ()
@@ -86,7 +91,7 @@ class Mechanism:
 
     def names(self) -> tuple[Alias, ...]:
         """The trigger names that select this mechanism."""
-        return self.aliases or (Alias(self.name, help=self.label),)
+        return self.aliases or (Alias(self.name, help=self.label, color=self.color),)
 
     def initial(self, p, shape: tuple[int, ...], dtype) -> Any:
         """This mechanism's state in the scan carry at step 0 (a pytree; () for none)."""

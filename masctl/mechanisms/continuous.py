@@ -9,6 +9,7 @@ from masctl.mechanisms.base import Mechanism
 class Continuous(Mechanism):
     name = "continuous"
     label = "every step"
+    color = "C5"
 
     def fires(self, p, state, step):
         return step.s > 0, state

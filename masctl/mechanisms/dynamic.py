@@ -40,6 +40,7 @@ def dynamic_theta_bound(beta: Any, dt: float) -> np.ndarray:
 class Dynamic(Mechanism):
     name = "dynamic"
     label = "Girard's rule on ST's threshold"
+    color = "C4"
     parameters = (
         ParamSpec("trigger_beta", "β_d", "§4.4", "decay rate of the dynamic trigger's η_d [1/s]",
                   1.0, domain="nonnegative", paper=False),

@@ -34,9 +34,9 @@ class Event(Mechanism):
     name = "event"
     label = "switching threshold of eq. (10)"
     aliases = (
-        Alias("FT", fixed={"H": 0.0}, help="H = 0"),
-        Alias("RT", fixed={"H": math.inf}, help="H = inf"),
-        Alias("ST", default={"H": ST_LEVEL}, help=f"H = {ST_LEVEL:g}"),
+        Alias("FT", fixed={"H": 0.0}, help="H = 0", color="C1"),
+        Alias("RT", fixed={"H": math.inf}, help="H = inf", color="C2"),
+        Alias("ST", default={"H": ST_LEVEL}, help=f"H = {ST_LEVEL:g}", color="C3"),
     )
     relaxed = Relaxed(relaxed_decide)
 

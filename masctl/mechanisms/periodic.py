@@ -28,6 +28,7 @@ def period_steps(p, dt):
 class Periodic(Mechanism):
     name = "periodic"
     label = "every trigger_period s"
+    color = "C0"
     parameters = (
         ParamSpec("trigger_period", "T_p", "§4.3",
                   "sampling period of the periodic trigger [s], a whole number of steps", 0.01,

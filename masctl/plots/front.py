@@ -14,17 +14,8 @@ from typing import Any
 import matplotlib
 import numpy as np
 
+from masctl import mechanisms
 from masctl.plots.canvas import save, subplots
-
-#: Colours of the groups of ``masctl pareto --by trigger`` (the paper's settings keep theirs).
-GROUP_COLORS = {
-    "FT": "C1",
-    "RT": "C2",
-    "ST": "C3",
-    "periodic": "C0",
-    "dynamic": "C4",
-    "continuous": "C5",
-}
 
 #: Colours of other groups, in order: matplotlib's cycle without its grey (C7), which the faint
 #: points use.
@@ -33,8 +24,9 @@ OTHER_COLORS = ("C0", "C1", "C2", "C3", "C4", "C5", "C6", "C8", "C9")
 #: The title stamped into every front figure: `masctl pareto` overwrites only such files.
 FRONT_TITLE = "masctl pareto front"
 
-#: The paper's settings: colour, and where the label sits relative to its marker (points).
-PAPER_STYLE = {"FT": ("C1", (-42, -14)), "RT": ("C2", (12, 8)), "ST": ("C3", (-42, 8))}
+#: Where the label of each of the paper's settings sits relative to its marker (points); its
+#: colour is its trigger's (`masctl.mechanisms`).
+PAPER_OFFSETS = {"FT": (-42, -14), "RT": (12, 8), "ST": (-42, 8)}
 
 #: Where the labels of the paper's reported values sit (points): right of their markers, which
 #: lie at the far left of the figure.
@@ -60,8 +52,9 @@ def _x_label(agent, horizon: float | None) -> str:
 
 
 def group_color(name: str, k: int) -> str:
-    """The colour of the ``k``-th group ``name``: a trigger's own, else `OTHER_COLORS`."""
-    return GROUP_COLORS.get(name, OTHER_COLORS[k % len(OTHER_COLORS)])
+    """The colour of the ``k``-th group ``name``: a trigger's own (its registry entry), else
+    `OTHER_COLORS`."""
+    return mechanisms.trigger_color(name) or OTHER_COLORS[k % len(OTHER_COLORS)]
 
 
 def group_label(by: str | None, name: str, members: int) -> str:
@@ -100,7 +93,7 @@ def plot_front(
     labelled = inset if inset is not None else ax
     for mech, pid in points.labels.items():
         i = int(np.flatnonzero(points.point == pid)[0])
-        color, offset = PAPER_STYLE[mech]
+        color, offset = mechanisms.trigger_color(mech), PAPER_OFFSETS[mech]
         labelled.annotate(
             mech,
             (points.x[i], points.y[i]),
@@ -112,7 +105,7 @@ def plot_front(
             arrowprops={"arrowstyle": "-", "color": color, "lw": 0.8},
         )
     for mech, (px, py) in (paper or {}).items():
-        color, offset = PAPER_STYLE[mech][0], PAPER_LABELS[mech]
+        color, offset = mechanisms.trigger_color(mech), PAPER_LABELS[mech]
         ax.annotate(
             f"{mech} (paper)",
             (px, py),
@@ -205,7 +198,7 @@ def _draw(ax, points, front, groups, by, color_by, paper, fig) -> None:
             points.x[i],
             points.y[i],
             "s",
-            color=PAPER_STYLE[mech][0],
+            color=mechanisms.trigger_color(mech),
             mec="k",
             mew=0.5,
             ms=6,
@@ -218,7 +211,7 @@ def _draw(ax, points, front, groups, by, color_by, paper, fig) -> None:
             py,
             "o",
             mfc="none",
-            mec=PAPER_STYLE[mech][0],
+            mec=mechanisms.trigger_color(mech),
             ms=8,
             mew=1.3,
             label=label(f"{mech}, reported in paper"),

@@ -24,16 +24,15 @@ from masctl.noise import seed_keys
 from masctl.params import expand_params
 from masctl.points import layout
 from masctl.scenario import Scenario
-from masctl.simulation import simulate_core
+from masctl.simulation import LoopOptions, simulate_core
 from masctl.tune.spec import TuneSpec
 
 
 def relaxed_metrics(scenario: Scenario, leaves, key_data, window: int = 0) -> dict:
     """Metrics of the relaxed model; ``window > 0`` cuts the state's gradient every ``window``
     steps (truncated backpropagation; the forward values are unchanged)."""
-    return simulate_core(
-        scenario, leaves, key_data, relaxed=True, remat=True, grad_window=max(window, 0)
-    )[0]
+    options = LoopOptions(law="relaxed", remat=True, grad_window=max(window, 0))
+    return simulate_core(scenario, leaves, key_data, options)[0]
 
 
 def make_objective(spec: TuneSpec):
