@@ -83,10 +83,10 @@ def static_parents(scenario: Scenario) -> np.ndarray | None:
 
 
 #: Up to this many distinct parent agents (over all modes), a reference ρ_{i,0} is assembled as
-#: a_i y_d [leader] + Σ_j a_i [p(i) = j] π_{j,1}: plain arithmetic that XLA's loop fusion
-#: vectorises (a gather or a row-wise concatenate puts a branch in the loop and keeps LLVM from
-#: vectorising the whole fused kernel). Beyond it, one gather.
-MAX_WEIGHTED_PARENTS = 16
+#: a_i y_d [leader] + Σ_j a_i [p(i) = j] π_{j,1}: plain arithmetic, vectorised, at a cost that
+#: grows with the count (the paper's network has one parent agent). Beyond it, the parents'
+#: rows are copied (`masctl.dynamics.parent_rows`), at a cost independent of the count.
+MAX_WEIGHTED_PARENTS = 1
 
 
 def parent_agents(scenario: Scenario) -> tuple[int, ...]:

@@ -80,7 +80,21 @@ def _from_parents(scenario: Scenario, clock: Clock, agents, leader):
             out = out + clock.parent_weights[j] * agents[agent : agent + 1]
         return out
     parents = clock_mod.static_parents(scenario) if clock.parents is None else clock.parents
-    return clock.gains * jnp.concatenate([agents, leader], axis=0)[parents]
+    return clock.gains * parent_rows(jnp.concatenate([agents, leader], axis=0), parents)
+
+
+def parent_rows(rows, parents):
+    """``rows[parents]``, the parent's row for each agent, written as a scatter of the gathered
+    rows into place: XLA's CPU backend fuses a gather into its consumers, where its indirect
+    loads keep the whole fused kernel (most of a stage's arithmetic) from being vectorised; it
+    does not fuse a scatter, so the copy stays a small kernel of its own and the arithmetic
+    around it stays vectorised (docs/performance.md, "Agents"). An exact copy either way."""
+    into = jnp.arange(len(parents))
+    return (
+        jnp.zeros((len(parents),) + rows.shape[1:], rows.dtype)
+        .at[into]
+        .set(rows[parents], indices_are_sorted=True, unique_indices=True)
+    )
 
 
 def control_input(p: LoopParams, sig: Signals, v):

@@ -108,8 +108,8 @@ def test_trajectory_decimation_and_shapes():
 
 
 def test_weighted_parent_sums_equal_the_gather_of_parent_rows(monkeypatch):
-    """ρ_{i,0} as a_i y_d [leader] + Σ_j a_i [p(i) = j] π_{j,1} (the vectorising form) is the
-    same number as a_i times the gathered parent row, on a scenario whose modes change parents."""
+    """ρ_{i,0} as a_i y_d [leader] + Σ_j a_i [p(i) = j] π_{j,1} (the weighted form) is the
+    same number as a_i times the copied parent row, on a scenario whose modes change parents."""
     import masctl.clock as clock
     from masctl.topology import TopologyMode
 
@@ -118,9 +118,10 @@ def test_weighted_parent_sums_equal_the_gather_of_parent_rows(monkeypatch):
     modes = (base, TopologyMode.from_arrays(0.06, chain, (1.0, 0.0, 0.0, 0.0)))
     scenario = SHORT.replace(topology=modes)
     assert clock.static_parents(scenario) is None  # the switch changes the tree
-    assert 0 < len(clock.parent_agents(scenario)) <= clock.MAX_WEIGHTED_PARENTS
+    assert len(clock.parent_agents(scenario)) == 3
+    monkeypatch.setattr(clock, "MAX_WEIGHTED_PARENTS", 3)  # force the weighted sums
     weighted = masctl.simulate(scenario, seed=2, x64=True, record=("tau1", "w"))
-    monkeypatch.setattr(clock, "MAX_WEIGHTED_PARENTS", -1)  # force the gather
+    monkeypatch.setattr(clock, "MAX_WEIGHTED_PARENTS", -1)  # force the copy of parent rows
     gathered = masctl.simulate(scenario, seed=2, x64=True, record=("tau1", "w"))
     for name in ("tau1", "w"):
         np.testing.assert_allclose(weighted.trajectory[name], gathered.trajectory[name], rtol=1e-12)
@@ -182,3 +183,32 @@ def test_import_changes_nothing_and_configure_cpu_applies_the_settings():
         "masctl.simulate(s); masctl.simulate(s)"
     )
     assert unset.stderr.count("configure_cpu()") == 1
+
+
+def test_parent_rows_are_copied_in_a_kernel_of_their_own():
+    """On a network with several parent agents, the parents' rows are gathered in small kernels:
+    no gather is fused into the stage arithmetic (where its indirect loads would keep the whole
+    kernel from being vectorised)."""
+    import re
+
+    import masctl.clock as clock
+    from masctl import networks
+    from masctl.noise import seed_keys
+    from masctl.params import expand_params
+    from masctl.runner import LANES, _compiled
+    from masctl.simulation import LoopOptions
+
+    mode = networks.with_magnitude(networks.tree(6, 2), 1.0)
+    scenario = masctl.Scenario(
+        topology=(mode,),
+        initial_state=((0.1, 0.2),) * 6,
+        faults=masctl.Faults.none(6),
+        horizon=0.01,
+        noise_block=10,
+    ).validated()
+    assert len(clock.parent_agents(scenario)) > clock.MAX_WEIGHTED_PARENTS
+    leaves = expand_params(scenario, scenario.default_params(), LANES, np.float32, xp=np)
+    text = _compiled.lower(scenario, leaves, seed_keys(np.arange(LANES)), LoopOptions(), 1)
+    fused = [c for c in text.compile().as_text().split("\n\n") if c.startswith("%fused")]
+    roots = [re.search(r"ROOT \S+ = \S+ ([\w-]+)\(", c)[1] for c in fused if " gather(" in c]
+    assert roots and set(roots) == {"gather"}, roots  # each gather ends its kernel
