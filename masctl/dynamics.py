@@ -84,17 +84,22 @@ def _from_parents(scenario: Scenario, clock: Clock, agents, leader):
 
 
 def parent_rows(rows, parents):
-    """``rows[parents]``, the parent's row for each agent, written as a scatter of the gathered
-    rows into place: XLA's CPU backend fuses a gather into its consumers, where its indirect
-    loads keep the whole fused kernel (most of a stage's arithmetic) from being vectorised; it
-    does not fuse a scatter, so the copy stays a small kernel of its own and the arithmetic
-    around it stays vectorised (docs/performance.md, "Agents"). An exact copy either way."""
-    into = jnp.arange(len(parents))
-    return (
-        jnp.zeros((len(parents),) + rows.shape[1:], rows.dtype)
-        .at[into]
-        .set(rows[parents], indices_are_sorted=True, unique_indices=True)
-    )
+    """``rows[parents]``, the parent's row for each agent, as a gather between two copies that
+    are scatters into place. XLA's CPU backend fuses a gather with its producers and consumers,
+    where its indirect loads keep the whole fused kernel (most of a stage's arithmetic) from
+    being vectorised; it never fuses a scatter. So the rows are computed by vectorised kernels,
+    the gather is a small kernel of its own, and the arithmetic that reads it stays vectorised
+    (docs/performance.md, "Agents"). An exact copy: the same values as ``rows[parents]``."""
+
+    def place(values):
+        into = jnp.arange(values.shape[0])
+        return (
+            jnp.zeros_like(values)
+            .at[into]
+            .set(values, indices_are_sorted=True, unique_indices=True)
+        )
+
+    return place(place(rows)[parents])
 
 
 def control_input(p: LoopParams, sig: Signals, v):

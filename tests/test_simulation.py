@@ -209,6 +209,8 @@ def test_parent_rows_are_copied_in_a_kernel_of_their_own():
     assert len(clock.parent_agents(scenario)) > clock.MAX_WEIGHTED_PARENTS
     leaves = expand_params(scenario, scenario.default_params(), LANES, np.float32, xp=np)
     text = _compiled.lower(scenario, leaves, seed_keys(np.arange(LANES)), LoopOptions(), 1)
-    fused = [c for c in text.compile().as_text().split("\n\n") if c.startswith("%fused")]
+    program = text.compile().as_text()
+    assert " gather(" in program
+    fused = [c for c in program.split("\n\n") if c.startswith("%fused")]
     roots = [re.search(r"ROOT \S+ = \S+ ([\w-]+)\(", c)[1] for c in fused if " gather(" in c]
-    assert roots and set(roots) == {"gather"}, roots  # each gather ends its kernel
+    assert set(roots) <= {"gather"}, roots  # a gather is a kernel of its own or ends one
