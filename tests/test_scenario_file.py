@@ -449,7 +449,6 @@ def test_largest_magnitude_stays_out_of_ynnpack_and_equals_the_max():
     assert "__ynn_fusion" not in compiled(lambda x: _max_rows(jnp.abs(x)), 16 * small)
 
 
-@pytest.mark.slow  # a sweep of its own shape (3 agents): a compile of a few seconds
 def test_resume_refuses_another_scenario_and_accepts_a_comment_only_edit(tmp_path, capsys):
     """A sweep that names a scenario file resumes after edits to comments of either file, and
     is refused once the scenario's network changes (one results table, one network)."""

@@ -8,7 +8,6 @@ import tomllib
 from pathlib import Path
 
 import numpy as np
-import pytest
 from reference import reference_run, scenario_cfg
 from test_reference import cfg_for
 
@@ -44,14 +43,12 @@ def check_against_reference(ours, ref):
     assert not ours.diverged
 
 
-@pytest.mark.slow  # a compile of its own shape (6 agents, float64) and the literal loop
 def test_six_agents_from_a_file_match_the_reference_trigger_for_trigger():
     scenario, ours, ref = compare_file("six.toml")
     assert scenario.n_agents == 6 and len(scenario.topology) == 2
     check_against_reference(ours, ref)
 
 
-@pytest.mark.slow
 def test_twenty_agents_three_modes_from_a_file_match_the_reference():
     scenario, ours, ref = compare_file("twenty.toml")
     assert scenario.n_agents == 20 and len(scenario.topology) == 3
