@@ -96,11 +96,10 @@ def trigger_label(code: float, values: Mapping[str, Any]) -> str:
 
 def trigger_color(name: str) -> str:
     """The figure colour of the trigger name ``name`` ("" for none, or a name not registered)."""
-    for m in _REGISTRY:
-        for a in m.names():
-            if a.name == name:
-                return a.color
-    return ""
+    try:
+        return alias(name).color
+    except KeyError:
+        return ""
 
 
 def trigger_help() -> str:
