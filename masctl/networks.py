@@ -13,7 +13,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from masctl.topology import TopologyError, TopologyMode
+from masctl.topology import TopologyError, TopologyMode, off_tree_edges
 
 #: Generator kinds (the ``generate`` key of a scenario file's mode).
 KINDS = ("ring", "chain", "star", "tree", "digraph")
@@ -46,23 +46,31 @@ def star(n_agents: int, weight: float = 1.0, start: float = 0.0) -> TopologyMode
     return TopologyMode(start, edges, (weight,) + (0.0,) * (m - 1))
 
 
-def _random_weights(rng: np.random.Generator, size: int) -> np.ndarray:
-    return rng.choice([1.0, 2.0, 3.0], size=size) * rng.choice([-1.0, 1.0], size=size)
+def _random_weights(rng: np.random.Generator, size: int, mixed: bool) -> np.ndarray:
+    """Random signs times magnitudes ``{1, 2, 3}`` (``mixed``) or 1. The magnitudes are drawn in
+    both cases, so that a seed gives the same signs either way."""
+    magnitudes = rng.choice([1.0, 2.0, 3.0], size=size)
+    signs = rng.choice([-1.0, 1.0], size=size)
+    return (magnitudes if mixed else 1.0) * signs
 
 
-def tree(n_agents: int, seed: int, start: float = 0.0) -> TopologyMode:
+def tree(n_agents: int, seed: int, start: float = 0.0, mixed: bool = False) -> TopologyMode:
     """A random signed spanning tree rooted at the leader: each agent, in a random order,
-    attaches to the leader or to an earlier agent; weights ``±{1, 2, 3}``."""
-    return digraph(n_agents, seed, 0, start)
+    attaches to the leader or to an earlier agent; weights ``±1`` (``mixed``: ``±{1, 2, 3}``,
+    whose products down the tree make target gains κ_i far from ±1)."""
+    return digraph(n_agents, seed, 0, start, mixed)
 
 
-def digraph(n_agents: int, seed: int, extra_edges: int, start: float = 0.0) -> TopologyMode:
-    """`tree` plus ``extra_edges`` random agent-to-agent edges (weights ``±{1, 2, 3}``); extra
-    edges never remove a path, so Assumption 1 holds. Deterministic per ``seed``."""
+def digraph(
+    n_agents: int, seed: int, extra_edges: int, start: float = 0.0, mixed: bool = False
+) -> TopologyMode:
+    """`tree` plus ``extra_edges`` random agent-to-agent edges (weights as `tree`'s); extra
+    edges never remove a path, so Assumption 1 holds. Deterministic per ``seed``; the signs of a
+    seed are the same with and without ``mixed``."""
     m = _count(n_agents)
     rng = np.random.default_rng(seed)
     order = rng.permutation(m)
-    tree_w = _random_weights(rng, m)
+    tree_w = _random_weights(rng, m, mixed)
     attach = rng.integers(0, np.arange(1, m + 1))  # 0 = leader, r > 0 = agent order[r - 1]
     lw = np.zeros(m)
     edges: dict[tuple[int, int], float] = {}
@@ -74,7 +82,7 @@ def digraph(n_agents: int, seed: int, extra_edges: int, start: float = 0.0) -> T
     free = m * (m - 1) - len(edges)
     if isinstance(extra_edges, bool) or not 0 <= extra_edges <= free:
         raise TopologyError(f"extra_edges = {extra_edges!r}: allowed: an integer 0..{free}")
-    weights = _random_weights(rng, int(extra_edges))
+    weights = _random_weights(rng, int(extra_edges), mixed)
     added = 0
     while added < extra_edges:  # rejection sampling: the free pairs are never listed (M² of them)
         i, j = (int(x) for x in rng.integers(0, m, size=2))
@@ -164,6 +172,8 @@ def summary(modes: Sequence[TopologyMode]) -> list[dict]:
     for mode in modes:
         h = mode.hierarchy()
         x1, x2 = h.groups
+        unused = off_tree_edges(mode)
+        magnitudes = np.abs(h.targets)
         out.append(
             {
                 "start": mode.start,
@@ -179,6 +189,9 @@ def summary(modes: Sequence[TopologyMode]) -> list[dict]:
                 "X1": [i + 1 for i in x1],
                 "X2": [i + 1 for i in x2],
                 "structurally_balanced": balance(mode) is not None,
+                "target_range": [float(magnitudes.min()), float(magnitudes.max())],
+                # [from, to, weight], 1-based, as a scenario file's edges
+                "unused_edges": [[j + 1, i + 1, w] for i, j, w in unused],
             }
         )
     return out

@@ -373,3 +373,26 @@ def simulate(
     metrics = {k: v[0] for k, v in out.metrics.items()}
     trajectory = {k: v[:, 0] for k, v in out.trajectory.items()}
     return RunResult(scenario, base, metrics, bool(metrics["diverged"]), seed, trajectory, out.time)
+
+
+def divergence(result: RunResult, x64: bool = False) -> dict[str, Any] | None:
+    """Where a diverged run left the bound: ``step`` and ``time`` of the first step start at
+    which an agent's state or held input was non-finite or beyond the scenario's divergence
+    bound, ``first_agents`` (1-based) beyond it then, and ``agents`` beyond it at any step.
+    None for a run that did not diverge. Re-simulates the run with the per-agent test recorded
+    (`RECORDABLE` ``beyond_bound``), so it costs one more run and its compile."""
+    if not result.diverged:
+        return None
+    scn = result.scenario
+    again = simulate(scn, result.parameters, seed=result.seed, x64=x64, record=("beyond_bound",))
+    beyond = np.asarray(again.trajectory["beyond_bound"], bool)  # (steps, M)
+    steps = np.flatnonzero(beyond.any(axis=1))
+    if not steps.size:  # cannot happen for a diverged run; say so rather than guess
+        return {"step": None, "time": None, "first_agents": [], "agents": []}
+    first = int(steps[0])
+    return {
+        "step": first,
+        "time": float(f"{first * scn.dt:.12g}"),  # t_s = s dt, without the float's tail
+        "first_agents": [int(i) + 1 for i in np.flatnonzero(beyond[first])],
+        "agents": [int(i) + 1 for i in np.flatnonzero(beyond.any(axis=0))],
+    }

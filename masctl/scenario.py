@@ -211,11 +211,32 @@ class Scenario:
         return self.disturbance[k % len(self.disturbance)]
 
     def default_params(self) -> dict[str, np.ndarray]:
-        """The paper's gains plus this scenario's default fault magnitudes."""
+        """The paper's gains, this scenario's default fault magnitudes and the known bounds
+        that follow from its fault schedule (`known_bounds`)."""
         out = params_mod.default_params(self.n_agents, self.n_states)
         for label in ("sensor_gain", "sensor_bias", "actuator_efficiency", "actuator_bias"):
             out[label] = np.asarray(getattr(self.faults, label), dtype=np.float64)
+        out.update(self.known_bounds())
         return out
+
+    def known_bounds(self) -> dict[str, np.ndarray]:
+        """The defaults of the controller's known constants from this scenario's faults
+        (docs/model.md §7.5): Γ̄_i (``Gamma_bar``, eqs. 15, 17) is agent i's sensor-fault gain
+        if it has a sensor fault, else 1; η̄ (``eta_bar``, eq. 11) is agent i's actuator
+        efficiency if it has an actuator fault, else 1, one shared value when every agent has
+        the same. The paper's scenario gives its stated Γ̄ = [0.34, 1, 1, 1] and η̄ = 0.5."""
+        f = self.faults
+
+        def bound(onsets: tuple[float, ...], magnitudes: tuple[float, ...]) -> np.ndarray:
+            return np.asarray(
+                [m if math.isfinite(t) else 1.0 for t, m in zip(onsets, magnitudes)], np.float64
+            )
+
+        eta = bound(f.actuator_onset, f.actuator_efficiency)
+        return {
+            "Gamma_bar": bound(f.sensor_onset, f.sensor_gain),
+            "eta_bar": np.asarray(eta[0]) if np.all(eta == eta[0]) else eta,
+        }
 
     def describe(self) -> dict[str, Any]:
         """A JSON-friendly summary (for manifests and ``--json`` output)."""

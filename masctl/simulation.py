@@ -50,6 +50,7 @@ RECORDABLE: dict[str, int | str] = {
     "D_true": "n",
     "iota": "n",
     "alpha": "n",
+    "beyond_bound": 1,
 }
 
 
@@ -175,6 +176,7 @@ def step(
     picks the hard model or the smooth trigger of `masctl.relaxed` (for gradients only).
     """
     x, trig, acc = carry
+    held = trig
     bad = ~(_largest_magnitude(x, trig) <= scenario.divergence_bound)
     clock = stage(clocks, 0)
     sig = dynamics.evaluate(scenario, p, x, clock)
@@ -184,13 +186,22 @@ def step(
     valid = s < scenario.n_steps
     abs_true = jnp.abs(x.iota[0] - sig.target * sig.y_d)
     acc = metrics.accumulate(acc, jnp.abs(sig.tau[0]), abs_true, fired, s, valid, bad)
-    out = _record(scenario, p, x, sig, trig, w, fired, clock, noise, options.record)
+    out = _record(scenario, p, x, sig, trig, w, fired, clock, noise, options.record, held)
     x_next = INTEGRATORS[scenario.integrator](scenario, p, x, sig, trig.v, clocks, noise)
     Delta = trigger.advance_threshold(p, trig.Delta, sigma, scenario.dt)
     return Carry(x_next, trig._replace(Delta=Delta), acc), out
 
 
-def _record(scenario, p, x, sig, trig, w, fired, clock, noise, record):
+def _beyond_bound(scenario: Scenario, x: ContinuousState, held: trigger.TriggerState):
+    """Per agent ``(M, B)``: any of its states or its held input non-finite or beyond the
+    divergence bound at the step start (the run's divergence test, agent by agent)."""
+    M, B = held.v.shape
+    leaves = [jnp.abs(leaf).reshape(-1, M, B) for leaf in x] + [jnp.abs(held.v)[None]]
+    largest = functools.reduce(jnp.maximum, [jnp.max(leaf, axis=0) for leaf in leaves])
+    return ~(largest <= scenario.divergence_bound)
+
+
+def _record(scenario, p, x, sig, trig, w, fired, clock, noise, record, held):
     available = {
         "y": lambda: x.iota[0],
         "y_measured": lambda: sig.pi[0],
@@ -207,6 +218,7 @@ def _record(scenario, p, x, sig, trig, w, fired, clock, noise, record):
         "D_true": lambda: dynamics.lumped_disturbance(scenario, p, x, sig, trig.v, clock, noise),
         "iota": lambda: x.iota,
         "alpha": lambda: jnp.stack(sig.alpha),
+        "beyond_bound": lambda: _beyond_bound(scenario, x, held),
     }
     return {name: available[name]() for name in record}
 

@@ -329,3 +329,33 @@ def figure1_example() -> tuple[np.ndarray, np.ndarray]:
     a = np.zeros((4, 4))
     a[2, 0], a[2, 1], a[3, 0], a[3, 1] = 1.0, -3.0, 3.0, -1.0
     return a, np.array([1.0, 1.0, 0.0, 0.0])
+
+
+#: The band of target-gain magnitudes |κ_i| masctl runs without ``--force`` (docs/scenarios.md,
+#: "Target gains"): κ_i is the product of the gains down the tree (§2.4), so weights away from
+#: ±1 compound with depth; far above the band the states follow a target too large for the
+#: controller and diverge, far below it the target is about zero and the MAE measures nothing.
+TARGET_GAIN_BAND = (1e-2, 1e2)
+
+
+def target_gain_range(tables: SwitchingTables) -> tuple[float, float]:
+    """The smallest and largest ``|κ_i|`` over every agent and mode."""
+    magnitudes = np.abs(tables.targets)
+    return float(magnitudes.min()), float(magnitudes.max())
+
+
+def target_gains_outside(tables: SwitchingTables) -> list[tuple[int, int, float]]:
+    """``(mode, agent, κ_i)`` (0-based) of every target gain outside `TARGET_GAIN_BAND`, in
+    mode then agent order."""
+    low, high = TARGET_GAIN_BAND
+    magnitudes = np.abs(tables.targets)
+    modes, agents = np.nonzero((magnitudes < low) | (magnitudes > high))
+    return [(int(k), int(i), float(tables.targets[k, i])) for k, i in zip(modes, agents)]
+
+
+def off_tree_edges(mode: TopologyMode) -> list[tuple[int, int, float]]:
+    """The edges ``(i, j, a_ij)`` (0-based) of ``mode`` that the hierarchical scheme does not
+    read: every edge except each agent's edge from its parent ``p(i)`` (§2: an agent follows its
+    parent only, so a cycle or a second in-edge changes no signal)."""
+    parents = mode.hierarchy().parents
+    return [(i, j, w) for i, j, w in mode.edges if parents[i] != j]

@@ -276,3 +276,42 @@ def params_from_args(scenario: Scenario, args: argparse.Namespace) -> dict:
         params = with_overrides(params, {base: vector}, M, n)
     check_timing(scenario.dt, params)
     return params
+
+
+def target_gains(scenario: Scenario, force: bool) -> str:
+    """The range of the scenario's target gains ``|κ_i|`` as text (every command that runs a
+    scenario states it); outside `masctl.topology.TARGET_GAIN_BAND` a `ScenarioError` naming
+    the first agents, unless ``force``, which warns on stderr instead."""
+    import sys
+
+    from masctl.scenario import ScenarioError
+    from masctl.topology import (
+        TARGET_GAIN_BAND,
+        switching_tables,
+        target_gain_range,
+        target_gains_outside,
+    )
+
+    tables = switching_tables(scenario.topology)
+    low, high = target_gain_range(tables)
+    text = f"|kappa_i| {low:.3g} .. {high:.3g}"
+    outside = target_gains_outside(tables)
+    if not outside:
+        return text
+    shown = ", ".join(
+        f"agent {i + 1} kappa = {kappa:.3g}" + (f" (mode {k + 1})" if tables.n_modes > 1 else "")
+        for k, i, kappa in outside[:3]
+    )
+    more = f" and {len(outside) - 3} more" if len(outside) > 3 else ""
+    problem = (
+        f"scenario {scenario.name}: target gains outside {TARGET_GAIN_BAND[0]:g} <= |kappa_i| "
+        f"<= {TARGET_GAIN_BAND[1]:g}: {shown}{more} (kappa_i is the product of the weights "
+        f"down the tree, docs/scenarios.md#target-gains)"
+    )
+    if not force:
+        raise ScenarioError(
+            f"{problem}; allowed: weights whose products stay in the band (e.g. weight = 1 "
+            f"for a generated network), or --force to run it anyway"
+        )
+    print(f"masctl: warning: {problem}", file=sys.stderr)
+    return text

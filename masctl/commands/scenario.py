@@ -6,6 +6,8 @@ import argparse
 
 #: Up to this many agents the text output lists every agent, and --plot draws the graph.
 LISTED_AGENTS = 64
+#: Edges off the spanning tree named in the text output (--json lists every one).
+UNUSED_LISTED = 10
 
 
 def register(sub) -> None:
@@ -30,6 +32,7 @@ def register(sub) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
+    from masctl.commands.common import target_gains
     from masctl.jsonutil import dumps
     from masctl.networks import summary
     from masctl.scenario import ScenarioError
@@ -37,6 +40,7 @@ def main(args: argparse.Namespace) -> int:
 
     changes = {} if args.horizon is None else {"horizon": args.horizon}
     scenario = load_scenario(args.file, **changes)
+    target_gains(scenario, force=True)  # a warning on stderr outside the band; nothing runs
     modes = summary(scenario.topology)
     if args.plot and scenario.n_agents > LISTED_AGENTS:
         raise ScenarioError(
@@ -83,8 +87,17 @@ def print_network(scenario, modes: list[dict]) -> None:
             f"{mode['leader_edges']} leader edge(s), {mode['layers']} layers"
             f"{' ' + str(mode['agents_per_layer']) if mode['layers'] <= 12 else ''}, "
             f"X1 (track y_d) {_agents(mode['X1'])}, X2 (track -y_d) {_agents(mode['X2'])}, "
-            f"{balanced}"
+            f"{balanced}, |kappa_i| {mode['target_range'][0]:.3g} .. "
+            f"{mode['target_range'][1]:.3g}"
         )
+        unused = mode["unused_edges"]
+        if unused:
+            listed = ", ".join(f"{j} -> {i}" for j, i, _ in unused[:UNUSED_LISTED])
+            more = f" and {len(unused) - UNUSED_LISTED} more" if len(unused) > UNUSED_LISTED else ""
+            print(
+                f"  {len(unused)} edge(s) off the spanning tree, not read by the hierarchical "
+                f"scheme (each agent follows its parent only): {listed}{more}"
+            )
         if scenario.n_agents <= LISTED_AGENTS:
             print(f"  {'agent':>5} {'layer':>5} {'parent':>6} {'a_i':>8} {'s_i':>4} {'kappa_i':>9}")
             for i in range(scenario.n_agents):

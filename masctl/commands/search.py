@@ -10,6 +10,7 @@ from masctl.commands.common import (
     add_figure_arguments,
     add_override_arguments,
     overrides_from_args,
+    target_gains,
 )
 
 
@@ -43,7 +44,9 @@ def register(sub) -> None:
     parser.add_argument(
         "--force",
         action="store_true",
-        help="write into a non-empty DIR that holds no search (refused without it)",
+        help="write into a non-empty DIR that holds no search (refused without it)"
+        ", and run a scenario whose target gains |kappa_i| lie outside the band "
+        "(docs/scenarios.md)",
     )
     add_devices_argument(parser)
     add_override_arguments(parser)
@@ -61,10 +64,12 @@ def main(args: argparse.Namespace) -> int:
     file_spec = load_search(args.file, overrides_from_args(args))  # validated before any work
     spec = with_budget(file_spec, args.out, args.budget, args.resume)
     axes = ", ".join(a.key for a in spec.axes)
+    kappa = target_gains(spec.sweep.scenario, args.force)
     print(
         f"{spec.source}: method {spec.method}, {spec.generations} generations x {spec.batch} "
         f"runs ({spec.points_per_generation} points x {spec.sweep.seeds} seeds) = {spec.budget} "
-        f"runs over {len(spec.axes)} axes ({axes}), T = {spec.sweep.scenario.horizon:g} s"
+        f"runs over {len(spec.axes)} axes ({axes}), T = {spec.sweep.scenario.horizon:g} s, "
+        f"{kappa}"
     )
     check_search(spec, args.x64, args.devices)
     if args.check:

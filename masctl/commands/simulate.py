@@ -12,6 +12,7 @@ from masctl.commands.common import (
     params_from_args,
     scenario_from_args,
     seed,
+    target_gains,
 )
 
 
@@ -36,7 +37,10 @@ def register(sub) -> None:
         "--plot folder)",
     )
     parser.add_argument(
-        "--force", action="store_true", help="let --plot write into any non-empty folder"
+        "--force",
+        action="store_true",
+        help="let --plot write into any non-empty folder, and run a scenario whose target "
+        "gains |kappa_i| lie outside the band of docs/scenarios.md#target-gains",
     )
     add_figure_arguments(parser)
     parser.set_defaults(func=main)
@@ -46,9 +50,10 @@ def main(args: argparse.Namespace) -> int:
     """The result is printed (table or JSON) before the figures are drawn: a failing figure
     is reported on stderr (exit status 1) and loses nothing else."""
     from masctl.jsonutil import dumps
-    from masctl.runner import simulate
+    from masctl.runner import divergence, simulate
 
     scenario = scenario_from_args(args)
+    kappa = target_gains(scenario, args.force)
     params = params_from_args(scenario, args)
     record: tuple[str, ...] = ()
     if args.plot:
@@ -60,10 +65,11 @@ def main(args: argparse.Namespace) -> int:
         check_batch(scenario, 1, x64=args.x64, record=record)  # before the folder is made
         claim_folder(args.plot, "masctl simulate --plot", args.force, flag="--plot")
     result = simulate(scenario, params, seed=args.seed, x64=args.x64, record=record)
+    where = divergence(result, x64=args.x64)
     if args.json:
-        print(dumps(result_json(result)), flush=True)
+        print(dumps(result_json(result, where)), flush=True)
     else:
-        print_table(result)
+        print_table(result, where, kappa)
     if args.plot:
         try:
             written = plots.run_figures(result, args.plot)
@@ -75,11 +81,17 @@ def main(args: argparse.Namespace) -> int:
     return 0
 
 
-def result_json(result) -> dict:
-    """The ``--json`` document (non-finite numbers become null when written)."""
+def result_json(result, where: dict | None = None) -> dict:
+    """The ``--json`` document (non-finite numbers become null when written); ``where`` is
+    `masctl.runner.divergence` of a diverged run; ``target_gain_range`` the smallest and
+    largest |κ_i|."""
+    from masctl.topology import switching_tables, target_gain_range
+
     return {
         "agents": result.agents(),
         "diverged": result.diverged,
+        **({"divergence": where} if where is not None else {}),
+        "target_gain_range": list(target_gain_range(switching_tables(result.scenario.topology))),
         "parameters": result.parameters,
         "scenario": result.scenario.describe(),
         "seed": result.seed,
@@ -112,12 +124,12 @@ def _trigger_text(params) -> str:
     return mechanisms.registered()[code].header(_trigger_name(params), lambda n: _value(params, n))
 
 
-def print_table(result) -> None:
+def print_table(result, where: dict | None = None, kappa: str = "") -> None:
     scn = result.scenario
     print(
         f"scenario {scn.name}: {scn.n_agents} agents x {scn.n_states} states, "
         f"T = {scn.horizon:g} s, dt = {scn.dt:g} s, {scn.integrator}, seed {result.seed}, "
-        f"trigger {_trigger_text(result.parameters)}"
+        f"trigger {_trigger_text(result.parameters)}" + (f", {kappa}" if kappa else "")
     )
     header = (
         f"{'agent':>5} {'mae':>10} {'mae_true':>10} {'triggers':>8} {'min gap [s]':>12} "
@@ -132,4 +144,23 @@ def print_table(result) -> None:
             f"{row['mean_inter_event']:>13.4f}"
         )
     if result.diverged:
-        print("DIVERGED: a state became non-finite or exceeded the divergence bound")
+        print(f"DIVERGED: {divergence_text(result.scenario, where)}")
+
+
+def divergence_text(scn, where: dict | None) -> str:
+    """What diverged and when, for the table: the time, the first agents and how many."""
+    what = "a state became non-finite or exceeded the divergence bound"
+    if not where or where["step"] is None:
+        return what
+    return (
+        f"{what} {scn.divergence_bound:g} at t = {where['time']:.6g} s (step {where['step']}): "
+        f"first {_listed(where['first_agents'])}; {len(where['agents'])} of {scn.n_agents} "
+        f"agents left the bound"
+    )
+
+
+def _listed(agents: list[int], shown: int = 8) -> str:
+    """'agent 3' / 'agents 3, 4' / 'agents 1, 2, ... and 12 more'."""
+    head = ", ".join(map(str, agents[:shown]))
+    more = f" and {len(agents) - shown} more" if len(agents) > shown else ""
+    return f"agent{'s' if len(agents) > 1 else ''} {head}{more}"

@@ -10,6 +10,7 @@ from masctl.commands.common import (
     add_override_arguments,
     overrides_from_args,
     positive_int,
+    target_gains,
 )
 
 
@@ -36,7 +37,9 @@ def register(sub) -> None:
     parser.add_argument(
         "--force",
         action="store_true",
-        help="write into an existing non-empty folder that holds no sweep",
+        help="write into an existing non-empty folder that holds no sweep"
+        ", and run a scenario whose target gains |kappa_i| lie outside the band "
+        "(docs/scenarios.md)",
     )
     parser.add_argument(
         "--chunk-size",
@@ -108,9 +111,10 @@ def main(args: argparse.Namespace) -> int:
     if not args.file:
         raise SweepError("give a sweep FILE (or --merge DIR)")
     spec = load_sweep(args.file, overrides_from_args(args))  # validated before anything runs
+    kappa = target_gains(spec.scenario, args.force)
     print(
         f"{spec.source}: {spec.n_points} points x {spec.seeds} seeds = {spec.n_runs} runs, "
-        f"T = {spec.scenario.horizon:g} s, dt = {spec.scenario.dt:g} s"
+        f"T = {spec.scenario.horizon:g} s, dt = {spec.scenario.dt:g} s, {kappa}"
     )
     chunk_size = args.chunk_size or DEFAULT_CHUNK_SIZE
     if args.check:

@@ -9,6 +9,7 @@ from masctl.commands.common import (
     add_figure_arguments,
     add_override_arguments,
     overrides_from_args,
+    target_gains,
 )
 
 
@@ -59,7 +60,9 @@ def register(sub) -> None:
     parser.add_argument(
         "--force",
         action="store_true",
-        help="replace the outputs of a non-empty DIR (refused without it)",
+        help="replace the outputs of a non-empty DIR (refused without it)"
+        ", and run a scenario whose target gains |kappa_i| lie outside the band "
+        "(docs/scenarios.md)",
     )
     add_figure_arguments(parser)
     add_override_arguments(parser, horizon=False)
@@ -76,6 +79,8 @@ def main(args: argparse.Namespace) -> int:
         eval_horizon=args.eval_horizon,
         steps=args.steps,
     )
+    kappa = target_gains(spec.scenario, args.force)
+    print(f"{args.file}: scenario {spec.scenario.name}, {kappa}")
     try:
         doc = tune.tune(
             spec,
