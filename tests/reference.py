@@ -157,7 +157,8 @@ def _controller(cfg, st, t, v):
         else:
             Dbar, vpbar = 0.0, cfg["varpi2"]
         an, zn, rb = alpha[i, n - 1], z[i, n - 1], cfg["rho_bar"]
-        w[i] = -((Dbar + 1.0) / cfg["eta_bar"]) * (
+        eta_bar = cfg["eta_bar"][i] if isinstance(cfg["eta_bar"], list) else cfg["eta_bar"]
+        w[i] = -((Dbar + 1.0) / eta_bar) * (
             an * math.tanh(zn * an / rb) + vpbar * math.tanh(zn * vpbar / rb)
         )
 
@@ -524,6 +525,13 @@ def scenario_cfg(doc):
                 out[f"{kind}_onset"][i] = float(entry["onset"])
                 out[magnitude][i] = float(entry.get(key, 1.0))
                 out[f"{kind}_bias"][i] = float(entry.get("bias", 0.0))
+    # the known bounds: a faulty agent's fault magnitude, 1 for a healthy one
+    out["Gamma_bar"] = [
+        g if t != inf else 1.0 for t, g in zip(out["sensor_onset"], out["sensor_gain"])
+    ]
+    out["eta_bar"] = [
+        e if t != inf else 1.0 for t, e in zip(out["actuator_onset"], out["actuator_efficiency"])
+    ]
     trees = [_hierarchy(M, m["leader_edges"], m["edges"]) for m in doc["modes"]]
     out["mode_starts"] = [float(m.get("start", 0.0)) for m in doc["modes"]]
     out["parents"] = [t[0] for t in trees]

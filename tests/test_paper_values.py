@@ -198,7 +198,7 @@ def test_reference_adapter_gets_the_papers_values():
         assert list(cfg[key]) == value, key
     assert [cfg["c"], cfg["nu"], cfg["h"]] == [[15.0, 20.0], [15.0, 15.0], [5.0, 8.0]]
     np.testing.assert_array_equal(cfg["gamma_theta"], [[0.15, 0.08]] * 4)
-    assert cfg["Gamma_bar"] == GAINS["Gamma_bar"] and cfg["eta_bar"] == 0.5
+    assert cfg["Gamma_bar"] == GAINS["Gamma_bar"] and cfg["eta_bar"] == [0.5] * 4
     np.testing.assert_array_equal(cfg["iota0"], IOTA0)
     assert cfg["centers"] == CENTERS and cfg["width"] == WIDTH
 

@@ -48,10 +48,10 @@ def cfg_for(scenario, params):
                 "H",
                 "g",
                 "Delta0",
-                "eta_bar",
             )
         },
         Gamma_bar=list(per_agent["Gamma_bar"]),
+        eta_bar=list(per_agent["eta_bar"]),
         observer=bool(params["observer"]),
         centers=list(scenario.rbf_centers),
         width=scenario.rbf_width,
