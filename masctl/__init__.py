@@ -13,7 +13,26 @@ from __future__ import annotations
 import importlib
 from typing import TYPE_CHECKING, Any
 
-__version__ = "0.1.0"
+
+def _version() -> str:
+    """The version of pyproject.toml, its one source: the installed distribution's metadata,
+    or in a source tree that is not installed, the ``[project]`` table of its pyproject.toml."""
+    from importlib import metadata
+
+    try:
+        return metadata.version(__name__)
+    except metadata.PackageNotFoundError:
+        import tomllib
+        from pathlib import Path
+
+        try:
+            with open(Path(__file__).resolve().parents[1] / "pyproject.toml", "rb") as f:
+                return str(tomllib.load(f)["project"]["version"])
+        except (OSError, ValueError, KeyError):
+            return "unknown"
+
+
+__version__ = _version()
 
 #: Public name -> the module that defines it (imported on first use, PEP 562).
 _EXPORTS = {

@@ -19,7 +19,10 @@ from typing import Any
 
 import numpy as np
 
+from masctl.atomic import ENCODING
 from masctl.results import current_name
+from masctl.store import names
+from masctl.store.folder import check_table
 
 INSTALL = 'pip install "masctl[frames]"  (or: pip install pandas)'
 
@@ -49,20 +52,27 @@ def load_results(path: str | os.PathLike, long: bool = False) -> Any:
       rows with ``agent`` naming that agent set (from ``DIR/tuned.json``).
 
     ``path`` may also be the CSV file itself. Columns of earlier versions are renamed to
-    today's (``updates`` -> ``triggers``)."""
+    today's (``updates`` -> ``triggers``). A run's ``results.csv`` is read only if it is the
+    table its run merged (`masctl.store.folder.check_table`: the sha256 its manifest records, or
+    without one, the table its verified parts merge to); otherwise the `StoreError` says how to
+    write it again."""
     pd = pandas()
     path = Path(path)
     folder = path if path.is_dir() else path.parent
     file = path
     if path.is_dir():
-        file = next((path / n for n in ("results.csv", "history.csv") if (path / n).exists()), path)
+        found = (path / n for n in (names.RESULTS, names.HISTORY) if (path / n).exists())
+        file = next(found, path)
     if file.is_dir() or not file.exists():
         raise FileNotFoundError(
-            f"{path}: no results.csv (a sweep or search folder) or history.csv (a tune folder)"
+            f"{path}: no {names.RESULTS} (a sweep or search folder) or {names.HISTORY} (a tune "
+            f"folder)"
         )
-    frame = pd.read_csv(file, comment="#", keep_default_na=True)
+    if file.name == names.RESULTS:
+        check_table(folder)
+    frame = pd.read_csv(file, comment="#", keep_default_na=True, encoding=ENCODING)
     frame = frame.rename(columns={c: current_name(c) for c in frame.columns})
-    if file.name == "history.csv":
+    if file.name == names.HISTORY:
         return _tune_long(frame, folder) if long else frame
     return wide_to_long(frame) if long else frame
 
@@ -94,9 +104,10 @@ def _tune_long(frame: Any, folder: Path) -> Any:
     import json
 
     agents = "?"
-    doc = folder / "tuned.json"
+    doc = folder / names.TUNED
     if doc.exists():
-        agents = ",".join(str(a) for a in json.loads(doc.read_text()).get("agents", [])) or "?"
+        record = json.loads(doc.read_text(encoding=ENCODING))
+        agents = ",".join(str(a) for a in record.get("agents", [])) or "?"
     out = frame.copy()
     out.insert(2, "agent", agents)
     return out

@@ -28,6 +28,7 @@ from masctl.results import (
     n_agents_of,
 )
 from masctl.results import write_front as _write_front_table
+from masctl.store import names
 from masctl.store.folder import check_table
 
 
@@ -245,8 +246,8 @@ def run_pareto(
             "(triggers, error)"
         )
     check_table(out_dir)
-    table = load_results(out_dir / "results.csv")
-    _check_numbers(out_dir / "results.csv", table)
+    table = load_results(out_dir / names.RESULTS)
+    _check_numbers(out_dir / names.RESULTS, table)
     points = aggregate(table, agent, x, y, worst_case)
     notes = [
         f"{points.dropped_runs} diverged run(s) dropped"
@@ -258,8 +259,8 @@ def run_pareto(
             f"{len(table['run'])} runs diverged): there is no front"
         )
     spec = None
-    if (out_dir / "sweep.toml").exists():
-        spec = load_sweep(out_dir / "sweep.toml")
+    if (out_dir / names.RUN_FILE).exists():
+        spec = load_sweep(out_dir / names.RUN_FILE)
         points.labels = paper_labels(spec, points.point, points.columns)
     front = pareto_front(points.x, points.y)
     reference = tuple(ref) if ref is not None else default_reference(points.x, points.y)
@@ -274,7 +275,7 @@ def run_pareto(
     colors = None  # checked before anything is written
     if plot and color_by is not None:
         colors = (color_by, group_labels(points, color_by, spec, "--color-by"))
-    front_csv = Path(out).with_suffix(".csv") if out else out_dir / "front.csv"
+    front_csv = Path(out).with_suffix(".csv") if out else out_dir / names.FRONT_TABLE
     _write_front(front_csv, points, written, x, y, front_view(agent, worst_case))
     figure = None
     if plot:
@@ -293,7 +294,7 @@ def run_pareto(
         figure = plots.plot_front(
             points,
             front,
-            Path(out) if out else out_dir / "front.png",
+            Path(out) if out else out_dir / names.FRONT_FIGURE,
             agent=agent,
             x=x,
             y=y,

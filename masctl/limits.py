@@ -321,6 +321,18 @@ def free_disk(path: str | Path) -> int | None:
         return None
 
 
+#: The smallest space a file takes on disk (a block of the usual file systems), in bytes.
+FILE_BLOCK = 4096
+
+#: An upper bound of the end line of a run folder's part file (`masctl.store.parts`), in bytes.
+PART_END_LINE = 160
+
+
+def on_disk(size: int) -> int:
+    """The space a file of ``size`` bytes takes: whole blocks of `FILE_BLOCK`, at least one."""
+    return max(1, -(-size // FILE_BLOCK)) * FILE_BLOCK
+
+
 def check_disk(needed: int, path: str | Path, what: str) -> None:
     """Refuse when ``needed`` bytes exceed the free space at ``path``."""
     free = free_disk(path)

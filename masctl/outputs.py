@@ -14,9 +14,9 @@ import json
 import sys
 from pathlib import Path
 
+from masctl.atomic import atomic_write
 from masctl.config import ConfigError
 from masctl.jsonutil import dumps
-from masctl.results import atomic_write
 
 MARKER = ".masctl.json"
 

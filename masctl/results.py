@@ -9,45 +9,19 @@ metric columns and ``diverged`` (docs/sweeps.md, "Results").
 
 from __future__ import annotations
 
-import contextlib
 import csv
 import io
 import math
 import os
-import uuid
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import IO, Any
+from typing import Any
 
 import numpy as np
 
+from masctl.atomic import ENCODING, atomic_write
 from masctl.metrics import ACCURACY, COMMUNICATION, METRIC_NAMES
-
-
-@contextlib.contextmanager
-def atomic_open(path: str | os.PathLike, binary: bool = False) -> Iterator[IO[Any]]:
-    """A file (text, or bytes with ``binary``) that replaces ``path`` when the block ends without
-    an exception (readers see the old file or the whole new one); on an exception ``path`` is
-    left as it was."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp")
-    try:
-        with open(tmp, "wb" if binary else "w", newline=None if binary else "") as f:
-            yield f
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
-
-
-def atomic_write(path: str | os.PathLike, text: str | bytes) -> None:
-    """Write ``text`` (or bytes) to ``path`` so that readers see the old file or the whole new
-    one."""
-    with atomic_open(path, binary=isinstance(text, bytes)) as f:
-        f.write(text)
 
 
 def csv_text(head: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
@@ -94,7 +68,7 @@ def write_records(
 def read_csv(path: str | os.PathLike, comments: bool = False) -> tuple[list[str], list[list[str]]]:
     """Header and rows (strings) of a CSV file; with ``comments``, lines starting with ``#``
     are skipped. ValueError naming an empty file."""
-    with open(path, newline="") as f:
+    with open(path, newline="", encoding=ENCODING) as f:
         lines = (line for line in f if not line.startswith("#")) if comments else f
         reader = csv.reader(lines)
         head = next(reader, None)
@@ -163,8 +137,10 @@ def _swept_text(value: Any) -> str:
 def load_results(path: str | os.PathLike) -> dict[str, np.ndarray]:
     """A results table (``DIR/results.csv``, or the file itself) as columns: numbers as float
     arrays, text columns (``trigger``) as object arrays."""
+    from masctl.store.names import RESULTS
+
     path = Path(path)
-    path = path / "results.csv" if path.is_dir() else path
+    path = path / RESULTS if path.is_dir() else path
     head, rows = read_csv(path)
     bad = next((i for i, row in enumerate(rows) if len(row) != len(head)), None)
     if bad is not None:
@@ -243,7 +219,7 @@ def read_front(path: str | os.PathLike) -> FrontTable:
     """A ``front.csv`` written by `write_front`; raises ValueError naming the file when it is
     not one (no objective columns, or numbers that do not parse)."""
     view = DEFAULT_VIEW
-    with open(path, newline="") as f:
+    with open(path, newline="", encoding=ENCODING) as f:
         first = f.readline()
     if first.startswith(VIEW_PREFIX):
         view = first[len(VIEW_PREFIX) :].strip()

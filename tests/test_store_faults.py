@@ -26,7 +26,7 @@ import pytest
 from test_sweep import TINY as SWEEP_TINY
 from test_tune import SMOOTHED, _toml
 
-import masctl.results
+import masctl.atomic
 from masctl import tune
 from masctl.cli import main
 from masctl.params import ParameterError
@@ -373,10 +373,10 @@ def test_disk_full_keeps_the_work_and_says_how_to_resume(kind, copy, files, monk
             raise OSError(errno.ENOSPC, "No space left on device", str(dst))
         return real(src, dst)
 
-    monkeypatch.setattr(masctl.results.os, "replace", full)
+    monkeypatch.setattr(masctl.atomic.os, "replace", full)
     with pytest.raises(WorkError, match="No space left on device.*kept.*resume with masctl"):
         _run(kind, files, out, resume=True)
-    monkeypatch.setattr(masctl.results.os, "replace", real)
+    monkeypatch.setattr(masctl.atomic.os, "replace", real)
     assert _part(kind, out, 1).exists() and not _part(kind, out, 2).exists()
     _run(kind, files, out, resume=True)
     assert _tables(out) == tables
@@ -429,7 +429,11 @@ def test_pareto_refuses_a_damaged_table(cell, copy, capsys):
     code = main(["pareto", str(out), "--no-plot"])
     err = capsys.readouterr().err
     assert code == 2 and "results.csv: changed since it was merged" in err
-    (out / "manifest.json").unlink()  # a table of unknown origin: its numbers are checked
+    (out / "manifest.json").unlink()  # checked against the verified parts instead
+    code = main(["pareto", str(out), "--no-plot"])
+    err = capsys.readouterr().err
+    assert code == 2 and "changed since it was merged" in err and "verified parts" in err
+    shutil.rmtree(out / "parts")  # a table of unknown origin: its numbers are checked
     code = main(["pareto", str(out), "--no-plot"])
     err = capsys.readouterr().err
     assert code == 2 and "line 2, column mae_1" in err and "Traceback" not in err
@@ -447,7 +451,7 @@ def test_pareto_only_reads_dir_when_out_is_elsewhere(copy, tmp_path, monkeypatch
             raise OSError(errno.EROFS, "Read-only file system", str(dst))
         return real(src, dst)
 
-    monkeypatch.setattr(masctl.results.os, "replace", read_only)
+    monkeypatch.setattr(masctl.atomic.os, "replace", read_only)
     figure = tmp_path / "elsewhere" / "f.png"
     figure.parent.mkdir()
     assert main(["pareto", str(out), "--out", str(figure)]) == 0

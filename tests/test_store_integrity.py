@@ -70,7 +70,7 @@ def test_a_crash_while_writing_a_part_loses_only_that_chunk(
 ):
     """The rename of part ``fail_at`` fails (a crash between write and rename): no part file
     and no temporary file of it are left; a temporary file a kill leaves is ignored."""
-    import masctl.results
+    import masctl.atomic
 
     real, calls = os.replace, []
 
@@ -81,10 +81,10 @@ def test_a_crash_while_writing_a_part_loses_only_that_chunk(
                 raise OSError(28, "No space left on device")
         return real(src, dst)
 
-    monkeypatch.setattr(masctl.results.os, "replace", replace)
+    monkeypatch.setattr(masctl.atomic.os, "replace", replace)
     with pytest.raises(WorkError, match=f"No space left.*{fail_at} of 6 chunks are kept.*--resume"):
         _sweep(tiny_file, tmp_path)
-    monkeypatch.setattr(masctl.results.os, "replace", real)
+    monkeypatch.setattr(masctl.atomic.os, "replace", real)
     parts = sorted(p.name for p in (tmp_path / "parts").iterdir() if p.name.startswith("part-"))
     assert parts == [f"part-{c:06d}.csv" for c in range(fail_at)]
     assert not list((tmp_path / "parts").glob(".part-*"))
@@ -162,7 +162,7 @@ def test_a_sound_part_of_the_wrong_shape_is_refused():
     """`verified` checks what a chunk must hold beyond the checksum: a self-consistent part
     (its end line matches its text) with other columns, another row count or other run ids
     than the chunk's is refused, each with its own reason; the part as written is accepted."""
-    from masctl.sweep.parts import part_text, verified
+    from masctl.store.parts import part_text, verified
 
     head = ["run", "c1", "mae_1"]
     rows = [["4", "15", "0.02"], ["5", "16", "0.03"]]
@@ -210,7 +210,7 @@ def test_resume_in_another_precision_is_refused(tiny_file, reference, tmp_path):
     assert environment["precision"] == "float32"
     assert set(environment) == {
         "precision",
-        "masctl",
+        "code",
         "jax",
         "jaxlib",
         "platform",
@@ -230,9 +230,27 @@ def test_resume_in_another_precision_is_refused(tiny_file, reference, tmp_path):
     (tmp_path / "parts" / "sweep.json").write_text(json.dumps(edited))
     with pytest.raises(SweepError, match='environment.jax: "0.0.1" then, "'):
         _sweep(tiny_file, tmp_path, resume=True)
+    edited["identity"]["environment"]["code"] = "f" * 64
+    (tmp_path / "parts" / "sweep.json").write_text(json.dumps(edited))
+    with pytest.raises(SweepError, match='environment.code: "f{64}" then.*sources changed'):
+        _sweep(tiny_file, tmp_path, resume=True)
     (tmp_path / "parts" / "sweep.json").write_text(json.dumps(meta))
     _sweep(tiny_file, tmp_path, resume=True)
     assert (tmp_path / "results.csv").read_text() == reference
+
+
+def test_the_code_fingerprint_covers_the_model_and_engine_not_the_presentation():
+    """The identity keys on the sources a run's numbers pass through, not on the version."""
+    from masctl.store import identity
+
+    root = Path(identity.__file__).resolve().parents[1]
+    files = {p.relative_to(root).as_posix() for p in identity.fingerprint_files()}
+    for name in ("simulation.py", "metrics.py", "mechanisms/event.py", "store/parts.py"):
+        assert name in files
+    assert not any(f.startswith(("plots/", "commands/")) or f == "cli.py" for f in files)
+    assert all((root / name).exists() for name in identity.PRESENTATION)
+    assert identity.environment(False)["code"] == identity.code_fingerprint()
+    assert "masctl" not in identity.environment(False)
 
 
 def test_a_second_process_on_the_folder_is_refused_and_a_dead_ones_lock_taken_over(

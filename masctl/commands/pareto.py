@@ -96,17 +96,18 @@ def main(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from masctl.fronts import format_front, run_pareto
+    from masctl.store import names
 
     folder = Path(args.dir)
-    if not (folder / "results.csv").is_file():
-        if (folder / "parts" / "search.json").exists():
+    if not (folder / names.RESULTS).is_file():
+        if (folder / names.PARTS / names.record_name("search")).exists():
             hint = (
                 f"an unfinished search: continue it with masctl search "
-                f"{folder / 'sweep.toml'} --out {folder} --resume"
+                f"{folder / names.RUN_FILE} --out {folder} --resume"
             )
         else:
             hint = f"run masctl sweep, or masctl sweep --merge {folder}"
-        print(f"masctl pareto: error: {folder}: no results.csv ({hint})", file=sys.stderr)
+        print(f"masctl pareto: error: {folder}: no {names.RESULTS} ({hint})", file=sys.stderr)
         return 2
     # DIR/front.png is pareto's own file in a sweep folder; another path is checked
     problem = None

@@ -21,8 +21,8 @@ from typing import Any
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from masctl.atomic import atomic_open
 from masctl.plots.drawn import SavedFigure
-from masctl.results import atomic_open
 
 #: Resolution of the PNG files.
 DPI = 110

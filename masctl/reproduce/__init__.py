@@ -26,12 +26,13 @@ from typing import Any
 
 import numpy as np
 
+from masctl.atomic import atomic_write
 from masctl.jsonutil import dumps
 from masctl.paper import DESIGNS
 from masctl.reproduce.figures import FIGURES, TRAJECTORY_SIGNALS, figures
 from masctl.reproduce.periodic import COARSE_STEPS, NAME, match_periodic
 from masctl.reproduce.tables import markdown, metrics_json, ratio_rows, table_rows, trajectory_check
-from masctl.results import atomic_write, write_records
+from masctl.results import write_records
 
 #: Output files besides the figures.
 TABLE_FILES = ("table2.csv", "table2_ratios.csv", "table2.md", "metrics.json")

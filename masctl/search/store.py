@@ -35,6 +35,7 @@ from masctl.jsonutil import timestamp
 from masctl.pareto import REFERENCE_MARGIN
 from masctl.search.spec import SearchError, SearchSpec
 from masctl.store import identity as ident
+from masctl.store import names
 from masctl.store.folder import RunFolder
 from masctl.store.lock import held
 
@@ -61,13 +62,19 @@ class SearchStore(RunFolder):
     format = FORMAT
     prefix = "gen"
     unit = "generations"
-    outputs = ("sweep.toml", "results.csv", "search.csv", "manifest.json", "search.png")
+    outputs = (
+        names.RUN_FILE,
+        names.RESULTS,
+        names.SEARCH_SUMMARY,
+        names.MANIFEST,
+        names.SEARCH_FIGURE,
+    )
     error = SearchError
 
     def __init__(self, out_dir: str | Path):
         super().__init__(out_dir)
-        self.summary = self.root / "search.csv"
-        self.figure = self.root / "search.png"
+        self.summary = self.root / names.SEARCH_SUMMARY
+        self.figure = self.root / names.SEARCH_FIGURE
 
     @contextlib.contextmanager
     def lock(self) -> Iterator[None]:
@@ -80,15 +87,16 @@ class SearchStore(RunFolder):
         raises `SearchError` (another search, no --resume, a budget below what was spent)."""
         identity = search_identity(spec, x64)
         with self.claimed():
-            if (self.parts / "sweep.json").exists():
+            sweep_record = self.parts / names.record_name("sweep")
+            if sweep_record.exists():
                 raise SearchError(
-                    f"{self.root}: holds a sweep ({self.parts / 'sweep.json'}), not a search; "
+                    f"{self.root}: holds a sweep ({sweep_record}), not a search; "
                     f"choose another --out"
                 )
             self.check_folder(resume, force)
             meta = self.meta()
             if meta is None:
-                self.record(identity, self._meta(spec, x64), {"sweep.toml": spec.sweep.text})
+                self.record(identity, self._meta(spec, x64), {names.RUN_FILE: spec.sweep.text})
                 return None
         self.refuse_other(meta, identity, "resume" if resume else "reuse")
         spent = len(self.finished()) * spec.batch
@@ -119,6 +127,9 @@ class SearchStore(RunFolder):
             "seeds": spec.sweep.seeds,
             "x64": x64,
         }
+
+    def table_plan(self, meta):
+        return meta["budget"] // meta["batch"], lambda g: self.runs_of(g, meta)
 
     def runs_of(self, generation: int, meta: Mapping) -> range:
         batch = meta["batch"]

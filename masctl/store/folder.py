@@ -15,13 +15,15 @@ import contextlib
 import hashlib
 import itertools
 import json
-from collections.abc import Iterable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from pathlib import Path
 
+from masctl.atomic import ENCODING, atomic_open, atomic_write
 from masctl.config import ConfigError
 from masctl.jsonutil import dumps
-from masctl.results import atomic_open, atomic_write, csv_text
+from masctl.results import csv_text
 from masctl.store import identity as ident
+from masctl.store import names
 from masctl.store.lock import held
 from masctl.store.parts import part_text, verified
 
@@ -64,17 +66,17 @@ class RunFolder:
     def __init__(self, out_dir: str | Path):
         self.results_sha256: str | None = None  # of the table the last merge wrote
         self.root = Path(out_dir)
-        self.parts = self.root / "parts"
-        self.meta_path = self.parts / f"{self.kind}.json"
-        self.results = self.root / "results.csv"
-        self.manifest = self.root / "manifest.json"
+        self.parts = self.root / names.PARTS
+        self.meta_path = self.parts / names.record_name(self.kind)
+        self.results = self.root / names.RESULTS
+        self.manifest = self.root / names.MANIFEST
 
     # --- the identity record ------------------------------------------------------------------
 
     def meta(self) -> dict | None:
         """The folder's record (None: there is none); refuses an unreadable one by name."""
         try:
-            raw = self.meta_path.read_text()
+            raw = self.meta_path.read_bytes()
         except FileNotFoundError:
             return None
         except OSError as err:
@@ -148,9 +150,9 @@ class RunFolder:
             entries = sorted(p.name for p in self.root.iterdir())
         except (FileNotFoundError, NotADirectoryError):
             return []
-        if "parts" in entries and self.parts.is_dir():
+        if names.PARTS in entries and self.parts.is_dir():
             if all(p.suffix == ".lock" for p in self.parts.iterdir()):
-                entries.remove("parts")
+                entries.remove(names.PARTS)
         return entries
 
     def record(self, identity: Mapping, meta: Mapping, files: Mapping[str, str]) -> dict:
@@ -245,18 +247,12 @@ class RunFolder:
                 f"{self.root}: cannot merge: {len(missing)} of {total} {self.unit} missing "
                 f"({shown}{more}); run {again}"
             )
-        damaged, diverged = [], 0
+        damaged: list[PartDamaged] = []
+        diverged = 0
         digest = hashlib.sha256()
         try:
             with atomic_open(self.results) as out:
-                out.write(text := csv_text(head, []))
-                digest.update(text.encode())
-                for index in range(total):
-                    try:
-                        data = self.read_part(index, head, runs_of(index), meta)
-                    except PartDamaged as err:
-                        damaged.append(err)
-                        continue
+                for data in self._merged(head, total, runs_of, meta, damaged):
                     out.write(data)
                     digest.update(data.encode())
                     diverged += sum(line.endswith(",1") for line in data.splitlines())
@@ -270,6 +266,47 @@ class RunFolder:
             raise self.error(f"{self.results}: is a folder; remove it, then run {again}") from None
         self.results_sha256 = digest.hexdigest()
         return self.results, diverged
+
+    def _merged(
+        self, head: Sequence[str], total: int, runs_of, meta: Mapping, damaged: list
+    ) -> Iterator[str]:
+        """The merged table's text, piece by piece: the header, then the data lines of each
+        verified part ``0 .. total - 1``; a damaged part is appended to ``damaged`` instead."""
+        yield csv_text(head, [])
+        for index in range(total):
+            try:
+                yield self.read_part(index, head, runs_of(index), meta)
+            except PartDamaged as err:
+                damaged.append(err)
+
+    def table_plan(self, meta: Mapping) -> tuple[int, Callable[[int], range]]:
+        """How many parts the merged table holds and the runs of each (subclasses)."""
+        raise NotImplementedError
+
+    def parts_digest(self) -> str:
+        """The sha256 of the table that the verified parts merge to (nothing is written); the
+        columns are those of part 0, which its checksum and store identity vouch for. Raises
+        `StoreError` when the parts cannot vouch for a table (no record, a part missing or
+        damaged)."""
+        meta = self.meta()
+        if meta is None:
+            raise self.error(f"no {self.meta_path}")
+        total, runs_of = self.table_plan(meta)
+        missing = self.missing(total)
+        if missing:
+            raise self.error(f"{len(missing)} of {total} {self.unit} missing in {self.parts}")
+        try:
+            with open(self.part_path(0), encoding=ENCODING, newline="") as f:
+                head = f.readline().rstrip("\n").split(",")
+        except (OSError, UnicodeDecodeError) as err:
+            raise PartDamaged(self.part_path(0), f"unreadable: {err}") from None
+        damaged: list[PartDamaged] = []
+        digest = hashlib.sha256()
+        for data in self._merged(head, total, runs_of, meta, damaged):
+            digest.update(data.encode())
+        if damaged:
+            raise self.error(damaged_message(damaged))
+        return digest.hexdigest()
 
     # --- sessions and the manifest ------------------------------------------------------------
 
@@ -293,33 +330,75 @@ class RunFolder:
         return self.manifest
 
 
+def run_folder(root: str | Path) -> RunFolder | None:
+    """The run folder of kind sweep or search at ``root`` (by its identity record), or None."""
+    from masctl.search.store import SearchStore  # the kinds sit above the store
+    from masctl.sweep.store import SweepStore
+
+    for kind in (SweepStore, SearchStore):
+        folder = kind(root)
+        if folder.meta_path.is_file():
+            return folder
+    return None
+
+
 def check_table(root: str | Path) -> None:
-    """Refuse ``DIR/results.csv`` if it changed since the merge that wrote it (its sha256 is
-    recorded in ``DIR/manifest.json``): an edited, truncated or replaced table is never read
-    as a run's results. A folder without that record (not written by a run) is not checked."""
+    """Refuse ``DIR/results.csv`` unless it is the table its run merged: its sha256 must be the
+    one ``DIR/manifest.json`` records or, without a readable manifest, the sha256 of the table
+    the verified parts merge to. An edited, truncated, duplicated or replaced table is never
+    read as a run's results; a folder with neither record (a table made by hand) is not
+    checked (docs/guarantees.md, "Reading a run folder")."""
     root = Path(root)
-    try:
-        recorded = json.loads((root / "manifest.json").read_text()).get("results_sha256")
-    except (OSError, ValueError, AttributeError):
+    path = root / names.RESULTS
+    recorded, source = _recorded_digest(root), "the manifest records"
+    folder = run_folder(root)
+    if recorded is None and folder is None:
         return
-    if not isinstance(recorded, str):
-        return
-    path = root / "results.csv"
-    digest = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            digest.update(block)
-    if digest.hexdigest() != recorded:
-        again = (
-            f"masctl search {root / 'sweep.toml'} --out {root} --resume"
-            if (root / "parts" / "search.json").exists()
-            else f"masctl sweep --merge {root}"
-        )
+    actual = file_digest(path)
+    again = _again(root, folder)
+    if recorded is None:
+        assert folder is not None
+        try:
+            recorded, source = folder.parts_digest(), "its verified parts merge to"
+        except StoreError as err:
+            raise StoreError(
+                f"{path}: cannot be verified: no readable {root / names.MANIFEST}, and its "
+                f"parts cannot vouch for it ({err})"
+            ) from None
+    if actual != recorded:
         raise StoreError(
-            f"{path}: changed since it was merged (sha256 {digest.hexdigest()[:12]}…, the "
-            f"manifest records {recorded[:12]}…); write it again from its verified parts: "
-            f"{again}"
+            f"{path}: changed since it was merged (sha256 {actual[:12]}…, {source} "
+            f"{recorded[:12]}…); write it again from its verified parts: {again}"
         )
+
+
+def _recorded_digest(root: Path) -> str | None:
+    """The table's sha256 that ``DIR/manifest.json`` records (None: no readable record)."""
+    try:
+        doc = json.loads((root / names.MANIFEST).read_text(encoding=ENCODING))
+    except (OSError, ValueError):
+        return None
+    recorded = doc.get("results_sha256") if isinstance(doc, dict) else None
+    return recorded if isinstance(recorded, str) else None
+
+
+def _again(root: Path, folder: RunFolder | None) -> str:
+    """The command that writes ``DIR/results.csv`` again from its parts."""
+    if folder is not None and folder.kind == "search":
+        return f"masctl search {root / names.RUN_FILE} --out {root} --resume"
+    return f"masctl sweep --merge {root}"
+
+
+def file_digest(path: Path) -> str:
+    """sha256 (hex) of a file's bytes; `StoreError` naming it when it cannot be read."""
+    digest = hashlib.sha256()
+    try:
+        with open(path, "rb") as f:
+            for block in iter(lambda: f.read(1 << 20), b""):
+                digest.update(block)
+    except OSError as err:
+        raise StoreError(f"{path}: unreadable ({err.strerror or err})") from None
+    return digest.hexdigest()
 
 
 def _listed(names: Sequence[str]) -> str:
@@ -336,7 +415,7 @@ def damaged_message(damaged: list[PartDamaged]) -> str:
 def json_list(path: Path) -> list:
     """A JSON list from ``path`` (empty if missing or unreadable: session logs are timing only)."""
     try:
-        value = json.loads(path.read_text())
+        value = json.loads(path.read_text(encoding=ENCODING))
     except (OSError, ValueError):
         return []
     return value if isinstance(value, list) else []

@@ -3,8 +3,9 @@
 The identity is a JSON object of two parts: ``spec``, the fully resolved scenario and run
 description (axes or design, seeds, fixed parameters, objective, ...) as `canonical` writes any
 frozen dataclass, recursively, so a field added to `masctl.scenario.Scenario` is covered without
-a change here; and ``environment`` (`environment`): precision, masctl / JAX / jaxlib versions,
-platform, XLA flags and plug-ins. Its digest (`digest`: sha256 of the sorted-key JSON) is what
+a change here; and ``environment`` (`environment`): precision, the fingerprint of masctl's
+sources (`code_fingerprint`, not its version number), JAX / jaxlib versions, platform, XLA flags
+and plug-ins. Its digest (`digest`: sha256 of the sorted-key JSON) is what
 a folder records and every part's trailer carries. A file that differs only in comments, spacing
 or key order resolves to the same identity; a different network, fault schedule, horizon or
 parameter does not, and `differences` names each entry that differs.
@@ -13,11 +14,13 @@ parameter does not, and `differences` names each entry that differs.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import hashlib
 import json
 import math
 import os
 from collections.abc import Mapping
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -25,13 +28,21 @@ import numpy as np
 #: How to match each entry of the environment when a resume differs in it.
 ADVICE = {
     "precision": "resume with the precision it was started with (--x64 is float64)",
+    "code": "masctl's model or engine sources changed since it started (docs/guarantees.md, "
+    '"Code fingerprint"): finish it with the masctl that started it, or start a new --out',
     "masctl": "finish it with that masctl version, or start a new --out",
     "jax": "finish it with that JAX version, or start a new --out",
     "jaxlib": "finish it with that jaxlib version, or start a new --out",
     "platform": "finish it on that platform, or start a new --out",
     "xla_flags": "resume with the same XLA_FLAGS (they change the compiled code's rounding)",
-    "plugins": "resume with the same plug-ins loaded (MASCTL_PLUGINS), or start a new --out",
+    "plugins": "resume with the same plug-ins loaded (--plugin FILE.py, or the installed "
+    "entry points), or start a new --out",
 }
+
+#: What the code fingerprint leaves out, relative to the package: the command line, figures,
+#: DataFrames, progress bars, benchmarks and the paper's reproduction, none of which a run
+#: folder's numbers pass through. Every other .py file of the package counts.
+PRESENTATION = ("commands", "plots", "reproduce", "cli.py", "frames.py", "progress.py", "bench.py")
 
 
 def canonical(value: Any, skip: tuple[str, ...] = ()) -> Any:
@@ -80,20 +91,40 @@ def plugins() -> list:
     return [{"name": p["name"], "sha256": p["sha256"]} for p in loaded_plugins()]
 
 
+def fingerprint_files() -> list[Path]:
+    """The sources the code fingerprint covers: every .py file of the package but
+    `PRESENTATION`, sorted by their path inside the package."""
+    root = Path(__file__).resolve().parents[1]
+    skipped = {root / name for name in PRESENTATION}
+    files = [p for p in root.rglob("*.py") if not any(s in (p, *p.parents) for s in skipped)]
+    return sorted(files, key=lambda p: p.relative_to(root).as_posix())
+
+
+@functools.cache
+def code_fingerprint() -> str:
+    """sha256 (hex) of `fingerprint_files`, each by its path inside the package and its bytes:
+    it changes whenever a source that a run's numbers or its table's bytes pass through does,
+    whatever the version number says (not where the package is installed)."""
+    root = Path(__file__).resolve().parents[1]
+    digest = hashlib.sha256()
+    for path in fingerprint_files():
+        digest.update(path.relative_to(root).as_posix().encode() + b"\0")
+        digest.update(hashlib.sha256(path.read_bytes()).digest())
+    return digest.hexdigest()
+
+
 def environment(x64: bool) -> dict:
-    """Everything besides the run's description that changes its numbers: precision, masctl,
-    JAX and jaxlib versions, the platform, the XLA flags (the host device count excepted, which
-    does not change them) and the plug-ins."""
+    """Everything besides the run's description that changes its numbers: precision, the code
+    (`code_fingerprint`), JAX and jaxlib versions, the platform, the XLA flags (the host device
+    count excepted, which does not change them) and the plug-ins."""
     import jax
     import jaxlib
-
-    from masctl import __version__
 
     flags = os.environ.get("XLA_FLAGS", "").split()
     flags = sorted(f for f in flags if not f.startswith("--xla_force_host_platform_device_count"))
     return {
         "precision": "float64" if x64 else "float32",
-        "masctl": __version__,
+        "code": code_fingerprint(),
         "jax": jax.__version__,
         "jaxlib": jaxlib.__version__,
         "platform": jax.default_backend(),
@@ -128,7 +159,8 @@ def describe(diffs: list[tuple[str, Any, Any]], limit: int = 4) -> str:
     the advice for an environment entry."""
     parts = []
     for path, old, new in diffs[:limit]:
-        shown = f"{path}: {_short(old)} then, {_short(new)} now"
+        then, now = _shown(old, new)
+        shown = f"{path}: {then} then, {now} now"
         key = path.split(".")[-1]
         if path.startswith("environment.") and key in ADVICE:
             shown += f" ({ADVICE[key]})"
@@ -137,6 +169,22 @@ def describe(diffs: list[tuple[str, Any, Any]], limit: int = 4) -> str:
     return "; ".join(parts) + more
 
 
-def _short(value: Any) -> str:
-    shown = json.dumps(value)
-    return shown if len(shown) <= 60 else shown[:57] + "..."
+#: Characters of a value a refusal shows; a longer one is cut around where the two differ.
+SHOWN = 72
+
+
+def _shown(old: Any, new: Any) -> tuple[str, str]:
+    """Both values as JSON, each cut to `SHOWN` characters around the first character where
+    they differ (so two long XLA_FLAGS strings show their difference, not their common start)."""
+    a, b = json.dumps(old, ensure_ascii=False), json.dumps(new, ensure_ascii=False)
+    if len(a) <= SHOWN and len(b) <= SHOWN:
+        return a, b
+    first = next((i for i, (x, y) in enumerate(zip(a, b)) if x != y), min(len(a), len(b)))
+    start = max(0, first - SHOWN // 3)
+    return _window(a, start), _window(b, start)
+
+
+def _window(text: str, start: int) -> str:
+    head = "..." if start > 0 else ""
+    body = text[start : start + SHOWN - 6]
+    return head + body + ("..." if start + SHOWN - 6 < len(text) else "")

@@ -23,6 +23,7 @@ from masctl import limits
 from masctl.jsonutil import timestamp
 from masctl.progress import Progress
 from masctl.results import result_rows, results_header
+from masctl.store import names
 from masctl.store.folder import WorkError
 from masctl.store.identity import environment
 from masctl.sweep.cluster import barrier
@@ -109,10 +110,22 @@ def _check_sweep(
     if spec.scenario.noise_block > 10_000:
         hint = f"lower [scenario] noise_block ({spec.scenario.noise_block:,})"
     limits.check_memory(items, f"one chunk ({chunk:,} runs)", hint)
-    disk = 2 * spec.n_runs * _row_bytes(spec)  # the part files and results.csv
-    if out_dir is not None and not (Path(out_dir) / "parts" / "sweep.json").exists():
+    disk = _disk_bytes(spec, chunk)
+    record = Path(out_dir or ".") / names.PARTS / names.record_name("sweep")
+    if out_dir is not None and not record.exists():
         limits.check_disk(disk, out_dir, f"the results of {spec.n_runs:,} runs")
     return {"chunk_memory": sum(items.values()), "disk": disk}
+
+
+def _disk_bytes(spec: SweepSpec, chunk: int) -> int:
+    """An upper bound of the disk a sweep's results take: the table, and one part file per
+    chunk of ``chunk`` runs, each with its header and end line and at least one block of the
+    file system (so ``--chunk-size 1`` costs a block per run)."""
+    header = len(results_header(spec.columns(), spec.scenario.n_agents)) * 16
+    table = header + spec.n_runs * _row_bytes(spec)
+    n_chunks = -(-spec.n_runs // chunk)
+    part = header + limits.PART_END_LINE + chunk * _row_bytes(spec)
+    return table + n_chunks * limits.on_disk(part)
 
 
 def _row_bytes(spec: SweepSpec) -> int:

@@ -26,9 +26,11 @@ import platform
 from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
 
+from masctl.atomic import ENCODING
 from masctl.jsonutil import timestamp
 from masctl.results import results_header
 from masctl.store import identity as ident
+from masctl.store import names
 from masctl.store.folder import PartDamaged, RunFolder
 from masctl.store.identity import ADVICE as IDENTITY_ADVICE
 from masctl.store.lock import held
@@ -53,7 +55,7 @@ class SweepStore(RunFolder):
     prefix = "part"
     unit = "chunks"
     merge_hint = ", then merge"
-    outputs = ("sweep.toml", "results.csv", "manifest.json")
+    outputs = (names.RUN_FILE, names.RESULTS, names.MANIFEST)
     error = SweepError
 
     def lock_path(self, process_id: int) -> Path:
@@ -85,7 +87,7 @@ class SweepStore(RunFolder):
                     "n_points": spec.n_points,
                     "n_chunks": -(-spec.n_runs // chunk_size),
                 }
-                self.record(identity, meta, {"sweep.toml": spec.text})
+                self.record(identity, meta, {names.RUN_FILE: spec.text})
                 return chunk_size, None
         self.refuse_other(meta, identity, "resume" if resume else "reuse")
         if not resume and num_processes == 1:
@@ -137,6 +139,9 @@ class SweepStore(RunFolder):
             raise SweepError(f"{self.root}: no sweep here (missing {self.meta_path})")
         return meta
 
+    def table_plan(self, meta):
+        return meta["n_chunks"], lambda c: self.runs_of(c, meta)
+
     @staticmethod
     def runs_of(chunk: int, meta: dict) -> range:
         size = meta["chunk_size"]
@@ -158,7 +163,7 @@ class SweepStore(RunFolder):
         meta = self._meta()
         spec = self.spec(meta)
         head = results_header(spec.columns(), spec.scenario.n_agents)
-        again = f"masctl sweep {self.root / 'sweep.toml'} --out {self.root} --resume"
+        again = f"masctl sweep {self.root / names.RUN_FILE} --out {self.root} --resume"
         if meta["identity"]["environment"]["precision"] == "float64":
             again += " --x64"
         results, diverged = self.merge_parts(
@@ -169,7 +174,7 @@ class SweepStore(RunFolder):
 
     def spec(self, meta: dict) -> SweepSpec:
         """The sweep as recorded in ``DIR/sweep.toml``, checked against ``parts/sweep.json``."""
-        path = self.root / "sweep.toml"
+        path = self.root / names.RUN_FILE
         try:
             spec = load_sweep(path)
         except OSError as err:
@@ -187,7 +192,7 @@ class SweepStore(RunFolder):
 
         from masctl import __version__
 
-        text = (self.root / "sweep.toml").read_text()
+        text = (self.root / names.RUN_FILE).read_text(encoding=ENCODING)
         sessions = self.sessions()
         latest: dict[int, dict] = {}
         for s in sessions:  # each process's latest session

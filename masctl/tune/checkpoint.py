@@ -24,13 +24,14 @@ from pathlib import Path
 
 import numpy as np
 
-from masctl.results import atomic_write
+from masctl.atomic import atomic_write
 from masctl.store import identity as ident
+from masctl.store import names
 from masctl.tune.optimise import TuneRun
 from masctl.tune.spec import TuneError, TuneSpec
 
 #: File name of the checkpoint inside a tune's output directory.
-NAME = "checkpoint.npz"
+NAME = names.CHECKPOINT
 FORMAT = 2
 
 #: The lock held while a tune works in its folder.
@@ -119,7 +120,7 @@ def tune_identity(spec: TuneSpec) -> dict:
 
 
 #: Files `masctl tune` writes into its output directory (``--force`` replaces only these).
-OUTPUTS = ("tuned.json", "history.csv", "tuning.png", "tuning.pdf", "tuning.svg", NAME)
+OUTPUTS = (names.TUNED, names.HISTORY, "tuning.png", "tuning.pdf", "tuning.svg", NAME)
 
 
 def prepare_directory(out: Path, spec: TuneSpec, resume: bool, force: bool) -> TuneRun | None:

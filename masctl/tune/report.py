@@ -16,10 +16,12 @@ from typing import Any
 import numpy as np
 
 from masctl import plots
+from masctl.atomic import atomic_write
 from masctl.jsonutil import dumps, json_list
 from masctl.metrics import METRIC_NAMES
 from masctl.pareto import hypervolume
-from masctl.results import atomic_write, read_front, write_records
+from masctl.results import read_front, write_records
+from masctl.store import names
 from masctl.store.lock import held
 from masctl.tune import checkpoint
 from masctl.tune.optimise import TuneRun, optimise
@@ -97,23 +99,25 @@ def _tune(spec, out: Path, front, front_dir, progress, resume, force, max_steps)
 
     def on_step(run: TuneRun) -> None:
         checkpoint.save(out / checkpoint.NAME, spec, run)
-        write_records(out / "history.csv", run.history(spec), digits=8)
+        write_records(out / names.HISTORY, run.history(spec), digits=8)
 
     run = optimise(spec, progress=progress, resume=previous, max_steps=max_steps, on_step=on_step)
     if not run.finished(spec):
         return None
-    write_records(out / "history.csv", run.history(spec), digits=8)
+    write_records(out / names.HISTORY, run.history(spec), digits=8)
     start = {t.name: t.start for t in spec.tuned}
     selected = select(spec, run.iterates, run.last_step())
     summaries = evaluate(spec, [start] + [row["parameters"] for row in selected])
     doc = _document(spec, run, start, selected, summaries, front)
-    atomic_write(out / "tuned.json", dumps(doc, indent=2) + "\n")
+    atomic_write(out / names.TUNED, dumps(doc, indent=2) + "\n")
     try:  # the figure is optional: everything above is written whatever happens here
         _plot(out / "tuning.png", spec, run, summaries, front)
     except Exception as err:  # noqa: BLE001 - any plotting failure is reported, not raised
         doc["figure_error"] = f"{type(err).__name__}: {err}"
     if front is not None:
-        doc["front_message"] = f"front: {len(front[0])} points from {Path(front_dir) / 'front.csv'}"
+        doc["front_message"] = (
+            f"front: {len(front[0])} points from {Path(front_dir) / names.FRONT_TABLE}"
+        )
         other = _front_horizon(front_dir)
         if other is not None and other != spec.eval_scenario.horizon:
             doc["front_message"] += (
@@ -198,7 +202,7 @@ def _front_points(front_dir) -> tuple[np.ndarray, np.ndarray]:
     """(updates, MAE) of ``DIR/front.csv`` (read before the optimisation, so that a bad path
     fails before any work)."""
 
-    path = Path(front_dir) / "front.csv"
+    path = Path(front_dir) / names.FRONT_TABLE
     try:
         table = read_front(path)
     except OSError as err:
@@ -218,7 +222,7 @@ def _front_horizon(front_dir) -> float | None:
     from masctl.sweep import load_sweep
 
     try:
-        return float(load_sweep(Path(front_dir) / "sweep.toml").scenario.horizon)
+        return float(load_sweep(Path(front_dir) / names.RUN_FILE).scenario.horizon)
     except (OSError, ValueError):
         return None
 
