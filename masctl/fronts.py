@@ -26,6 +26,7 @@ from masctl.results import (
     metric_column,
     metric_columns,
     n_agents_of,
+    read_front,
 )
 from masctl.results import write_front as _write_front_table
 from masctl.store import names
@@ -227,6 +228,7 @@ def run_pareto(
     plot: bool = True,
     by: str | None = None,
     color_by: str | None = None,
+    force: bool = False,
 ) -> ParetoReport:
     """Aggregate ``DIR/results.csv``, write ``DIR/front.csv`` and the figure (default
     ``DIR/front.png``; with ``out``, the figure there and the table beside it, ``out`` with the
@@ -236,7 +238,10 @@ def run_pareto(
     ``by`` (e.g. ``"trigger"``) groups the points by a swept column (`group_labels`): one front
     per group, each hypervolume against the same reference point; ``front.csv`` then holds every
     group's front with the ``by`` column naming the group, and the figure draws every front.
-    ``color_by`` colours the figure's points by a swept column (as ``by`` names them)."""
+    ``color_by`` colours the figure's points by a swept column (as ``by`` names them).
+
+    Before any work, the table and the figure are claimed (`output_files`): an existing file
+    that is not a front table or figure of masctl pareto is replaced only with ``force``."""
     from masctl.sweep.spec import load_sweep
 
     out_dir = Path(out_dir)
@@ -245,6 +250,7 @@ def run_pareto(
             f"reference point (--ref) {tuple(ref)}: allowed: two finite numbers >= 0 "
             "(triggers, error)"
         )
+    front_csv, figure_file = output_files(out_dir, out, plot, force)
     check_table(out_dir)
     table = load_results(out_dir / names.RESULTS)
     _check_numbers(out_dir / names.RESULTS, table)
@@ -275,7 +281,6 @@ def run_pareto(
     colors = None  # checked before anything is written
     if plot and color_by is not None:
         colors = (color_by, group_labels(points, color_by, spec, "--color-by"))
-    front_csv = Path(out).with_suffix(".csv") if out else out_dir / names.FRONT_TABLE
     _write_front(front_csv, points, written, x, y, front_view(agent, worst_case))
     figure = None
     if plot:
@@ -294,7 +299,7 @@ def run_pareto(
         figure = plots.plot_front(
             points,
             front,
-            Path(out) if out else out_dir / names.FRONT_FIGURE,
+            figure_file,
             agent=agent,
             x=x,
             y=y,
@@ -307,6 +312,27 @@ def run_pareto(
         )
     reference_xy = (reference[0], reference[1])
     return ParetoReport(points, front, reference_xy, hv, front_csv, figure, notes, by, groups)
+
+
+def output_files(
+    out_dir: Path, out: str | Path | None, plot: bool, force: bool
+) -> tuple[Path, Path | None]:
+    """The front table and the figure `run_pareto` writes (``DIR/front.csv`` and
+    ``DIR/front.png``, or ``out`` and ``out`` with ``.csv``), each claimed with
+    `masctl.outputs.claim_file`: an existing one is replaced only if masctl pareto wrote it
+    (a table `read_front` reads, a figure stamped `FRONT_TITLE`), or with ``force``."""
+    from masctl.outputs import claim_file, figure_file, figure_of
+
+    flag = "--out" if out else "DIR"
+    table = Path(out).with_suffix(".csv") if out else out_dir / names.FRONT_TABLE
+    figure = None
+    if plot:
+        from masctl.plots.front import FRONT_TITLE
+
+        figure = figure_file(Path(out) if out else out_dir / names.FRONT_FIGURE, flag)
+        claim_file(figure, figure_of(FRONT_TITLE), "a front figure of masctl pareto", force, flag)
+    claim_file(table, read_front, "a front table of masctl pareto", force, flag)
+    return table, figure
 
 
 def _check_numbers(path: Path, table: dict) -> None:

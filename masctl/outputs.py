@@ -1,20 +1,30 @@
 """Output folders and files of the commands: no silent overwrites.
 
-A command that writes a folder (``reproduce --out``, ``simulate --plot``) claims it first with
-`claim_folder`: a missing or empty folder is created, a folder that this command wrote before
-(its marker ``.masctl.json`` names the command) is reused with a note, and any other non-empty
-folder is refused unless ``force``. The claim writes the marker at once, so an unwritable place
-fails before any work. (``masctl sweep`` recognises its folders by ``parts/sweep.json``,
-`masctl.sweep.store.SweepStore.check_folder`.)
+One rule for every path a command writes: it replaces only what masctl wrote there, and
+anything else only with ``--force``.
+
+* A command that writes a folder (``reproduce --out``, ``simulate --plot``) claims it first
+  with `claim_folder`: a missing or empty folder is created, a folder that this command wrote
+  before (its marker ``.masctl.json`` names the command) is reused with a note, and any other
+  non-empty folder is refused unless ``force``. The claim writes the marker at once, so an
+  unwritable place fails before any work.
+* A command that writes a single file (``scenario --plot``, ``pareto``'s front table and
+  figure) claims it with `claim_file`: a missing file, or one this command wrote (a figure
+  whose stamp `figure_of` recognises, a table its reader recognises), may be replaced; any
+  other file is refused unless ``force``, and a folder always.
+* Run folders (``sweep``, ``search``) are claimed by their identity record
+  (`masctl.store.folder.RunFolder.check_folder`), a tune folder by its checkpoint
+  (`masctl.tune.checkpoint.prepare_directory`), on the same rule.
 """
 
 from __future__ import annotations
 
 import json
 import sys
+from collections.abc import Callable
 from pathlib import Path
 
-from masctl.atomic import atomic_write
+from masctl.atomic import ENCODING, atomic_write
 from masctl.config import ConfigError
 from masctl.jsonutil import dumps
 
@@ -28,7 +38,7 @@ class OutputError(ConfigError):
 def writer_of(folder: str | Path) -> str | None:
     """The command recorded in a folder's marker (None: no readable marker)."""
     try:
-        doc = json.loads((Path(folder) / MARKER).read_text())
+        doc = json.loads((Path(folder) / MARKER).read_text(encoding=ENCODING))
     except (OSError, ValueError):
         return None
     return doc.get("command") if isinstance(doc, dict) else None
@@ -63,3 +73,56 @@ def claim_folder(
     except OSError as err:
         raise OutputError(f"{flag} {path}: cannot write there ({err.strerror})") from None
     return path
+
+
+def claim_file(
+    path: str | Path,
+    ours: Callable[[Path], bool],
+    what: str,
+    force: bool = False,
+    flag: str = "--out",
+) -> Path:
+    """Check, before any work, that ``path`` may be written: it is missing, or ``ours(path)``
+    says this command wrote it (``what`` names such a file: "a front figure of masctl
+    pareto"), or ``force``. Raises `OutputError` for a folder, or for any other existing file
+    without ``force``. Creates nothing."""
+    path = Path(path)
+    if path.is_dir():
+        raise OutputError(f"{flag} {path}: is a folder; give the path of a file")
+    if path.exists() and not force and not _owned(ours, path):
+        raise OutputError(
+            f"{flag} {path}: exists and is not {what}; refusing to overwrite it: choose another "
+            f"file, or pass --force"
+        )
+    return path
+
+
+def _owned(ours: Callable[[Path], bool], path: Path) -> bool:
+    try:
+        return bool(ours(path))
+    except (OSError, ValueError, IndexError):  # unreadable, or not a file of ours
+        return False
+
+
+def figure_of(title: str) -> Callable[[Path], bool]:
+    """Whether a file is a figure masctl saved with ``title`` (`masctl.plots.canvas.save`'s
+    stamp, which `masctl.plots.canvas.figure_title` reads back)."""
+
+    def ours(path: Path) -> bool:
+        from masctl.plots.canvas import figure_title
+
+        return figure_title(path) == title
+
+    return ours
+
+
+def figure_file(path: str | Path, flag: str) -> Path:
+    """Where a figure meant for ``path`` is written (`masctl.plots.canvas.figure_path`: the
+    ``--format`` replaces the extension), refusing an extension that names no figure format."""
+    from masctl.plots.canvas import FORMATS, figure_path
+
+    out = figure_path(path)
+    if out.suffix.lower().lstrip(".") not in FORMATS:
+        allowed = ", ".join(f".{f}" for f in FORMATS[:-1]) + f" or .{FORMATS[-1]}"
+        raise OutputError(f"{flag} {path}: allowed: a {allowed} file")
+    return out

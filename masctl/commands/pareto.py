@@ -69,8 +69,8 @@ def register(sub) -> None:
         default=None,
         help="figure path, .png, .pdf or .svg (default DIR/front.png, or front.FORMAT with "
         "--format); the front table is written beside it (FILE with .csv; default "
-        "DIR/front.csv), so DIR is only read; an existing figure is replaced only if it is a "
-        "front figure of masctl pareto",
+        "DIR/front.csv), so DIR is only read; an existing table or figure is replaced only if "
+        "masctl pareto wrote it",
     )
     parser.add_argument(
         "--by",
@@ -86,7 +86,11 @@ def register(sub) -> None:
         default=None,
         help="colour every point of the figure by a swept column, e.g. --color-by H",
     )
-    parser.add_argument("--force", action="store_true", help="let --out replace any existing file")
+    parser.add_argument(
+        "--force",
+        action="store_true",
+        help="replace an existing front table or figure that masctl pareto did not write",
+    )
     parser.add_argument("--no-plot", action="store_true", help="skip the figure")
     add_figure_arguments(parser)
     parser.set_defaults(func=main)
@@ -109,13 +113,15 @@ def main(args: argparse.Namespace) -> int:
             hint = f"run masctl sweep, or masctl sweep --merge {folder}"
         print(f"masctl pareto: error: {folder}: no {names.RESULTS} ({hint})", file=sys.stderr)
         return 2
-    # DIR/front.png is pareto's own file in a sweep folder; another path is checked
-    problem = None
-    if not args.no_plot and args.out:
-        problem = _figure_problem(Path(args.out), args.force, args.format)
-    if problem:
-        print(f"masctl pareto: error: {problem}", file=sys.stderr)
-        return 2
+    if args.out and args.format and not args.no_plot:
+        suffix = Path(args.out).suffix.lower().lstrip(".")
+        if suffix != args.format:
+            print(
+                f"masctl pareto: error: --out {args.out} and --format {args.format}: choose one "
+                f"(the extension names the format)",
+                file=sys.stderr,
+            )
+            return 2
     try:
         report = run_pareto(
             args.dir,
@@ -128,6 +134,7 @@ def main(args: argparse.Namespace) -> int:
             plot=not args.no_plot,
             by=args.by,
             color_by=args.color_by,
+            force=args.force,
         )
     except ValueError as err:  # SweepError included; also malformed numbers in results.csv
         print(f"masctl pareto: error: {err}", file=sys.stderr)
@@ -144,21 +151,3 @@ def main(args: argparse.Namespace) -> int:
     if report.figure:
         print(f"figure: {report.figure}")
     return 0
-
-
-def _figure_problem(figure, force: bool, fmt: str | None = None) -> str | None:
-    """Why the front figure may not be written to ``figure`` (None: it may)."""
-    from masctl.plots.canvas import FORMATS, figure_title
-    from masctl.plots.front import FRONT_TITLE
-
-    suffix = figure.suffix.lower().lstrip(".")
-    if suffix not in FORMATS:
-        return f"--out {figure}: allowed: a .png, .pdf or .svg file"
-    if fmt is not None and fmt != suffix:
-        return f"--out {figure} and --format {fmt}: choose one (the extension names the format)"
-    if figure.exists() and not force and figure_title(figure) != FRONT_TITLE:
-        return (
-            f"--out {figure}: exists and is not a front figure of masctl pareto; refusing to "
-            f"overwrite it: choose another file, or pass --force"
-        )
-    return None

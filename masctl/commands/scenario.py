@@ -24,8 +24,11 @@ def register(sub) -> None:
         "--plot",
         metavar="PNG",
         default=None,
-        help=f"draw the topology figure (one panel per mode; up to {LISTED_AGENTS} agents)",
+        help=f"draw the topology figure (one panel per mode; up to {LISTED_AGENTS} agents), "
+        ".png, .pdf or .svg; an existing file is replaced only if it is a topology figure of "
+        "masctl",
     )
+    parser.add_argument("--force", action="store_true", help="let --plot replace any existing file")
     parser.set_defaults(func=main)
 
 
@@ -43,17 +46,29 @@ def main(args: argparse.Namespace) -> int:
             f"--plot: {scenario.n_agents} agents; the figure draws every node, allowed: up to "
             f"{LISTED_AGENTS} agents (use --json for the whole network)"
         )
+    figure = _figure(args.plot, args.force) if args.plot else None
     if args.json:
         print(dumps({"scenario": scenario.describe(), "modes": modes}))
     else:
         print_network(scenario, modes)
-    if args.plot:
+    if figure is not None:
         from masctl.plots import plot_topologies, topology_panels
 
-        saved = plot_topologies(topology_panels(scenario), args.plot)
+        saved = plot_topologies(topology_panels(scenario), figure)
         if not args.json:
             print(f"figure: {saved}")
     return 0
+
+
+def _figure(path: str, force: bool):
+    """The --plot file, checked before anything is printed: a figure extension, and no file
+    replaced that is not a topology figure of masctl (unless ``force``)."""
+    from masctl.outputs import claim_file, figure_file, figure_of
+    from masctl.plots.topology import TOPOLOGY_TITLE
+
+    out = figure_file(path, "--plot")
+    ours = figure_of(TOPOLOGY_TITLE)
+    return claim_file(out, ours, "a topology figure of masctl", force, "--plot")
 
 
 def _agents(numbers: list[int]) -> str:

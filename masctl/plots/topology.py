@@ -167,10 +167,14 @@ def _topology_legend(fig) -> None:
     fig.legend(handles=handles, loc="lower center", ncol=3, fontsize=8, frameon=False)
 
 
+#: The title of `plot_topologies`'s figure, stamped into the file (`masctl.plots.canvas.save`).
+TOPOLOGY_TITLE = "Hierarchical decomposition of the signed topology"
+
+
 def plot_topologies(
     panels: Sequence[tuple[str, object, object]],
     path,
-    title: str = "Hierarchical decomposition of the signed topology",
+    title: str = TOPOLOGY_TITLE,
 ) -> SavedFigure:
     """Figs. 1 and 3: one layered-graph panel per ``(panel title, A, l)``, side by side; the
     returned path carries each panel's `TopologyDrawing` as ``data["panels"]``."""
@@ -179,7 +183,7 @@ def plot_topologies(
     _topology_legend(fig)
     fig.suptitle(title, fontsize=12)
     fig.tight_layout(rect=(0, 0.1, 1, 0.96))
-    return save(fig, path, data={"panels": drawings})
+    return save(fig, path, title=title, data={"panels": drawings})
 
 
 def topology_panels(scenario) -> list[tuple[str, np.ndarray, np.ndarray]]:
