@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import errno
 import importlib
+import os
 import sys
 
 #: Subcommands, each a module of masctl.commands with ``register(subparsers)``.
@@ -136,6 +137,22 @@ def os_error_text(err: OSError) -> str:
     return f"{path}: {reason}; {hint}"
 
 
+#: The exit status after the reader of stdout went away (``masctl simulate | head -1``): the
+#: shell's status of a process ended by SIGPIPE, as Unix tools end.
+CLOSED_PIPE = 128 + 13
+
+
+def closed_pipe() -> int:
+    """End quietly when the reader of stdout has gone: stdout is pointed at the null device,
+    so that the interpreter's last flush writes nothing and prints no error."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError):  # no file descriptor (a captured stdout): nothing to flush
+        pass
+    return CLOSED_PIPE
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     command = next((a for a in argv if not a.startswith("-")), None)
@@ -170,7 +187,11 @@ def main(argv: list[str] | None = None) -> int:
     previous = set_limits(max_steps=args.max_steps, memory_limit=args.memory_limit)
     figures = _figure_options(args)
     try:
-        return int(args.func(args) or 0)
+        code = int(args.func(args) or 0)
+        sys.stdout.flush()  # here, so that a closed pipe is seen while it can be handled
+        return code
+    except BrokenPipeError:
+        return closed_pipe()
     except (ConfigError, ParameterError, ScenarioError, TopologyError) as err:
         print(f"masctl {args.command}: error: {err}", file=sys.stderr)
         return 2

@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import csv
 import dataclasses
-import json
 import math
 import tomllib
 from collections.abc import Mapping
@@ -211,7 +210,20 @@ def _table_lines(lines: list[str], path: list[str], table: Mapping[str, Any]) ->
 
 
 def _key(key: str) -> str:
-    return key if key.replace("_", "a").replace("-", "a").isalnum() else json.dumps(key)
+    bare = key.replace("_", "a").replace("-", "a")
+    return key if bare.isascii() and bare.isalnum() else _string(key)
+
+
+def _string(text: str) -> str:
+    """A TOML basic string: any Unicode text as itself (the file is UTF-8), with only the
+    quote, the backslash and the control characters escaped (TOML's escapes are scalar values,
+    so JSON's surrogate pairs for characters beyond U+FFFF are not TOML)."""
+    escaped = text.replace("\\", "\\\\").replace('"', '\\"')
+    return (
+        '"'
+        + "".join(f"\\u{ord(c):04x}" if ord(c) < 0x20 or ord(c) == 0x7F else c for c in escaped)
+        + '"'
+    )
 
 
 def _value(value: Any) -> str:
@@ -222,7 +234,7 @@ def _value(value: Any) -> str:
     if isinstance(value, int):
         return str(value)
     if isinstance(value, str):
-        return json.dumps(value)
+        return _string(value)
     if isinstance(value, list | tuple):
         return "[" + ", ".join(_value(v) for v in value) + "]"
     if isinstance(value, dict):

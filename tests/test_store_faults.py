@@ -26,7 +26,10 @@ import pytest
 from test_sweep import TINY as SWEEP_TINY
 from test_tune import SMOOTHED, _toml
 
+import masctl
 import masctl.atomic
+import masctl.store
+import masctl.tune.checkpoint
 from masctl import tune
 from masctl.cli import main
 from masctl.params import ParameterError
@@ -585,3 +588,84 @@ def test_a_resume_with_other_plug_ins_is_refused(copy, files, monkeypatch):
     monkeypatch.setattr(masctl.plugins, "_LOADED", loaded)
     with pytest.raises(SweepError, match=r"environment.plugins: \[\] then, \[\{.*dwell"):
         _run("sweep", files, out, resume=True)
+
+
+# --- readers check what they read -----------------------------------------------------------------
+
+
+def _rows(path: Path) -> list[str]:
+    return path.read_text().splitlines(keepends=True)
+
+
+#: Damage to a merged results.csv: truncated to some rows, a row duplicated, a cell edited.
+TABLE_DAMAGES = {
+    "truncated": lambda lines: lines[: len(lines) // 2],
+    "duplicated": lambda lines: lines + lines[1:],
+    "edited": lambda lines: [lines[0], lines[1].replace(",0.", ",1.", 1), *lines[2:]],
+}
+
+
+@pytest.mark.parametrize("manifest", ["kept", "deleted"])
+@pytest.mark.parametrize("damage", list(TABLE_DAMAGES))
+@pytest.mark.parametrize("kind", TABLE_KINDS)
+def test_load_results_and_pareto_refuse_a_changed_table(kind, damage, manifest, copy, capsys):
+    """A truncated, duplicated or edited results.csv is refused by masctl.load_results and by
+    pareto in one line, against the manifest's sha256 or, with the manifest deleted, against
+    the table the verified parts merge to; the sound table reads as it was written."""
+    pytest.importorskip("pandas")
+    out = copy(kind)
+    sound = masctl.load_results(out)
+    if manifest == "deleted":
+        (out / "manifest.json").unlink()
+        assert masctl.load_results(out).equals(sound)
+    table = out / "results.csv"
+    table.write_text("".join(TABLE_DAMAGES[damage](_rows(table))))
+    with pytest.raises(masctl.store.StoreError, match="results.csv: changed since it was merged"):
+        masctl.load_results(out)
+    with pytest.raises(masctl.store.StoreError, match="changed since it was merged"):
+        masctl.load_results(table)
+    code = main(["pareto", str(out), "--no-plot"])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1 and "changed since it was merged" in err
+
+
+def test_without_a_manifest_a_damaged_part_cannot_vouch_for_the_table(copy, capsys):
+    out = copy("sweep")
+    (out / "manifest.json").unlink()
+    _truncate(_part("sweep", out))
+    code = main(["pareto", str(out), "--no-plot"])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1 and "cannot be verified" in err
+    assert str(_part("sweep", out)) in err
+
+
+def test_a_folder_written_before_the_code_fingerprint_reads_the_same(copy, capsys):
+    """A folder whose identity keys on masctl's version (before the code fingerprint) is read
+    by pareto and load_results to the same front and table, with and without its manifest."""
+    pytest.importorskip("pandas")
+    out = copy("sweep")
+    assert main(["pareto", str(out), "--no-plot"]) == 0
+    front = capsys.readouterr().out
+    sound = masctl.load_results(out)
+    record = out / "parts" / "sweep.json"
+    meta = json.loads(record.read_text())
+    environment = meta["identity"]["environment"]
+    environment["masctl"] = "0.1.0"
+    del environment["code"]
+    record.write_text(json.dumps(meta))  # its digest, in every part, is the old one's
+    for _ in range(2):
+        assert main(["pareto", str(out), "--no-plot"]) == 0
+        assert capsys.readouterr().out == front
+        assert masctl.load_results(out).equals(sound)
+        (out / "manifest.json").unlink(missing_ok=True)
+
+
+def test_tune_resume_without_a_checkpoint_advises_what_is_accepted(copy, files):
+    """--resume after checkpoint.npz was deleted advises --force, which is then accepted."""
+    out = copy("tune")
+    (out / "checkpoint.npz").unlink()
+    spec = tune.load_spec(files["tune"])
+    with pytest.raises(tune.TuneError, match="run without --resume with --force") as info:
+        tune.checkpoint.prepare_directory(out, spec, resume=True, force=False)
+    assert str(out) in str(info.value)
+    assert tune.checkpoint.prepare_directory(out, spec, resume=False, force=True) is None

@@ -360,10 +360,11 @@ def check_table(root: str | Path) -> None:
         assert folder is not None
         try:
             recorded, source = folder.parts_digest(), "its verified parts merge to"
-        except StoreError as err:
+        except ConfigError as err:  # the folder's own error class
             raise StoreError(
                 f"{path}: cannot be verified: no readable {root / names.MANIFEST}, and its "
-                f"parts cannot vouch for it ({err})"
+                f"parts cannot vouch for it ({err}); recompute the damaged or missing parts "
+                f"and write the table again: {again}"
             ) from None
     if actual != recorded:
         raise StoreError(

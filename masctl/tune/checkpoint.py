@@ -132,13 +132,15 @@ def prepare_directory(out: Path, spec: TuneSpec, resume: bool, force: bool) -> T
     if out.exists() and not out.is_dir():
         raise TuneError(f"--out {out}: exists and is not a directory; choose another --out")
     path = out / NAME
+    held = sorted(p.name for p in out.iterdir() if p.name != LOCK) if out.exists() else []
     if resume:
         if not path.exists():
+            again = "with --force instead (it replaces the tune's outputs there)" if held else ""
             raise TuneError(
                 f"--out {out}: nothing to resume (no {NAME} there); run without --resume"
+                + (f" {again}" if again else "")
             )
         return load(path, spec)
-    held = sorted(p.name for p in out.iterdir() if p.name != LOCK) if out.exists() else []
     if held and not force:
         shown = ", ".join(held[:5]) + (", …" if len(held) > 5 else "")
         hint = "--resume to continue the tune checkpointed there, " if path.exists() else ""
