@@ -669,3 +669,65 @@ def test_tune_resume_without_a_checkpoint_advises_what_is_accepted(copy, files):
         tune.checkpoint.prepare_directory(out, spec, resume=True, force=False)
     assert str(out) in str(info.value)
     assert tune.checkpoint.prepare_directory(out, spec, resume=False, force=True) is None
+
+
+def _damage_folder(out: Path, data) -> None:
+    """One to three random damages of a finished folder: results.csv truncated at a byte,
+    a row duplicated or a byte changed; manifest.json deleted or garbled; a part truncated,
+    edited or deleted."""
+    from hypothesis import strategies as st
+
+    table, manifest = out / "results.csv", out / "manifest.json"
+    parts = sorted((out / "parts").glob("*-0*.csv"))
+    for _ in range(data.draw(st.integers(1, 3))):
+        what = data.draw(st.sampled_from(["cut", "dup", "byte", "manifest", "garble", "part"]))
+        raw = table.read_bytes()
+        if what == "cut":
+            table.write_bytes(raw[: data.draw(st.integers(0, len(raw)))])
+        elif what == "dup" and raw.count(b"\n") > 1:
+            lines = raw.splitlines(keepends=True)
+            row = data.draw(st.integers(1, len(lines) - 1))
+            table.write_bytes(b"".join(lines[: row + 1] + lines[row:]))
+        elif what == "byte" and raw:
+            at = data.draw(st.integers(0, len(raw) - 1))
+            new = data.draw(st.sampled_from(b"0123456789.,-en\n"))
+            table.write_bytes(raw[:at] + bytes([new]) + raw[at + 1 :])
+        elif what == "manifest":
+            manifest.unlink(missing_ok=True)
+        elif what == "garble":
+            manifest.write_text('{"results_sha256": ')
+        elif what == "part" and any(p.exists() for p in parts):
+            part = data.draw(st.sampled_from([p for p in parts if p.exists()]))
+            damage = data.draw(st.sampled_from(["truncated", "edited", "deleted"]))
+            part.unlink() if damage == "deleted" else DAMAGES[damage](part)
+
+
+@pytest.mark.parametrize("kind", TABLE_KINDS)
+def test_a_damaged_folder_reads_as_it_was_or_is_refused_in_one_line(kind, finished, tmp_path):
+    """Property: whatever is done to a finished folder's table, manifest and parts, the table
+    masctl.load_results and pareto read is the one its run merged, or a refusal of one line;
+    never a silently different table, never a traceback."""
+    import tempfile
+
+    from hypothesis import given, settings
+    from hypothesis import strategies as st
+
+    pd = pytest.importorskip("pandas")
+    sound = masctl.load_results(finished[kind])
+
+    @settings(max_examples=25, deadline=None)
+    @given(data=st.data())
+    def check(data):
+        out = Path(tempfile.mkdtemp(dir=tmp_path)) / kind
+        shutil.copytree(finished[kind], out)
+        _damage_folder(out, data)
+        try:
+            frame = masctl.load_results(out)
+        except masctl.store.StoreError as err:
+            assert "\n" not in str(err) and "results.csv" in str(err)
+        except (ValueError, FileNotFoundError, pd.errors.ParserError) as err:
+            raise AssertionError(f"not a refusal of the store: {type(err).__name__}: {err}")
+        else:
+            pd.testing.assert_frame_equal(frame, sound)
+
+    check()
