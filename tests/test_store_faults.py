@@ -726,7 +726,7 @@ def test_a_damaged_folder_reads_as_it_was_or_is_refused_in_one_line(kind, finish
         except masctl.store.StoreError as err:
             assert "\n" not in str(err) and "results.csv" in str(err)
         except (ValueError, FileNotFoundError, pd.errors.ParserError) as err:
-            raise AssertionError(f"not a refusal of the store: {type(err).__name__}: {err}")
+            raise AssertionError(f"not a store refusal: {type(err).__name__}: {err}") from None
         else:
             pd.testing.assert_frame_equal(frame, sound)
 
