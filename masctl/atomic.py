@@ -24,10 +24,7 @@ def atomic_open(path: str | os.PathLike, binary: bool = False) -> Iterator[IO[An
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp")
     try:
-        if binary:
-            f = open(tmp, "wb")
-        else:
-            f = open(tmp, "w", newline="", encoding=ENCODING)
+        f: IO[Any] = open(tmp, "wb") if binary else open(tmp, "w", newline="", encoding=ENCODING)
         with f:
             yield f
             f.flush()

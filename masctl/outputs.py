@@ -77,15 +77,15 @@ def claim_folder(
 
 def claim_file(
     path: str | Path,
-    ours: Callable[[Path], bool],
+    ours: Callable[[Path], object],
     what: str,
     force: bool = False,
     flag: str = "--out",
 ) -> Path:
     """Check, before any work, that ``path`` may be written: it is missing, or ``ours(path)``
-    says this command wrote it (``what`` names such a file: "a front figure of masctl
-    pareto"), or ``force``. Raises `OutputError` for a folder, or for any other existing file
-    without ``force``. Creates nothing."""
+    (true, or a reader's result without an error) says this command wrote it (``what`` names
+    such a file: "a front figure of masctl pareto"), or ``force``. Raises `OutputError` for a
+    folder, or for any other existing file without ``force``. Creates nothing."""
     path = Path(path)
     if path.is_dir():
         raise OutputError(f"{flag} {path}: is a folder; give the path of a file")
@@ -97,10 +97,10 @@ def claim_file(
     return path
 
 
-def _owned(ours: Callable[[Path], bool], path: Path) -> bool:
+def _owned(ours: Callable[[Path], object], path: Path) -> bool:
     try:
         return bool(ours(path))
-    except (OSError, ValueError, IndexError):  # unreadable, or not a file of ours
+    except Exception:  # noqa: BLE001 - a file its reader cannot read is not one of ours
         return False
 
 
