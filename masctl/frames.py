@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import os
 import re
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -63,13 +64,15 @@ def load_results(path: str | os.PathLike, long: bool = False) -> Any:
     if path.is_dir():
         found = (path / n for n in (names.RESULTS, names.HISTORY) if (path / n).exists())
         file = next(found, path)
-    if file.is_dir() or not file.exists():
+    if file.name == names.RESULTS and file.exists():
+        note = check_table(folder)  # refuses a folder or a device in its place too
+        if note:
+            warnings.warn(note.removeprefix("note: "), stacklevel=2)
+    if not file.is_file():
         raise FileNotFoundError(
             f"{path}: no {names.RESULTS} (a sweep or search folder) or {names.HISTORY} (a tune "
             f"folder)"
         )
-    if file.name == names.RESULTS:
-        check_table(folder)
     frame = pd.read_csv(file, comment="#", keep_default_na=True, encoding=ENCODING)
     frame = frame.rename(columns={c: current_name(c) for c in frame.columns})
     if file.name == names.HISTORY:

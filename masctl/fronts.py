@@ -251,14 +251,14 @@ def run_pareto(
             "(triggers, error)"
         )
     front_csv, figure_file = output_files(out_dir, out, plot, force)
-    check_table(out_dir)
+    unverified = check_table(out_dir)
     table = load_results(out_dir / names.RESULTS)
     _check_numbers(out_dir / names.RESULTS, table)
     points = aggregate(table, agent, x, y, worst_case)
     notes = [
         f"{points.dropped_runs} diverged run(s) dropped"
         + (f" ({points.dropped_points} point(s) lost)" if points.dropped_points else "")
-    ]
+    ] + ([unverified] if unverified else [])
     if not len(points.x):
         raise ValueError(
             f"{out_dir}: no point left after dropping diverged runs ({points.dropped_runs} of "

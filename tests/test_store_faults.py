@@ -731,3 +731,31 @@ def test_a_damaged_folder_reads_as_it_was_or_is_refused_in_one_line(kind, finish
             pd.testing.assert_frame_equal(frame, sound)
 
     check()
+
+
+@pytest.mark.parametrize("stand_in", ["device", "folder"])
+def test_a_results_csv_that_is_not_a_file_is_refused_at_once(stand_in, copy, capsys):
+    """A device (a link to /dev/zero) or a folder in results.csv's place is refused in one
+    line by load_results, not read without end."""
+    pytest.importorskip("pandas")
+    out = copy("sweep")
+    (out / "results.csv").unlink()
+    if stand_in == "device":
+        (out / "results.csv").symlink_to("/dev/zero")
+    else:
+        (out / "results.csv").mkdir()
+    with pytest.raises(masctl.store.StoreError, match="results.csv: not a regular file"):
+        masctl.load_results(out)
+
+
+def test_a_run_folder_without_its_records_is_read_with_a_note(copy, capsys):
+    """With both manifest.json and parts/ deleted nothing is left to verify the table against:
+    pareto says so beside the front, load_results warns."""
+    pytest.importorskip("pandas")
+    out = copy("sweep")
+    (out / "manifest.json").unlink()
+    shutil.rmtree(out / "parts")
+    assert main(["pareto", str(out), "--no-plot"]) == 0
+    assert "results.csv is not verified: its folder holds neither" in capsys.readouterr().out
+    with pytest.warns(UserWarning, match="not verified"):
+        masctl.load_results(out)

@@ -342,18 +342,26 @@ def run_folder(root: str | Path) -> RunFolder | None:
     return None
 
 
-def check_table(root: str | Path) -> None:
+def check_table(root: str | Path) -> str | None:
     """Refuse ``DIR/results.csv`` unless it is the table its run merged: its sha256 must be the
     one ``DIR/manifest.json`` records or, without a readable manifest, the sha256 of the table
     the verified parts merge to. An edited, truncated, duplicated or replaced table is never
     read as a run's results; a folder with neither record (a table made by hand) is not
-    checked (docs/guarantees.md, "Reading a run folder")."""
+    checked, and the note returned says so where a ``sweep.toml`` makes it look like a run's
+    (docs/guarantees.md, "Reading a run folder")."""
     root = Path(root)
     path = root / names.RESULTS
+    if path.exists() and not path.is_file():
+        raise StoreError(f"{path}: not a regular file (a folder, a device or a pipe)")
     recorded, source = _recorded_digest(root), "the manifest records"
     folder = run_folder(root)
     if recorded is None and folder is None:
-        return
+        if (root / names.RUN_FILE).is_file():
+            return (
+                f"note: {path} is not verified: its folder holds neither {names.MANIFEST} nor "
+                f"{names.PARTS}/, which record what a run merged (read as a table made by hand)"
+            )
+        return None
     actual = file_digest(path)
     again = _again(root, folder)
     if recorded is None:
@@ -371,6 +379,7 @@ def check_table(root: str | Path) -> None:
             f"{path}: changed since it was merged (sha256 {actual[:12]}…, {source} "
             f"{recorded[:12]}…); write it again from its verified parts: {again}"
         )
+    return None
 
 
 def _recorded_digest(root: Path) -> str | None:
