@@ -292,9 +292,9 @@ class RunFolder:
         if meta is None:
             raise self.error(f"no {self.meta_path}")
         total, runs_of = self.table_plan(meta)
-        missing = self.missing(total)
-        if missing:
-            raise self.error(f"{len(missing)} of {total} {self.unit} missing in {self.parts}")
+        absent = self.missing(total)
+        if absent:
+            raise self.error(f"{len(absent)} of {total} {self.unit} missing in {self.parts}")
         try:
             with open(self.part_path(0), encoding=ENCODING, newline="") as f:
                 head = f.readline().rstrip("\n").split(",")
