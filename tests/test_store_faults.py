@@ -26,7 +26,10 @@ import pytest
 from test_sweep import TINY as SWEEP_TINY
 from test_tune import SMOOTHED, _toml
 
-import masctl.results
+import masctl
+import masctl.atomic
+import masctl.store
+import masctl.tune.checkpoint
 from masctl import tune
 from masctl.cli import main
 from masctl.params import ParameterError
@@ -373,10 +376,10 @@ def test_disk_full_keeps_the_work_and_says_how_to_resume(kind, copy, files, monk
             raise OSError(errno.ENOSPC, "No space left on device", str(dst))
         return real(src, dst)
 
-    monkeypatch.setattr(masctl.results.os, "replace", full)
+    monkeypatch.setattr(masctl.atomic.os, "replace", full)
     with pytest.raises(WorkError, match="No space left on device.*kept.*resume with masctl"):
         _run(kind, files, out, resume=True)
-    monkeypatch.setattr(masctl.results.os, "replace", real)
+    monkeypatch.setattr(masctl.atomic.os, "replace", real)
     assert _part(kind, out, 1).exists() and not _part(kind, out, 2).exists()
     _run(kind, files, out, resume=True)
     assert _tables(out) == tables
@@ -429,7 +432,11 @@ def test_pareto_refuses_a_damaged_table(cell, copy, capsys):
     code = main(["pareto", str(out), "--no-plot"])
     err = capsys.readouterr().err
     assert code == 2 and "results.csv: changed since it was merged" in err
-    (out / "manifest.json").unlink()  # a table of unknown origin: its numbers are checked
+    (out / "manifest.json").unlink()  # checked against the verified parts instead
+    code = main(["pareto", str(out), "--no-plot"])
+    err = capsys.readouterr().err
+    assert code == 2 and "changed since it was merged" in err and "verified parts" in err
+    shutil.rmtree(out / "parts")  # a table of unknown origin: its numbers are checked
     code = main(["pareto", str(out), "--no-plot"])
     err = capsys.readouterr().err
     assert code == 2 and "line 2, column mae_1" in err and "Traceback" not in err
@@ -447,7 +454,7 @@ def test_pareto_only_reads_dir_when_out_is_elsewhere(copy, tmp_path, monkeypatch
             raise OSError(errno.EROFS, "Read-only file system", str(dst))
         return real(src, dst)
 
-    monkeypatch.setattr(masctl.results.os, "replace", read_only)
+    monkeypatch.setattr(masctl.atomic.os, "replace", read_only)
     figure = tmp_path / "elsewhere" / "f.png"
     figure.parent.mkdir()
     assert main(["pareto", str(out), "--out", str(figure)]) == 0
@@ -581,3 +588,174 @@ def test_a_resume_with_other_plug_ins_is_refused(copy, files, monkeypatch):
     monkeypatch.setattr(masctl.plugins, "_LOADED", loaded)
     with pytest.raises(SweepError, match=r"environment.plugins: \[\] then, \[\{.*dwell"):
         _run("sweep", files, out, resume=True)
+
+
+# --- readers check what they read -----------------------------------------------------------------
+
+
+def _rows(path: Path) -> list[str]:
+    return path.read_text().splitlines(keepends=True)
+
+
+#: Damage to a merged results.csv: truncated to some rows, a row duplicated, a cell edited.
+TABLE_DAMAGES = {
+    "truncated": lambda lines: lines[: len(lines) // 2],
+    "duplicated": lambda lines: lines + lines[1:],
+    "edited": lambda lines: [lines[0], lines[1].replace(",0.", ",1.", 1), *lines[2:]],
+}
+
+
+@pytest.mark.parametrize("manifest", ["kept", "deleted"])
+@pytest.mark.parametrize("damage", list(TABLE_DAMAGES))
+@pytest.mark.parametrize("kind", TABLE_KINDS)
+def test_load_results_and_pareto_refuse_a_changed_table(kind, damage, manifest, copy, capsys):
+    """A truncated, duplicated or edited results.csv is refused by masctl.load_results and by
+    pareto in one line, against the manifest's sha256 or, with the manifest deleted, against
+    the table the verified parts merge to; the sound table reads as it was written."""
+    pytest.importorskip("pandas")
+    out = copy(kind)
+    sound = masctl.load_results(out)
+    if manifest == "deleted":
+        (out / "manifest.json").unlink()
+        assert masctl.load_results(out).equals(sound)
+    table = out / "results.csv"
+    table.write_text("".join(TABLE_DAMAGES[damage](_rows(table))))
+    with pytest.raises(masctl.store.StoreError, match="results.csv: changed since it was merged"):
+        masctl.load_results(out)
+    with pytest.raises(masctl.store.StoreError, match="changed since it was merged"):
+        masctl.load_results(table)
+    code = main(["pareto", str(out), "--no-plot"])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1 and "changed since it was merged" in err
+
+
+def test_without_a_manifest_a_damaged_part_cannot_vouch_for_the_table(copy, capsys):
+    out = copy("sweep")
+    (out / "manifest.json").unlink()
+    _truncate(_part("sweep", out))
+    code = main(["pareto", str(out), "--no-plot"])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1 and "cannot be verified" in err
+    assert str(_part("sweep", out)) in err
+
+
+def test_a_folder_written_before_the_code_fingerprint_reads_the_same(copy, capsys):
+    """A folder whose identity keys on masctl's version (before the code fingerprint) is read
+    by pareto and load_results to the same front and table, with and without its manifest."""
+    pytest.importorskip("pandas")
+    out = copy("sweep")
+    assert main(["pareto", str(out), "--no-plot"]) == 0
+    front = capsys.readouterr().out
+    sound = masctl.load_results(out)
+    record = out / "parts" / "sweep.json"
+    meta = json.loads(record.read_text())
+    environment = meta["identity"]["environment"]
+    environment["masctl"] = "0.1.0"
+    del environment["code"]
+    record.write_text(json.dumps(meta))  # its digest, in every part, is the old one's
+    for _ in range(2):
+        assert main(["pareto", str(out), "--no-plot"]) == 0
+        assert capsys.readouterr().out == front
+        assert masctl.load_results(out).equals(sound)
+        (out / "manifest.json").unlink(missing_ok=True)
+
+
+def test_tune_resume_without_a_checkpoint_advises_what_is_accepted(copy, files):
+    """--resume after checkpoint.npz was deleted advises --force, which is then accepted."""
+    out = copy("tune")
+    (out / "checkpoint.npz").unlink()
+    spec = tune.load_spec(files["tune"])
+    with pytest.raises(tune.TuneError, match="run without --resume with --force") as info:
+        tune.checkpoint.prepare_directory(out, spec, resume=True, force=False)
+    assert str(out) in str(info.value)
+    assert tune.checkpoint.prepare_directory(out, spec, resume=False, force=True) is None
+
+
+def _damage_folder(out: Path, data) -> None:
+    """One to three random damages of a finished folder: results.csv truncated at a byte,
+    a row duplicated or a byte changed; manifest.json deleted or garbled; a part truncated,
+    edited or deleted."""
+    from hypothesis import strategies as st
+
+    table, manifest = out / "results.csv", out / "manifest.json"
+    parts = sorted((out / "parts").glob("*-0*.csv"))
+    for _ in range(data.draw(st.integers(1, 3))):
+        what = data.draw(st.sampled_from(["cut", "dup", "byte", "manifest", "garble", "part"]))
+        raw = table.read_bytes()
+        if what == "cut":
+            table.write_bytes(raw[: data.draw(st.integers(0, len(raw)))])
+        elif what == "dup" and raw.count(b"\n") > 1:
+            lines = raw.splitlines(keepends=True)
+            row = data.draw(st.integers(1, len(lines) - 1))
+            table.write_bytes(b"".join(lines[: row + 1] + lines[row:]))
+        elif what == "byte" and raw:
+            at = data.draw(st.integers(0, len(raw) - 1))
+            new = data.draw(st.sampled_from(b"0123456789.,-en\n"))
+            table.write_bytes(raw[:at] + bytes([new]) + raw[at + 1 :])
+        elif what == "manifest":
+            manifest.unlink(missing_ok=True)
+        elif what == "garble":
+            manifest.write_text('{"results_sha256": ')
+        elif what == "part" and any(p.exists() for p in parts):
+            part = data.draw(st.sampled_from([p for p in parts if p.exists()]))
+            damage = data.draw(st.sampled_from(["truncated", "edited", "deleted"]))
+            part.unlink() if damage == "deleted" else DAMAGES[damage](part)
+
+
+@pytest.mark.parametrize("kind", TABLE_KINDS)
+def test_a_damaged_folder_reads_as_it_was_or_is_refused_in_one_line(kind, finished, tmp_path):
+    """Property: whatever is done to a finished folder's table, manifest and parts, the table
+    masctl.load_results and pareto read is the one its run merged, or a refusal of one line;
+    never a silently different table, never a traceback."""
+    import tempfile
+
+    from hypothesis import given, settings
+    from hypothesis import strategies as st
+
+    pd = pytest.importorskip("pandas")
+    sound = masctl.load_results(finished[kind])
+
+    @settings(max_examples=25, deadline=None)
+    @given(data=st.data())
+    def check(data):
+        out = Path(tempfile.mkdtemp(dir=tmp_path)) / kind
+        shutil.copytree(finished[kind], out)
+        _damage_folder(out, data)
+        try:
+            frame = masctl.load_results(out)
+        except masctl.store.StoreError as err:
+            assert "\n" not in str(err) and "results.csv" in str(err)
+        except (ValueError, FileNotFoundError, pd.errors.ParserError) as err:
+            raise AssertionError(f"not a store refusal: {type(err).__name__}: {err}") from None
+        else:
+            pd.testing.assert_frame_equal(frame, sound)
+
+    check()
+
+
+@pytest.mark.parametrize("stand_in", ["device", "folder"])
+def test_a_results_csv_that_is_not_a_file_is_refused_at_once(stand_in, copy, capsys):
+    """A device (a link to /dev/zero) or a folder in results.csv's place is refused in one
+    line by load_results, not read without end."""
+    pytest.importorskip("pandas")
+    out = copy("sweep")
+    (out / "results.csv").unlink()
+    if stand_in == "device":
+        (out / "results.csv").symlink_to("/dev/zero")
+    else:
+        (out / "results.csv").mkdir()
+    with pytest.raises(masctl.store.StoreError, match="results.csv: not a regular file"):
+        masctl.load_results(out)
+
+
+def test_a_run_folder_without_its_records_is_read_with_a_note(copy, capsys):
+    """With both manifest.json and parts/ deleted nothing is left to verify the table against:
+    pareto says so beside the front, load_results warns."""
+    pytest.importorskip("pandas")
+    out = copy("sweep")
+    (out / "manifest.json").unlink()
+    shutil.rmtree(out / "parts")
+    assert main(["pareto", str(out), "--no-plot"]) == 0
+    assert "results.csv is not verified: its folder holds neither" in capsys.readouterr().out
+    with pytest.warns(UserWarning, match="not verified"):
+        masctl.load_results(out)

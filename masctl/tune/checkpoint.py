@@ -24,13 +24,14 @@ from pathlib import Path
 
 import numpy as np
 
-from masctl.results import atomic_write
+from masctl.atomic import atomic_write
 from masctl.store import identity as ident
+from masctl.store import names
 from masctl.tune.optimise import TuneRun
 from masctl.tune.spec import TuneError, TuneSpec
 
 #: File name of the checkpoint inside a tune's output directory.
-NAME = "checkpoint.npz"
+NAME = names.CHECKPOINT
 FORMAT = 2
 
 #: The lock held while a tune works in its folder.
@@ -119,7 +120,7 @@ def tune_identity(spec: TuneSpec) -> dict:
 
 
 #: Files `masctl tune` writes into its output directory (``--force`` replaces only these).
-OUTPUTS = ("tuned.json", "history.csv", "tuning.png", "tuning.pdf", "tuning.svg", NAME)
+OUTPUTS = (names.TUNED, names.HISTORY, "tuning.png", "tuning.pdf", "tuning.svg", NAME)
 
 
 def prepare_directory(out: Path, spec: TuneSpec, resume: bool, force: bool) -> TuneRun | None:
@@ -131,13 +132,15 @@ def prepare_directory(out: Path, spec: TuneSpec, resume: bool, force: bool) -> T
     if out.exists() and not out.is_dir():
         raise TuneError(f"--out {out}: exists and is not a directory; choose another --out")
     path = out / NAME
+    held = sorted(p.name for p in out.iterdir() if p.name != LOCK) if out.exists() else []
     if resume:
         if not path.exists():
+            again = "with --force instead (it replaces the tune's outputs there)" if held else ""
             raise TuneError(
                 f"--out {out}: nothing to resume (no {NAME} there); run without --resume"
+                + (f" {again}" if again else "")
             )
         return load(path, spec)
-    held = sorted(p.name for p in out.iterdir() if p.name != LOCK) if out.exists() else []
     if held and not force:
         shown = ", ".join(held[:5]) + (", …" if len(held) > 5 else "")
         hint = "--resume to continue the tune checkpointed there, " if path.exists() else ""
