@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from masctl import paper
+from masctl import mechanisms, paper
 from masctl.metrics import ACCURACY, COMMUNICATION
 from masctl.pareto import default_reference, hypervolume, pareto_front
 from masctl.results import (
@@ -142,17 +142,22 @@ def paper_labels(spec, points: np.ndarray, columns: dict | None = None) -> dict[
 
 def group_labels(points: Points, by: str, spec=None, flag: str = "--by") -> np.ndarray:
     """The group of every point for ``--by``: the value of the swept column ``by``; for
-    ``trigger`` without a trigger axis, the trigger each point ran (`masctl.paper.trigger_label`
-    of its ``mechanism`` and ``H``, from the sweep file)."""
+    ``trigger`` without a trigger axis, the trigger each point ran
+    (`masctl.mechanisms.trigger_label` of its ``mechanism`` and the parameters trigger names
+    pin, from the sweep file)."""
     if by in points.columns:
         return np.asarray([_short(v) for v in points.columns[by]], dtype=object)
     if by == "trigger" and spec is not None:
         batched = spec.design(points.point).batched
-        code, H = (
-            _first_agent(batched, spec.base_params, n, len(points.point))
-            for n in ("mechanism", "H")
+        names = ("mechanism", *mechanisms.fixed_parameters())
+        cols = {n: _first_agent(batched, spec.base_params, n, len(points.point)) for n in names}
+        return np.asarray(
+            [
+                mechanisms.trigger_label(code, {n: cols[n][i] for n in names[1:]})
+                for i, code in enumerate(cols["mechanism"])
+            ],
+            dtype=object,
         )
-        return np.asarray([paper.trigger_label(c, h) for c, h in zip(code, H)], dtype=object)
     allowed = ", ".join(points.columns) or "none"
     raise ValueError(
         f"{flag} {by}: not a swept column of this sweep (swept: {allowed})"
@@ -201,10 +206,10 @@ class ParetoReport:
 
 
 def group_fronts(points: Points, labels: np.ndarray, reference) -> list[GroupFront]:
-    """One front per distinct label (trigger names in `masctl.paper.TRIGGERS` order, other
+    """One front per distinct label (trigger names in `masctl.mechanisms.triggers` order, other
     values in order of appearance), each hypervolume against the same ``reference``."""
     order = list(dict.fromkeys(labels.tolist()))
-    known = [name for name in paper.TRIGGERS if name in order]
+    known = [name for name in mechanisms.triggers() if name in order]
     order = known + [name for name in order if name not in known]
     groups = []
     for name in order:

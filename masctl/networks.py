@@ -13,10 +13,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from masctl.registry import Registry
 from masctl.topology import TopologyError, TopologyMode
-
-#: Generator kinds (the ``generate`` key of a scenario file's mode).
-KINDS = ("ring", "chain", "star", "tree", "digraph")
 
 
 def _count(n_agents: object) -> int:
@@ -182,3 +180,9 @@ def summary(modes: Sequence[TopologyMode]) -> list[dict]:
             }
         )
     return out
+
+
+#: The generators by kind (the ``generate`` key of a scenario file's mode).
+KINDS: Registry = Registry(
+    "generate", [(f.__name__, f) for f in (ring, chain, star, tree, digraph)]
+)

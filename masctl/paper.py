@@ -3,14 +3,13 @@
 The paper's gains are the defaults of the parameter registry (`masctl.params.PARAMETERS`) and its
 scenario is `masctl.paper_scenario`; this module holds the rest: the three trigger mechanisms as
 values of ``H`` (eq. 10), the four designs of Section 4, the reported numbers (docs/model.md §6)
-and the ratios the paper derives from them. It also names the triggers a run may choose
-(`TRIGGERS`): the paper's three and the field's periodic, dynamic and continuous ones, which
-masctl compares them with (docs/model.md §4.3-§4.4).
+and the ratios the paper derives from them. The triggers a run may choose (the paper's three
+and the field's periodic, dynamic and continuous ones, docs/model.md §4.3-§4.4) are the
+mechanism registry's (`masctl.mechanisms.triggers`).
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 
 from masctl import mechanisms
@@ -31,35 +30,6 @@ def mechanism_H(mechanism: str) -> float:
     if key not in MECHANISM_H:
         raise ParameterError(f"trigger {mechanism!r}: allowed values are {', '.join(MECHANISM_H)}")
     return MECHANISM_H[key]
-
-
-class _Triggers(Mapping):
-    """The trigger names of the mechanism registry and their codes, in registry order (FT, RT,
-    ST, periodic, dynamic, continuous, then plug-ins'); follows later registrations."""
-
-    def __getitem__(self, name: str) -> int:
-        return mechanisms.triggers()[name]
-
-    def __iter__(self) -> Iterator[str]:
-        return iter(mechanisms.triggers())
-
-    def __len__(self) -> int:
-        return len(mechanisms.triggers())
-
-
-#: The trigger of a run, by name, and its mechanism code (the parameter ``mechanism``): FT, RT
-#: and ST are the event mechanism of eq. (10) with ``H`` = 0 / inf / the point's H (ST's level
-#: unless set); the other mechanisms keep the run's ``H`` for the control law (11).
-TRIGGERS: Mapping[str, int] = _Triggers()
-
-trigger_name = mechanisms.trigger_name
-trigger_overrides = mechanisms.trigger_overrides
-
-
-def trigger_label(mechanism: float, H: float) -> str:
-    """The trigger name of a run from its ``mechanism`` code and ``H`` (FT for H = 0, RT for
-    H = inf, ST for any other H under the event mechanism)."""
-    return mechanisms.trigger_label(mechanism, {"H": H})
 
 
 @dataclass(frozen=True)
@@ -148,10 +118,6 @@ __all__ = [
     "HORIZON",
     "MECHANISM_H",
     "mechanism_H",
-    "TRIGGERS",
-    "trigger_name",
-    "trigger_overrides",
-    "trigger_label",
     "Design",
     "DESIGNS",
     "TABLE2",

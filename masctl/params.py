@@ -13,11 +13,13 @@ module imports no JAX (`masctl.lazy`), so reading a sweep file or a results fold
 from __future__ import annotations
 
 import difflib
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any, Protocol, overload
+from typing import Any, Protocol
 
 import numpy as np
+
+from masctl.registry import Live
 
 
 class ParameterError(ValueError):
@@ -116,31 +118,8 @@ def _registry() -> tuple[tuple[ParamSpec, ...], dict[str, ParamSpec]]:
     return _cache["specs"], _cache["by_name"]
 
 
-class _Parameters(Sequence):
-    """The parameter registry as a sequence of `ParamSpec` that follows the mechanism registry
-    (a mechanism registered later, a plug-in's, adds its parameters at the end)."""
-
-    @overload
-    def __getitem__(self, index: int) -> ParamSpec: ...
-
-    @overload
-    def __getitem__(self, index: slice) -> Sequence[ParamSpec]: ...
-
-    def __getitem__(self, index):
-        return _registry()[0][index]
-
-    def __len__(self) -> int:
-        return len(_registry()[0])
-
-    def __iter__(self) -> Iterator[ParamSpec]:
-        return iter(_registry()[0])
-
-    def __repr__(self) -> str:
-        return f"PARAMETERS{_registry()[0]!r}"
-
-
 #: Every traced parameter: `CORE_PARAMETERS`, then ``mechanism`` and the mechanisms' own.
-PARAMETERS: Sequence[ParamSpec] = _Parameters()
+PARAMETERS: Sequence[ParamSpec] = Live(lambda: _registry()[0])
 
 DOMAIN_TEXT = {
     "positive": "a finite number > 0",
@@ -319,32 +298,7 @@ def _mechanism_count() -> int:
     return len(mechanisms.registered())
 
 
-def check_timing(dt: float, params: Mapping[str, Any], *args: Any, **kwargs: Any) -> None:
-    """The registered mechanisms' checks that need the step ``dt``; the arguments are those of
-    `masctl.mechanisms.check_timing`."""
-    from masctl import mechanisms
-
-    mechanisms.check_timing(dt, params, *args, **kwargs)
-
-
-def timing_parameters() -> tuple[str, ...]:
-    """The parameters the step-dependent checks read (``mechanism`` first)."""
-    from masctl import mechanisms
-
-    return mechanisms.timing_parameters()
-
-
 # --- the parameter set inside the compiled loop: `masctl.loop_params` (a JAX pytree) -----------
-
-
-def __getattr__(name: str) -> Any:
-    """`LoopParams` and `loop_params`, still read from here, live in `masctl.loop_params`
-    (which imports JAX)."""
-    if name in ("LoopParams", "loop_params"):
-        from masctl import loop_params as module
-
-        return getattr(module, name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 class Shape(Protocol):

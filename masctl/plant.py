@@ -43,14 +43,6 @@ def faults_at(scenario: Scenario, p: LoopParams, clock: Clock) -> FaultState:
     )
 
 
-def nonlinearity(iota: Sequence[jnp.ndarray], name: str = "paper") -> list:
-    """f_{i,k}(ῑ_{i,k}) of the plant ``name`` of `masctl.plants` (the paper's: f_k = 0 for
-    k < n, f_n = -ι₁ exp(-ι₁) - 0.5 ι_n [choice: signs])."""
-    from masctl import plants
-
-    return plants.get(name).nonlinearity(iota)
-
-
 def disturbance(scenario: Scenario, clock: Clock, noise) -> list:
     """d_{i,k}(t) = deterministic sinusoids + amplitude·ξ_{i,k}; ``noise`` is ``(n, M, B)``."""
     return [
@@ -76,7 +68,6 @@ def applied_input(v, faults: FaultState):
 
 __all__ = [
     "faults_at",
-    "nonlinearity",
     "disturbance",
     "measurements",
     "plant_derivative",

@@ -52,20 +52,9 @@ def check_relaxable(params: Mapping[str, Any]) -> None:
         )
 
 
-def _soft_below(a, b, temperature):
-    """≈ 1 where a < b, ≈ 0 where a > b (a sigmoid of the margin)."""
-    return jax.nn.sigmoid((b - a) / temperature)
-
-
-def relative_weight(p, v):
-    """Soft version of ``|v| < H`` (exactly 1 for H = ∞, where the sigmoid would give NaN)."""
-    relative = _soft_below(jnp.abs(v), p.H, p.temperature)
-    return jnp.where(jnp.isinf(p.H), 1.0, relative)
-
-
 def control_input(p, sig, v):
     """w of eq. (11) with the |v| < H switch relaxed."""
-    relative = relative_weight(p, v)
+    relative = backstepping.relative_weight(p, v)
     delta_bar = relative * p.Delta0
     varpi_bar = relative * p.varpi1 + (1.0 - relative) * p.varpi2
     return backstepping.law_with_thresholds(p, sig.alpha[-1], sig.z[-1], delta_bar, varpi_bar)

@@ -21,11 +21,11 @@ from jax.sharding import Mesh, PartitionSpec
 from masctl import limits
 from masctl.config import SEED_LIMIT
 from masctl.cpu import backend_started, warn_if_unconfigured
+from masctl.mechanisms import check_timing
 from masctl.metrics import METRIC_NAMES
 from masctl.noise import seed_keys
 from masctl.params import (
     ParameterError,
-    check_timing,
     expand_params,
     validate_batched,
     validate_params,

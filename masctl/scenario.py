@@ -17,6 +17,7 @@ import numpy as np
 
 from masctl import params as params_mod
 from masctl.jsonutil import json_list
+from masctl.registry import Registry
 from masctl.topology import TopologyMode, paper_modes, switching_tables
 
 
@@ -161,10 +162,10 @@ class Scenario:
 
         if (refused := plants.check(self.plant, n)) is not None:
             raise ScenarioError(refused)
-        if self.integrator not in ("rk4", "euler"):
-            raise ScenarioError(
-                f"integrator = {self.integrator!r}: allowed values are 'rk4', 'euler'"
-            )
+        from masctl.integrators import INTEGRATORS
+
+        if self.integrator not in INTEGRATORS:
+            raise ScenarioError(INTEGRATORS.unknown(self.integrator, "integrator ="))
         if not (self.noise_amplitude >= 0 and math.isfinite(self.noise_amplitude)):
             raise ScenarioError(
                 f"noise_amplitude = {self.noise_amplitude}: allowed values are finite numbers >= 0"
@@ -252,14 +253,12 @@ def paper_scenario(**overrides: Any) -> Scenario:
     return base.replace(**overrides)
 
 
-PRESETS = {"paper": paper_scenario}
+PRESETS = Registry("preset", [("paper", paper_scenario)], error=ScenarioError)
 
 
 def preset(name: str, **overrides: Any) -> Scenario:
     """A named scenario preset with field overrides."""
-    if name not in PRESETS:
-        raise ScenarioError(f"preset {name!r}: allowed values are {', '.join(PRESETS)}")
-    return PRESETS[name](**overrides)
+    return PRESETS.get(name)(**overrides)
 
 
 def _check_field_type(key: str, value: Any) -> None:

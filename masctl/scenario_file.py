@@ -598,7 +598,7 @@ class _Reader(Checker):
             extra = self.integer(f"{where}.extra_edges", mode.get("extra_edges", 0), 0)
             net = networks.digraph(self.M, seed, extra)
         else:
-            net = getattr(networks, kind)(self.M)
+            net = networks.KINDS[kind](self.M)
         if "weight" in mode:
             w = self.weight(f"{where}.weight", mode["weight"])
             net = networks.with_magnitude(net, abs(w))

@@ -17,8 +17,9 @@ from jax import lax
 
 from masctl import metrics, tune
 from masctl.clock import block_clocks
+from masctl.loop_params import loop_params
 from masctl.noise import noise_block, seed_keys
-from masctl.params import expand_params, loop_params
+from masctl.params import expand_params
 from masctl.scenario import paper_scenario
 from masctl.simulation import Carry, LoopOptions, initial_state, step
 

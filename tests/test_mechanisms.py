@@ -10,8 +10,9 @@ import pytest
 
 import masctl
 from masctl import mechanisms
+from masctl.mechanisms import check_timing
 from masctl.mechanisms.dynamic import dynamic_theta_bound
-from masctl.params import ParameterError, check_timing, check_value
+from masctl.params import ParameterError, check_value
 from masctl.sweep import SweepError, parse_sweep
 
 PERIODIC, DYNAMIC, CONTINUOUS = map(mechanisms.code_of, ("periodic", "dynamic", "continuous"))
@@ -206,7 +207,7 @@ def test_bad_mechanism_parameters_are_refused_naming_the_parameter():
 
 def test_unknown_trigger_names_suggest_the_closest(capsys):
     from masctl.cli import main
-    from masctl.paper import trigger_name
+    from masctl.mechanisms import trigger_name
 
     assert trigger_name("st") == "ST" and trigger_name("Periodic") == "periodic"
     with pytest.raises(ParameterError, match="Did you mean 'periodic'"):

@@ -19,7 +19,7 @@ from reference import paper_cfg
 from test_reference import cfg_for
 
 import masctl
-from masctl import paper, plant
+from masctl import paper, plants
 from masctl.clock import sinusoids
 from masctl.params import default_params, parameter_names, spec_of
 from masctl.topology import LEADER, figure1_example, switching_tables
@@ -131,7 +131,7 @@ def test_leader_disturbance_and_nonlinearity_are_the_papers():
     np.testing.assert_allclose(d1, 0.8 * np.sin(2 * t) + 0.1 * np.sin(5 * t), atol=1e-12)
     np.testing.assert_allclose(d2, 0.4 * np.cos(1.2 * t) + 0.1 * np.cos(4 * t), atol=1e-12)
     iota = [jnp.asarray([0.2, -0.7, 1.3]), jnp.asarray([0.5, 0.1, -2.0])]
-    f1, f2 = (np.asarray(f) for f in plant.nonlinearity(iota))
+    f1, f2 = (np.asarray(f) for f in plants.get("paper").nonlinearity(iota))
     x1, x2 = (np.asarray(i) for i in iota)
     np.testing.assert_array_equal(f1, 0.0)
     np.testing.assert_allclose(f2, -x1 * np.exp(-x1) - 0.5 * x2, rtol=1e-6)

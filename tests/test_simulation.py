@@ -9,7 +9,8 @@ import masctl
 from masctl import dynamics
 from masctl.clock import stage, step_clocks
 from masctl.integrators import rk4
-from masctl.params import expand_params, loop_params
+from masctl.loop_params import loop_params
+from masctl.params import expand_params
 from masctl.simulation import initial_state
 
 SHORT = masctl.paper_scenario(horizon=0.12)

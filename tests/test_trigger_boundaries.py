@@ -18,7 +18,8 @@ import pytest
 
 from masctl import trigger
 from masctl.controller import backstepping
-from masctl.params import default_params, loop_params
+from masctl.loop_params import loop_params
+from masctl.params import default_params
 
 # Dyadic values: every sum and product below is exact in float32 and float64.
 VARPI1, VARPI2, DELTA = 0.125, 0.25, 0.5

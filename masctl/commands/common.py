@@ -11,6 +11,7 @@ from collections.abc import Callable
 from typing import TYPE_CHECKING, TypeVar
 
 from masctl.config import SEED_LIMIT
+from masctl.integrators import INTEGRATORS
 
 if TYPE_CHECKING:
     from masctl.scenario import Scenario
@@ -34,9 +35,9 @@ def add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
     group.add_argument("--dt", type=float, default=None, help="time step (default: 1e-3 s)")
     group.add_argument(
         "--integrator",
-        choices=("rk4", "euler"),
+        choices=INTEGRATORS.names(),
         default=None,
-        help="integration scheme (default: rk4)",
+        help=f"integration scheme (default: {INTEGRATORS.names()[0]})",
     )
     group.add_argument("--no-noise", action="store_true", help="noise amplitude 0")
     group.add_argument("--x64", action="store_true", help="simulate in float64")
@@ -244,8 +245,8 @@ def params_from_args(scenario: Scenario, args: argparse.Namespace) -> dict:
     (``--set NAME[i]=VALUE`` sets agent i's entry, agents numbered from 1, as in sweep files)."""
     import numpy as np
 
-    from masctl.mechanisms import trigger_overrides
-    from masctl.params import ParameterError, check_timing, parse_value, spec_of, with_overrides
+    from masctl.mechanisms import check_timing, trigger_overrides
+    from masctl.params import ParameterError, parse_value, spec_of, with_overrides
 
     overrides: dict = {}
     if args.trigger is not None:

@@ -92,7 +92,8 @@ def _trigger_name(params) -> str:
     sweep files spell it: agent 1's ``mechanism`` with the largest H."""
     from masctl import mechanisms
 
-    return mechanisms.trigger_label(int(_value(params, "mechanism")), {"H": _value(params, "H")})
+    pinned = {name: _value(params, name) for name in mechanisms.fixed_parameters()}
+    return mechanisms.trigger_label(int(_value(params, "mechanism")), pinned)
 
 
 def _value(params, name: str) -> float:

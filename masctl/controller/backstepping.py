@@ -7,6 +7,7 @@ k-1); ``Gamma_bar`` is the known sensor-gain constant Γ̄_i that sets Λ_{i,1} 
 
 from __future__ import annotations
 
+import jax
 import jax.numpy as jnp
 
 
@@ -77,10 +78,24 @@ def adaptive_derivatives(p, theta, phi, z, phi_hat, r_hat) -> tuple[list, jnp.nd
     return d_theta, d_phi_hat, d_r_hat
 
 
+def relative_mode(p, v):
+    """The switch of eqs. (10) and (11), the one definition: True while the held input is small,
+    ``|v| < H`` (the relative rule: Δ|v| + ϖ̄₁ in (10), (Δ̄, ϖ̄) = (Δ₀, ϖ̄₁) in (11)), False after
+    (ϖ̄₂). H = 0 never switches to it (FT), H = ∞ always (RT)."""
+    return jnp.abs(v) < p.H
+
+
+def relative_weight(p, v):
+    """`relative_mode` made smooth for gradients (`masctl.relaxed`): a sigmoid of the margin
+    ``(H - |v|) / T``, exactly 1 for H = ∞ (where the sigmoid would give NaN)."""
+    relative = jax.nn.sigmoid((p.H - jnp.abs(v)) / p.temperature)
+    return jnp.where(jnp.isinf(p.H), 1.0, relative)
+
+
 def control_law(p, alpha_n, z_n, v):
-    """w_i, eq. (11) [choice: sign and ϖ̄ reading], with (Δ̄, ϖ̄) = (Δ₀, ϖ̄₁) if |v| < H else
-    (0, ϖ̄₂), decided by the currently held input v."""
-    relative = jnp.abs(v) < p.H
+    """w_i, eq. (11) [choice: sign and ϖ̄ reading], with (Δ̄, ϖ̄) = (Δ₀, ϖ̄₁) in the relative mode
+    (`relative_mode` of the currently held input v) and (0, ϖ̄₂) after."""
+    relative = relative_mode(p, v)
     delta_bar = jnp.where(relative, p.Delta0, 0.0)
     varpi_bar = jnp.where(relative, p.varpi1, p.varpi2)
     return law_with_thresholds(p, alpha_n, z_n, delta_bar, varpi_bar)

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import difflib
 import sys
-from collections.abc import Callable, Iterator, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -24,39 +24,53 @@ from masctl.mechanisms.dynamic import DYNAMIC
 from masctl.mechanisms.event import EVENT
 from masctl.mechanisms.periodic import PERIODIC
 from masctl.params import ParameterError, ParamSpec
+from masctl.registry import Registry
 
 
 class ProtocolError(ConfigError):
     """A mechanism or plant that does not follow its protocol (exit status 2 from the CLI)."""
 
 
-_REGISTRY: list[Mechanism] = []
-_BUILTIN = 4
+def _changed() -> None:
+    jax = sys.modules.get("jax")  # nothing was compiled before JAX was imported
+    if jax is not None:
+        jax.clear_caches()  # a compiled step selects among the mechanisms registered when traced
+
+
+#: The mechanisms in code order: a mechanism's code is its position, plug-ins append.
+REGISTRY: Registry[Mechanism] = Registry(
+    "mechanism",
+    [(m.name, m) for m in (EVENT, PERIODIC, DYNAMIC, CONTINUOUS)],
+    check=lambda m, source: check_protocol(m, source),
+    error=ParameterError,
+    ordered=True,
+    on_change=_changed,
+)
 
 
 def registered() -> tuple[Mechanism, ...]:
     """Every registered mechanism; a mechanism's code is its index."""
-    return tuple(_REGISTRY)
+    return REGISTRY.entries()
 
 
 def names() -> tuple[str, ...]:
     """The mechanisms' names, in code order."""
-    return tuple(m.name for m in _REGISTRY)
+    return REGISTRY.names()
 
 
 def code_of(name: str) -> int:
     """The code of the mechanism ``name``."""
-    return names().index(name)
+    return REGISTRY.code_of(name)
 
 
 def triggers() -> dict[str, int]:
     """Every trigger name (the mechanisms' aliases, in code order) and its mechanism's code."""
-    return {alias.name: code for code, m in enumerate(_REGISTRY) for alias in m.names()}
+    return {alias.name: code for code, m in enumerate(registered()) for alias in m.names()}
 
 
 def alias(name: str) -> Alias:
     """The `Alias` of a canonical trigger name."""
-    for m in _REGISTRY:
+    for m in registered():
         for a in m.names():
             if a.name == name:
                 return a
@@ -85,13 +99,25 @@ def trigger_overrides(name: str) -> dict[str, float]:
     return {"mechanism": float(triggers()[name]), **a.fixed, **a.default}
 
 
+def fixed_parameters() -> tuple[str, ...]:
+    """The parameters some trigger name pins (FT's and RT's ``H``): what `trigger_label`
+    reads besides the code."""
+    out: list[str] = []
+    for m in registered():
+        for a in m.names():
+            out += [name for name in a.fixed if name not in out]
+    return tuple(out)
+
+
 def trigger_label(code: float, values: Mapping[str, Any]) -> str:
-    """The trigger name of a run from its ``mechanism`` code and its parameters: the first
-    alias of the mechanism whose fixed values the run has (an alias with none matches)."""
-    for a in _REGISTRY[int(code)].names():
-        if all(float(values[k]) == v for k, v in a.fixed.items()):
+    """The trigger name of a run from its ``mechanism`` code and its parameters (those of
+    `fixed_parameters`): the first alias of the mechanism whose fixed values the run has (an
+    alias with none matches)."""
+    m = registered()[int(code)]
+    for a in m.names():
+        if all(k in values and float(values[k]) == v for k, v in a.fixed.items()):
             return a.name
-    return _REGISTRY[int(code)].name
+    return m.name
 
 
 def trigger_color(name: str) -> str:
@@ -104,14 +130,14 @@ def trigger_color(name: str) -> str:
 
 def trigger_help() -> str:
     """The trigger names with what each sets, for ``--trigger``'s help."""
-    items = [f"{a.name} ({a.help})" if a.help else a.name for m in _REGISTRY for a in m.names()]
+    items = [f"{a.name} ({a.help})" if a.help else a.name for m in registered() for a in m.names()]
     return ", ".join(items[:-1]) + " or " + items[-1] if len(items) > 1 else items[0]
 
 
 def fixed_levels(parameter: str) -> dict[str, float]:
     """The trigger names whose alias sets ``parameter`` and its value (FT / RT / ST by H)."""
     out = {}
-    for m in _REGISTRY:
+    for m in registered():
         for a in m.names():
             both = {**a.fixed, **a.default}
             if parameter in both:
@@ -124,7 +150,7 @@ def mechanism_spec() -> ParamSpec:
     codes = ", ".join(
         f"{code} {m.name}"
         + (f" ({' / '.join(a.name for a in m.aliases)} by H)" if m.aliases else "")
-        for code, m in enumerate(_REGISTRY)
+        for code, m in enumerate(registered())
     )
     return ParamSpec(
         "mechanism",
@@ -139,7 +165,7 @@ def mechanism_spec() -> ParamSpec:
 
 def parameters() -> tuple[ParamSpec, ...]:
     """``mechanism`` and every mechanism's own parameters, in code order."""
-    return (mechanism_spec(),) + tuple(spec for m in _REGISTRY for spec in m.parameters)
+    return (mechanism_spec(),) + tuple(spec for m in registered() for spec in m.parameters)
 
 
 def domain_text() -> str:
@@ -151,7 +177,7 @@ def domain_text() -> str:
 def timing_parameters() -> tuple[str, ...]:
     """``mechanism`` and the parameters the mechanisms' step-dependent checks read."""
     out = ["mechanism"]
-    for m in _REGISTRY:
+    for m in registered():
         out += [name for name in m.timing_parameters if name not in out]
     return tuple(out)
 
@@ -159,48 +185,27 @@ def timing_parameters() -> tuple[str, ...]:
 def discrete_parameters() -> tuple[str, ...]:
     """``mechanism`` and the mechanisms' parameters whose values are codes or whole steps (grid
     axes only, never random or tuned ones)."""
-    return ("mechanism",) + tuple(name for m in _REGISTRY for name in m.discrete)
-
-
-class Live(Sequence):
-    """A tuple computed from the registry each time it is read (so that it follows plug-ins
-    registered after the module that holds it was imported)."""
-
-    def __init__(self, compute: Callable[[], tuple]):
-        self._compute = compute
-
-    def __getitem__(self, index):
-        return self._compute()[index]
-
-    def __len__(self) -> int:
-        return len(self._compute())
-
-    def __iter__(self) -> Iterator:
-        return iter(self._compute())
-
-    def __contains__(self, item: object) -> bool:
-        return item in self._compute()
-
-    def __repr__(self) -> str:
-        return repr(self._compute())
+    return ("mechanism",) + tuple(name for m in registered() for name in m.discrete)
 
 
 #: `discrete_parameters`, live.
-DISCRETE: Sequence[str] = Live(discrete_parameters)
+DISCRETE: Sequence[str] = REGISTRY.live(discrete_parameters)
 #: `timing_parameters`, live.
-TIMING_PARAMETERS: Sequence[str] = Live(lambda: timing_parameters())
+TIMING_PARAMETERS: Sequence[str] = REGISTRY.live(timing_parameters)
+#: `triggers`, live: every trigger name and its mechanism's code.
+TRIGGERS: Mapping[str, int] = REGISTRY.live(triggers)  # type: ignore[assignment]
 
 
 def relaxable() -> tuple[int, ...]:
     """The codes of the mechanisms with a relaxed form."""
-    return tuple(code for code, m in enumerate(_REGISTRY) if m.relaxed is not None)
+    return tuple(code for code, m in enumerate(registered()) if m.relaxed is not None)
 
 
 def unrelaxed_parameters() -> tuple[str, ...]:
     """``mechanism`` and the parameters of the mechanisms without a relaxed form, which the
     relaxed loop never reads."""
     return ("mechanism",) + tuple(
-        spec.name for m in _REGISTRY if m.relaxed is None for spec in m.parameters
+        spec.name for m in registered() if m.relaxed is None for spec in m.parameters
     )
 
 
@@ -235,7 +240,7 @@ def check_timing(
         return index, f" ({rows} {first_row + int(row)})" if batch else ""
 
     code = values["mechanism"]
-    for c, m in enumerate(_REGISTRY):
+    for c, m in enumerate(registered()):
         m.check(dt, values, code == c, at)
 
 
@@ -293,24 +298,12 @@ def check_protocol(m: Any, source: str = "") -> None:
 def register(m: Mechanism, source: str = "") -> Mechanism:
     """Append ``m`` to the registry (its code is the next one); returns it. Register before the
     first simulation: a program compiled earlier does not know it."""
-    check_protocol(m, source)
-    _REGISTRY.append(m)
-    _changed()
-    return m
+    return REGISTRY.register(m.name, m, source)
 
 
 def unregister(name: str) -> None:
     """Remove a plug-in's mechanism (the last ones only; tests)."""
-    if names().index(name) < _BUILTIN or names()[-1] != name:
-        raise ValueError(f"only the last plug-in mechanism can be removed, not {name!r}")
-    _REGISTRY.pop()
-    _changed()
-
-
-def _changed() -> None:
-    jax = sys.modules.get("jax")  # nothing was compiled before JAX was imported
-    if jax is not None:
-        jax.clear_caches()  # a compiled step selects among the mechanisms registered when traced
+    REGISTRY.unregister(name)
 
 
 def table_markdown() -> str:
@@ -319,7 +312,7 @@ def table_markdown() -> str:
         "| code | mechanism | trigger names | parameters | relaxed form | |",
         "|---|---|---|---|---|---|",
     ]
-    for code, m in enumerate(_REGISTRY):
+    for code, m in enumerate(registered()):
         aliases = ", ".join(
             f"`{a.name}`" + (f" ({a.help})" if a.help and a.name != m.name else "")
             for a in m.names()
@@ -329,8 +322,6 @@ def table_markdown() -> str:
         lines.append(f"| {code} | `{m.name}` | {aliases} | {params} | {relaxed} | {m.label} |")
     return "\n".join(lines)
 
-
-_REGISTRY.extend((EVENT, PERIODIC, DYNAMIC, CONTINUOUS))
 
 __all__ = [
     "Alias",

@@ -15,8 +15,11 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from masctl.lazy import jnp
+from masctl.lazy import LazyModule, jnp
 from masctl.params import ParameterError, ParamSpec
+
+# The control law's module, imported on first use (it imports JAX).
+backstepping: Any = LazyModule("masctl.controller.backstepping")
 
 
 class Step(NamedTuple):
@@ -35,9 +38,9 @@ class Step(NamedTuple):
 
 
 def threshold(p, v, Delta):
-    """The right-hand side of eq. (10) for the held input ``v``: ``Δ|v| + ϖ̄₁`` while
-    ``|v| < H``, ``ϖ̄₂`` after."""
-    return jnp.where(jnp.abs(v) < p.H, Delta * jnp.abs(v) + p.varpi1, p.varpi2)
+    """The right-hand side of eq. (10) for the held input ``v``: ``Δ|v| + ϖ̄₁`` in the relative
+    mode (``|v| < H``, `masctl.controller.backstepping.relative_mode`), ``ϖ̄₂`` after."""
+    return jnp.where(backstepping.relative_mode(p, v), Delta * jnp.abs(v) + p.varpi1, p.varpi2)
 
 
 @dataclass(frozen=True)

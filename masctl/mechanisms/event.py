@@ -8,10 +8,13 @@ after. It is the registry's first mechanism (code 0), the one every other one fa
 from __future__ import annotations
 
 import math
+from typing import Any
 
-from masctl.lazy import jax, jnp
+from masctl.lazy import LazyModule, jax, jnp
 from masctl.mechanisms.base import Alias, Mechanism, Relaxed
 from masctl.params import core_spec
+
+backstepping: Any = LazyModule("masctl.controller.backstepping")
 
 #: ST's switching level: the registry's default of H.
 ST_LEVEL = float(core_spec("H").default)
@@ -20,9 +23,7 @@ ST_LEVEL = float(core_spec("H").default)
 def relaxed_decide(p, state, w):
     """Soft trigger (`masctl.relaxed`): ``q = sigmoid((|σ| - threshold) / T)`` blends the held
     input, ``v ← v + q (w - v)``; returns the blended state, q and the residual σ."""
-    from masctl.relaxed import relative_weight
-
-    relative = relative_weight(p, state.v)
+    relative = backstepping.relative_weight(p, state.v)
     level = relative * (state.Delta * jnp.abs(state.v) + p.varpi1) + (1 - relative) * p.varpi2
     sigma = w - state.v
     fired = jax.nn.sigmoid((jnp.abs(sigma) - level) / p.temperature)

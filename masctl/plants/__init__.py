@@ -6,34 +6,35 @@ single-link robot arm); plug-ins (`masctl.plugins`) add theirs with `register`.
 
 from __future__ import annotations
 
-import difflib
-
 from masctl.config import ConfigError
 from masctl.plants.base import Plant
 from masctl.plants.manipulator import MANIPULATOR
 from masctl.plants.paper import PAPER
+from masctl.registry import Registry
 
-_REGISTRY: dict[str, Plant] = {PAPER.name: PAPER, MANIPULATOR.name: MANIPULATOR}
+#: The plants by name, the default first.
+REGISTRY: Registry[Plant] = Registry(
+    "plant",
+    [(p.name, p) for p in (PAPER, MANIPULATOR)],
+    check=lambda plant, source: check_protocol(plant, source),
+)
 
 
 def names() -> tuple[str, ...]:
     """Every registered plant's name, the default first."""
-    return tuple(_REGISTRY)
+    return REGISTRY.names()
 
 
 def get(name: str) -> Plant:
     """The plant ``name``; a `KeyError` for an unknown one (`check` names it for users)."""
-    return _REGISTRY[name]
+    return REGISTRY.get(name)
 
 
 def check(name: object, n_states: int) -> str | None:
     """Why a scenario's ``plant`` is refused (None: accepted)."""
-    if not isinstance(name, str) or name not in _REGISTRY:
-        close = difflib.get_close_matches(str(name), list(_REGISTRY), n=1)
-        hint = f" Did you mean {close[0]!r}?" if close else ""
-        allowed = ", ".join(repr(key) for key in _REGISTRY)
-        return f"plant = {name!r}: unknown.{hint} Allowed: {allowed}"
-    states = _REGISTRY[name].states
+    if name not in REGISTRY:
+        return REGISTRY.unknown(name, "plant =")
+    states = REGISTRY.get(name).states
     if states is not None and n_states not in states:
         shown = " or ".join(str(k) for k in states)
         return f"plant = {name!r} is defined for n = {shown} states, not {n_states}"
@@ -50,7 +51,7 @@ def check_protocol(plant: object, source: str = "") -> None:
         raise ProtocolError(f"{where}plant {name!r}: not a masctl.plants.Plant (subclass it)")
     if not isinstance(plant.name, str) or not plant.name.isidentifier():
         raise ProtocolError(f"{where}plant {name!r}: missing 'name' (a Python identifier)")
-    if plant.name in _REGISTRY:
+    if plant.name in REGISTRY:
         raise ProtocolError(f"{where}plant {name!r}: the name is already registered")
     if not isinstance(plant.label, str) or not plant.label:
         raise ProtocolError(f"{where}plant {name!r}: missing 'label' (a short description)")
@@ -60,16 +61,12 @@ def check_protocol(plant: object, source: str = "") -> None:
 
 def register(plant: Plant, source: str = "") -> Plant:
     """Add ``plant`` to the registry; returns it."""
-    check_protocol(plant, source)
-    _REGISTRY[plant.name] = plant
-    return plant
+    return REGISTRY.register(plant.name, plant, source)
 
 
 def unregister(name: str) -> None:
     """Remove a plug-in's plant (tests)."""
-    if name in (PAPER.name, MANIPULATOR.name):
-        raise ValueError(f"plant {name!r} is shipped with masctl")
-    del _REGISTRY[name]
+    REGISTRY.unregister(name)
 
 
 __all__ = ["Plant", "ConfigError", "names", "get", "check", "register", "unregister"]

@@ -28,8 +28,8 @@ import numpy as np
 from masctl import mechanisms
 from masctl.config import Checker, ConfigError, parse_toml, read_toml
 from masctl.limits import MAX_AXIS_VALUES, MAX_RUNS
-from masctl.paper import TRIGGERS, trigger_name
-from masctl.params import ParameterError, check_timing, check_value, spec_of
+from masctl.mechanisms import check_timing
+from masctl.params import ParameterError, check_value, spec_of
 from masctl.scenario import Scenario, ScenarioError
 from masctl.scenario_file import PRESET_KEYS, Overrides, resolved_text, scenario_from_table
 from masctl.sweep.sobol import MAX_DIMENSIONS, SOBOL_POINTS, sobol_at
@@ -44,7 +44,7 @@ AXIS_FORMS = ("values", "linspace", "logspace")
 RANDOM_KEYS = ("samples", "method", "seed", "skip", "scramble", "axes")
 RANDOM_AXIS_KEYS = ("low", "high", "log")
 RUN_KEYS = ("seeds", "base_seed")
-CATEGORICAL = {"trigger": TRIGGERS, "observer": (True, False)}
+CATEGORICAL = {"trigger": mechanisms.TRIGGERS, "observer": (True, False)}
 #: Parameters whose values are codes or whole steps: grid axes only, never random ones (from
 #: the mechanism registry).
 DISCRETE = mechanisms.DISCRETE
@@ -211,11 +211,11 @@ class Design:
 
 def trigger_parameters(names: np.ndarray, H: np.ndarray) -> dict[str, np.ndarray]:
     """What the categorical ``trigger`` axis sets for points with the trigger ``names`` (``(P,)``
-    of `masctl.paper.TRIGGERS`): ``mechanism`` ``(P,)``, and ``H`` (the points' own, ``(P,)`` or
-    ``(P, M)``) with the values the names fix written in (FT's 0 and RT's inf); ST and the other
-    mechanisms keep the point's ``H`` (swept or fixed)."""
+    of `masctl.mechanisms.triggers`): ``mechanism`` ``(P,)``, and ``H`` (the points' own,
+    ``(P,)`` or ``(P, M)``) with the values the names fix written in (FT's 0 and RT's inf); ST
+    and the other mechanisms keep the point's ``H`` (swept or fixed)."""
     names = np.asarray(names, dtype=object)
-    mechanism = np.asarray([TRIGGERS[name] for name in names], dtype=np.float64)
+    mechanism = np.asarray([mechanisms.triggers()[name] for name in names], dtype=np.float64)
     H = np.array(H, dtype=np.float64)
     for name in dict.fromkeys(names):
         for key, value in mechanisms.alias(name).fixed.items():
@@ -464,7 +464,7 @@ class _Parser(Checker):
         return spec
 
     def check_timing(self, spec: SweepSpec, chunk: int = 65536) -> None:
-        """The checks that need dt (`masctl.params.check_timing`: whole-step periods, the
+        """The checks that need dt (`masctl.mechanisms.check_timing`: whole-step periods, the
         dynamic trigger's bound on θ_d) over every point, before anything runs."""
         swept = {a.name for a in spec.grid} | {a.name for a in spec.random_axes}
         swept |= {sub.name for a in spec.grid for branch in a.branches for sub in branch}
@@ -626,7 +626,7 @@ class _Parser(Checker):
         return np.linspace(lo, hi, n)
 
     def categorical_axis(self, key: str, name: str, form: str, raw: Any) -> Axis:
-        """A ``trigger`` (names of `masctl.paper.TRIGGERS`, any case) or ``observer`` axis."""
+        """A ``trigger`` (names of `masctl.mechanisms.triggers`, any case) or ``observer`` axis."""
         allowed = CATEGORICAL[name]
         shown = ", ".join(repr(a) if isinstance(a, str) else str(a).lower() for a in allowed)
         if form != "values":
@@ -647,7 +647,7 @@ class _Parser(Checker):
             if not isinstance(value, str):
                 self.fail(key, f"{value!r}; allowed: {shown}")
             try:
-                return trigger_name(value)
+                return mechanisms.trigger_name(value)
             except ParameterError as err:
                 self.fail(key, str(err))
         if not (isinstance(value, bool) or value in (0, 1)):

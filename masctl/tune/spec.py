@@ -14,7 +14,8 @@ from typing import Any
 import numpy as np
 
 from masctl.config import Checker, ConfigError, read_toml
-from masctl.params import ParameterError, check_timing, check_value, spec_of
+from masctl.mechanisms import check_timing
+from masctl.params import ParameterError, check_value, spec_of
 from masctl.relaxed import check_relaxable
 from masctl.scenario import Scenario, ScenarioError
 from masctl.scenario_file import Overrides, scenario_from_table

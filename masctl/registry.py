@@ -1,0 +1,153 @@
+"""One registry idiom for every named, extensible choice (mechanisms, plants, search methods,
+integrators, scenario presets, network generators).
+
+A `Registry` keeps its entries in registration order (an entry's code is its position, so the
+built-ins keep theirs and plug-ins append), looks a name up with a "did you mean" refusal,
+runs the kind's protocol check before an entry is added, removes only plug-in entries, and
+hands out `Live` views that follow later registrations. It imports nothing of masctl, so
+every layer may use it.
+"""
+
+from __future__ import annotations
+
+import difflib
+from collections.abc import Callable, Iterator, Sequence
+from typing import Any, Generic, TypeVar
+
+T = TypeVar("T")
+
+
+class Registry(Generic[T]):
+    """Named entries of one ``kind`` (the word errors use), in code order.
+
+    ``check(entry, source)`` is the protocol check `register` runs; ``error`` the exception
+    class of a failed lookup; ``on_change`` runs after every registration or removal."""
+
+    def __init__(
+        self,
+        kind: str,
+        builtins: Sequence[tuple[str, T]],
+        check: Callable[[Any, str], None] | None = None,
+        error: type[Exception] = KeyError,
+        ordered: bool = False,
+        on_change: Callable[[], None] | None = None,
+    ):
+        self.kind = kind
+        self._entries: dict[str, T] = dict(builtins)
+        self._builtins = tuple(self._entries)
+        self._check = check
+        self._error = error
+        self._ordered = ordered
+        self._on_change = on_change
+
+    def names(self) -> tuple[str, ...]:
+        """Every name, in code order (the built-ins first)."""
+        return tuple(self._entries)
+
+    def entries(self) -> tuple[T, ...]:
+        """Every entry, in code order."""
+        return tuple(self._entries.values())
+
+    def builtins(self) -> tuple[str, ...]:
+        """The names shipped with masctl."""
+        return self._builtins
+
+    def __contains__(self, name: object) -> bool:
+        return isinstance(name, str) and name in self._entries
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(tuple(self._entries))
+
+    def __len__(self) -> int:
+        return len(self._entries)
+
+    def __getitem__(self, name: str) -> T:
+        return self._entries[name]
+
+    def code_of(self, name: str) -> int:
+        """The position of ``name`` (a `ValueError` for an unknown one)."""
+        return self.names().index(name)
+
+    def unknown(self, name: object, field: str = "") -> str:
+        """The refusal of an unknown name: ``FIELD 'x': unknown. Did you mean 'y'? Allowed: ...``
+        (``field`` defaults to the kind)."""
+        close = difflib.get_close_matches(str(name), list(self._entries), n=1)
+        hint = f" Did you mean {close[0]!r}?" if close else ""
+        allowed = ", ".join(repr(key) for key in self._entries)
+        return f"{field or self.kind} {name!r}: unknown.{hint} Allowed: {allowed}"
+
+    def get(self, name: object, field: str = "") -> T:
+        """The entry ``name``, or the kind's error with `unknown`'s text."""
+        if isinstance(name, str) and name in self._entries:
+            return self._entries[name]
+        raise self._error(self.unknown(name, field))
+
+    def register(self, name: str, entry: T, source: str = "") -> T:
+        """Check ``entry`` against the kind's protocol and append it; returns it."""
+        if self._check is not None:
+            self._check(entry, source)
+        if name in self._entries:
+            raise self._error(f"{self.kind} {name!r}: the name is already registered")
+        self._entries[name] = entry
+        self._changed()
+        return entry
+
+    def unregister(self, name: str) -> None:
+        """Remove a plug-in's entry (an ordered registry: the last one only, so no code moves)."""
+        if name in self._builtins or name not in self._entries:
+            raise ValueError(f"{self.kind} {name!r} is not a plug-in's")
+        if self._ordered and self.names()[-1] != name:
+            raise ValueError(f"only the last plug-in {self.kind} can be removed, not {name!r}")
+        del self._entries[name]
+        self._changed()
+
+    def _changed(self) -> None:
+        if self._on_change is not None:
+            self._on_change()
+
+    def live(self, compute: Callable[[], Any]) -> Live:
+        """A `Live` view of ``compute()``, recomputed each time it is read."""
+        return Live(compute)
+
+
+class Live(Sequence):
+    """A sequence or mapping computed from a registry each time it is read, so that a module
+    constant follows plug-ins registered after that module was imported."""
+
+    def __init__(self, compute: Callable[[], Any]):
+        self._compute = compute
+
+    def __getitem__(self, index):
+        return self._compute()[index]
+
+    def __len__(self) -> int:
+        return len(self._compute())
+
+    def __iter__(self) -> Iterator:
+        return iter(self._compute())
+
+    def __contains__(self, item: object) -> bool:
+        return item in self._compute()
+
+    def __eq__(self, other: object) -> bool:
+        return self._compute() == (other._compute() if isinstance(other, Live) else other)
+
+    __hash__ = None  # type: ignore[assignment]
+
+    def keys(self):
+        """The keys of a mapping view."""
+        return self._compute().keys()
+
+    def items(self):
+        """The items of a mapping view."""
+        return self._compute().items()
+
+    def values(self):
+        """The values of a mapping view."""
+        return self._compute().values()
+
+    def __repr__(self) -> str:
+        return repr(self._compute())
+
+
+__all__ = ["Registry", "Live"]
