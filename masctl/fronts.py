@@ -17,8 +17,11 @@ from pathlib import Path
 import numpy as np
 
 from masctl import mechanisms, paper
+from masctl.config import ConfigError
 from masctl.metrics import ACCURACY, COMMUNICATION
+from masctl.params import ParameterError
 from masctl.pareto import default_reference, hypervolume, pareto_front
+from masctl.plugins import folder_hint
 from masctl.results import (
     FrontTable,
     front_view,
@@ -264,7 +267,11 @@ def run_pareto(
         )
     spec = None
     if (out_dir / "sweep.toml").exists():
-        spec = load_sweep(out_dir / "sweep.toml")
+        try:
+            spec = load_sweep(out_dir / "sweep.toml")
+        except (ConfigError, ParameterError) as err:
+            hint = folder_hint(out_dir / "parts" / "sweep.json")
+            raise type(err)(f"{err}{hint}") from None
         points.labels = paper_labels(spec, points.point, points.columns)
     front = pareto_front(points.x, points.y)
     reference = tuple(ref) if ref is not None else default_reference(points.x, points.y)

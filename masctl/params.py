@@ -133,6 +133,42 @@ DOMAIN_TEXT = {
 }
 
 
+#: Names a plug-in's parameter may not take: the results table's own columns and categorical
+#: axes (`masctl.results.results_header`, the sweep's ``trigger`` and ``observer``) and the
+#: loop's extra field ``temperature``. Metric columns (``mae_1``, ...) are refused by pattern.
+RESERVED = ("run", "point", "seed", "diverged", "trigger", "observer", "temperature")
+
+
+def check_new_spec(spec: ParamSpec) -> str | None:
+    """Why a plug-in's parameter ``spec`` is refused (None: accepted): a name that equals or
+    expands to an existing name (``c1`` of the per-state ``c``, a results column such as
+    ``seed`` or ``mae_1``), a domain not in `DOMAIN_TEXT`, or a default outside its domain."""
+    from masctl.metrics import METRIC_NAMES
+
+    name = spec.name
+    if not isinstance(name, str) or not name.isidentifier() or name.startswith("_"):
+        return "the name must be a Python identifier not starting with _"
+    by_name = _registry()[1]
+    if name in by_name:
+        return "the name is already registered"
+    base = name.rstrip("0123456789")
+    if base != name and base in by_name and by_name[base].per_state:
+        return f"the name is the per-state parameter {base!r} of state {name[len(base) :]}"
+    columns = (*RESERVED, *METRIC_NAMES)
+    if name in columns or (base.endswith("_") and base[:-1] in METRIC_NAMES and base != name):
+        return "the name is a column of the results table (run, point, seed, mae_1, ...)"
+    if spec.per_state or spec.per_agent_default:
+        return "a mechanism's parameters are one value per agent"
+    if spec.domain not in DOMAIN_TEXT:
+        return f"domain {spec.domain!r} is unknown; allowed: {', '.join(DOMAIN_TEXT)}"
+    default = spec.default
+    if isinstance(default, bool) or not isinstance(default, int | float):
+        return f"default {default!r} is not a number"
+    if not in_domain(np.asarray(float(default)), spec.domain):
+        return f"default {default!r} is not {domain_text(spec.domain)} (its domain {spec.domain})"
+    return None
+
+
 def domain_text(domain: str) -> str:
     """What a domain admits, in words."""
     if domain == "mechanism":

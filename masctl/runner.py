@@ -22,6 +22,7 @@ from masctl import limits
 from masctl.config import SEED_LIMIT
 from masctl.cpu import backend_started, warn_if_unconfigured
 from masctl.mechanisms import check_timing
+from masctl.mechanisms.shapes import check_shapes
 from masctl.metrics import METRIC_NAMES
 from masctl.noise import seed_keys
 from masctl.params import (
@@ -245,6 +246,7 @@ def simulate_batch(
         )
     size = max(size, seeds_arr.shape[0], 1)
     seeds_arr = np.broadcast_to(seeds_arr, (size,))
+    check_shapes(scenario, size)  # plug-ins' arrays with the run's real shapes, before compiling
     unknown = [name for name in record if name not in RECORDABLE]
     if unknown:
         raise ParameterError(

@@ -79,7 +79,7 @@ class _Clash(mechanisms.Mechanism):
 def test_protocol_breaks_are_refused_naming_what_is_missing(tmp_path):
     with pytest.raises(ConfigError, match="missing 'fires"):
         mechanisms.check_protocol(_Broken())
-    with pytest.raises(ConfigError, match="'trigger_period' is already registered"):
+    with pytest.raises(ConfigError, match="'trigger_period': the name is already registered"):
         mechanisms.check_protocol(_Clash())
     with pytest.raises(ConfigError, match="not a masctl.plants.Plant"):
         plants.check_protocol(object())

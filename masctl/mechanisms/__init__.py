@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import difflib
 import sys
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -89,6 +89,29 @@ def trigger_name(name: str) -> str:
     hint = f" Did you mean {canonical[close[0]]!r}?" if close else ""
     allowed = ", ".join(repr(key) for key in known)
     raise ParameterError(f"trigger {name!r}: unknown.{hint} Allowed: {allowed}")
+
+
+def codes(value: Any) -> Any:
+    """A file's value of ``mechanism`` with mechanism names (any case) as their codes: a name
+    or a list of them and numbers. A number that is a plug-in's code is refused: plug-in codes
+    follow the load order, so files name them."""
+
+    def one(item: Any) -> Any:
+        if isinstance(item, str):
+            lookup = {name.lower(): code for code, name in enumerate(names())}
+            if item.lower() not in lookup:
+                raise ParameterError(REGISTRY.unknown(item, "parameter 'mechanism':"))
+            return float(lookup[item.lower()])
+        shipped = len(REGISTRY.builtins())
+        if isinstance(item, int | float) and not isinstance(item, bool) and item >= shipped:
+            if float(item) in range(len(names())):
+                raise ParameterError(
+                    f"parameter 'mechanism' = {item!r}: a plug-in mechanism's code depends on "
+                    f"the load order; give its name ({names()[int(item)]!r})"
+                )
+        return item
+
+    return [one(item) for item in value] if isinstance(value, list) else one(value)
 
 
 def trigger_overrides(name: str) -> dict[str, float]:
@@ -252,45 +275,74 @@ def _overrides(m: Mechanism, method: str) -> bool:
 
 
 def check_protocol(m: Any, source: str = "") -> None:
-    """Refuse, naming what is missing, an object that is not a usable mechanism."""
+    """Refuse, naming what is missing, an object that is not a usable mechanism: its metadata
+    (name, label, aliases, parameters: `masctl.params.check_new_spec`), then its arrays by
+    abstract evaluation (`masctl.mechanisms.shapes.check_mechanism`). Any exception the
+    object raises while being checked is refused the same way."""
     where = f"{source}: " if source else ""
 
     def fail(what: str) -> None:
-        raise ProtocolError(f"{where}mechanism {getattr(m, 'name', m)!r}: {what}")
+        name = getattr(m, "name", m) if isinstance(m, Mechanism) else m
+        raise ProtocolError(f"{where}mechanism {str(name)[:60]!r}: {what}")
 
+    try:
+        _check_metadata(m, fail)
+        from masctl.mechanisms.shapes import check_mechanism
+
+        check_mechanism(m, fail)
+    except ProtocolError:
+        raise
+    except (Exception, SystemExit, KeyboardInterrupt) as err:
+        fail(f"checking it raised {type(err).__name__}: {str(err)[:200]}")
+
+
+def _check_metadata(m: Any, fail: Callable[[str], None]) -> None:
     if not isinstance(m, Mechanism):
         fail("not a masctl.mechanisms.Mechanism (subclass it and set name, label, fires)")
-    if not isinstance(m.name, str) or not m.name.isidentifier():
+    if not isinstance(m.name, str) or not m.name:
         fail("missing 'name' (a Python identifier, e.g. 'dwell')")
+    if not m.name.isidentifier():
+        fail("the name is not a valid Python identifier (letters, digits and _, e.g. 'my_trig')")
     if m.name in names():
         fail(f"the name {m.name!r} is already registered")
     if not isinstance(m.label, str) or not m.label:
         fail("missing 'label' (a short description for tables and help)")
     if not _overrides(m, "fires"):
         fail("missing 'fires(self, p, state, step) -> (mask, state)'")
+    from masctl.params import PARAMETERS, check_new_spec
+
+    specs = m.parameters
+    if not isinstance(specs, tuple | list):
+        fail(f"'parameters' is {type(specs).__name__}; expected a tuple of ParamSpec")
+    ours: set[str] = set()
+    for spec in specs:
+        if not isinstance(spec, ParamSpec):
+            fail(f"parameter {spec!r} is not a masctl.params.ParamSpec")
+        if spec.name in ours:
+            fail(f"parameter {spec.name!r} is given twice")
+        if (why := check_new_spec(spec)) is not None:
+            fail(f"parameter {spec.name!r}: {why}")
+        ours.add(spec.name)
+    known = {spec.name for spec in PARAMETERS} | ours
     taken = {key.lower() for key in triggers()}
-    for a in m.names():
-        if not isinstance(a, Alias) or not a.name:
+    aliases = m.names()
+    if not isinstance(aliases, tuple | list) or not aliases:
+        fail("'aliases' must be a tuple of masctl.mechanisms.Alias objects")
+    for a in aliases:
+        if not isinstance(a, Alias) or not isinstance(a.name, str) or not a.name:
             fail("'aliases' must be masctl.mechanisms.Alias objects with a name")
         if a.name.lower() in taken:
             fail(f"the trigger name {a.name!r} is already registered")
-    from masctl.params import PARAMETERS
-
-    known = {spec.name for spec in PARAMETERS}
-    for spec in m.parameters:
-        if not isinstance(spec, ParamSpec):
-            fail(f"parameter {spec!r} is not a masctl.params.ParamSpec")
-        if spec.name in known:
-            fail(f"parameter {spec.name!r} is already registered")
-        if spec.per_state or spec.per_agent_default:
-            fail(f"parameter {spec.name!r}: a mechanism's parameters are one value per agent")
-    ours = known | {spec.name for spec in m.parameters}
-    for name in m.timing_parameters:
-        if name not in ours:
-            fail(f"timing parameter {name!r} is not a registered parameter")
-    for name in m.discrete:
-        if name not in ours:
-            fail(f"discrete parameter {name!r} is not a registered parameter")
+        taken.add(a.name.lower())
+        for key, value in {**a.fixed, **a.default}.items():
+            if key not in known:
+                fail(f"trigger name {a.name!r} sets {key!r}, which is not a parameter")
+            if isinstance(value, bool) or not isinstance(value, int | float):
+                fail(f"trigger name {a.name!r} sets {key!r} = {value!r}; expected a number")
+    for attr in ("timing_parameters", "discrete"):
+        for name in getattr(m, attr):
+            if name not in known:
+                fail(f"{attr.replace('_', ' ')} parameter {name!r} is not a registered parameter")
     if m.relaxed is not None and not isinstance(m.relaxed, Relaxed):
         fail("'relaxed' must be None or a masctl.mechanisms.Relaxed")
 

@@ -42,21 +42,49 @@ def check(name: object, n_states: int) -> str | None:
 
 
 def check_protocol(plant: object, source: str = "") -> None:
-    """Refuse, naming what is missing, an object that is not a usable plant."""
+    """Refuse, naming what is missing, an object that is not a usable plant: its metadata, then
+    its nonlinearity by abstract evaluation (`masctl.mechanisms.shapes.check_plant`). Any
+    exception the object raises while being checked is refused the same way."""
     from masctl.mechanisms import ProtocolError
 
     where = f"{source}: " if source else ""
-    name = getattr(plant, "name", plant)
+    name = getattr(plant, "name", plant) if isinstance(plant, Plant) else plant
+
+    def fail(what: str) -> None:
+        raise ProtocolError(f"{where}plant {str(name)[:60]!r}: {what}")
+
+    try:
+        _check_metadata(plant, fail)
+        from masctl.mechanisms.shapes import check_plant
+
+        check_plant(plant, fail)
+    except ProtocolError:
+        raise
+    except (Exception, SystemExit, KeyboardInterrupt) as err:
+        fail(f"checking it raised {type(err).__name__}: {str(err)[:200]}")
+
+
+def _check_metadata(plant: object, fail) -> None:
     if not isinstance(plant, Plant):
-        raise ProtocolError(f"{where}plant {name!r}: not a masctl.plants.Plant (subclass it)")
-    if not isinstance(plant.name, str) or not plant.name.isidentifier():
-        raise ProtocolError(f"{where}plant {name!r}: missing 'name' (a Python identifier)")
+        fail("not a masctl.plants.Plant (subclass it)")
+    assert isinstance(plant, Plant)
+    if not isinstance(plant.name, str) or not plant.name:
+        fail("missing 'name' (a Python identifier)")
+    if not plant.name.isidentifier():
+        fail("the name is not a valid Python identifier (letters, digits and _)")
     if plant.name in REGISTRY:
-        raise ProtocolError(f"{where}plant {name!r}: the name is already registered")
+        fail("the name is already registered")
     if not isinstance(plant.label, str) or not plant.label:
-        raise ProtocolError(f"{where}plant {name!r}: missing 'label' (a short description)")
+        fail("missing 'label' (a short description)")
     if type(plant).nonlinearity is Plant.nonlinearity:
-        raise ProtocolError(f"{where}plant {name!r}: missing 'nonlinearity(self, iota) -> list'")
+        fail("missing 'nonlinearity(self, iota) -> list'")
+    states = plant.states
+    if states is not None and (
+        not isinstance(states, tuple)
+        or not states
+        or not all(isinstance(k, int) and not isinstance(k, bool) and k >= 2 for k in states)
+    ):
+        fail(f"states = {states!r}; expected None (any n >= 2) or a tuple of integers >= 2")
 
 
 def register(plant: Plant, source: str = "") -> Plant:

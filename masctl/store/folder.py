@@ -156,8 +156,11 @@ class RunFolder:
     def record(self, identity: Mapping, meta: Mapping, files: Mapping[str, str]) -> dict:
         """Write ``files`` (name -> text, at the top level) and the folder's record: ``meta``
         plus the identity and its digest. Returns the record."""
+        from masctl.plugins import loaded_plugins
+
         record = {
             "format": self.format,
+            "plugins": loaded_plugins(),  # their sources, for a reader without them
             **meta,
             "identity_sha256": ident.digest(identity),
             "identity": dict(identity),

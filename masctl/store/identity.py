@@ -73,11 +73,15 @@ def digest(identity: Mapping) -> str:
 
 
 def plugins() -> list:
-    """The loaded plug-ins (`masctl.plugins.loaded_plugins`), each by its name and the sha256
-    of its file (not its path, which may differ between machines), in load order."""
+    """The loaded plug-ins (`masctl.plugins.loaded_plugins`), each by its name, the sha256 of
+    its file and those of its own helper modules (not its path, which may differ between
+    machines), in load order."""
     from masctl.plugins import loaded_plugins
 
-    return [{"name": p["name"], "sha256": p["sha256"]} for p in loaded_plugins()]
+    return [
+        {"name": p["name"], "sha256": p["sha256"], **{k: p[k] for k in ("helpers",) if k in p}}
+        for p in loaded_plugins()
+    ]
 
 
 def environment(x64: bool) -> dict:

@@ -532,6 +532,8 @@ class _Parser(Checker):
 
     def check(self, key: str, name: str, value: Any, agent: int | None = None) -> np.ndarray:
         try:
+            if name == "mechanism":  # names, not load-order codes
+                value = mechanisms.codes(value)
             if agent is not None:
                 if isinstance(value, list):
                     self.fail(key, "one agent's value must be a number")
