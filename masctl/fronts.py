@@ -270,7 +270,7 @@ def run_pareto(
         try:
             spec = load_sweep(out_dir / "sweep.toml")
         except (ConfigError, ParameterError) as err:
-            hint = folder_hint(out_dir / "parts" / "sweep.json")
+            hint = folder_hint(out_dir)
             raise type(err)(f"{err}{hint}") from None
         points.labels = paper_labels(spec, points.point, points.columns)
     front = pareto_front(points.x, points.y)

@@ -137,6 +137,8 @@ DOMAIN_TEXT = {
 #: axes (`masctl.results.results_header`, the sweep's ``trigger`` and ``observer``) and the
 #: loop's extra field ``temperature``. Metric columns (``mae_1``, ...) are refused by pattern.
 RESERVED = ("run", "point", "seed", "diverged", "trigger", "observer", "temperature")
+#: The methods of the loop's `masctl.loop_params.LoopParams`, which an attribute would not reach.
+LOOP_ATTRIBUTES = ("tree_flatten", "tree_unflatten")
 
 
 def check_new_spec(spec: ParamSpec) -> str | None:
@@ -148,6 +150,8 @@ def check_new_spec(spec: ParamSpec) -> str | None:
     name = spec.name
     if not isinstance(name, str) or not name.isidentifier() or name.startswith("_"):
         return "the name must be a Python identifier not starting with _"
+    if len(name) > 64 or name in LOOP_ATTRIBUTES:
+        return "the name is reserved or longer than 64 characters"
     by_name = _registry()[1]
     if name in by_name:
         return "the name is already registered"

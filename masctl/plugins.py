@@ -105,9 +105,6 @@ def _register(module: Any, name: str, source: str, sha: str, before: set[str]) -
             f"plug-in {source}: defines neither MECHANISMS nor PLANTS (a list of "
             f"masctl.mechanisms.Mechanism or masctl.plants.Plant objects)"
         )
-    names_m = [getattr(m, "name", None) for m in found_m]
-    if len(set(map(str, names_m))) != len(names_m):
-        raise PluginError(f"plug-in {source}: MECHANISMS names one mechanism twice ({names_m})")
     for m in found_m:
         mechanisms.check_protocol(m, f"plug-in {source}")
     for p in found_p:
@@ -137,7 +134,12 @@ def _register(module: Any, name: str, source: str, sha: str, before: set[str]) -
 
 def load_file(path: str | Path) -> dict[str, str]:
     """Load the plug-in file ``path`` (once per resolved path); returns its record."""
-    resolved = Path(path).expanduser().resolve()
+    if not isinstance(path, str | Path) or not str(path):
+        raise PluginError(f"--plugin {path!r}: not a path (give the path of a .py file)")
+    try:
+        resolved = Path(path).expanduser().resolve()
+    except (OSError, RuntimeError, ValueError) as err:
+        raise PluginError(f"--plugin {path!r}: not a usable path ({err})") from None
     for item in _LOADED:
         if item["source"] == str(resolved):
             return dict(item)
@@ -159,7 +161,7 @@ def load_file(path: str | Path) -> dict[str, str]:
     sys.modules[module_name] = module
     try:
         spec.loader.exec_module(module)
-    except (Exception, SystemExit, KeyboardInterrupt) as err:
+    except BaseException as err:  # SystemExit, KeyboardInterrupt, its own: one line, exit 2
         del sys.modules[module_name]
         raise PluginError(f"--plugin {path}: importing it failed: {_one_line(err)}") from None
     try:
@@ -185,7 +187,7 @@ def load_entry_points() -> list[dict[str, str]]:
         before = set(sys.modules)
         try:
             module = ep.load()
-        except (Exception, SystemExit, KeyboardInterrupt) as err:
+        except BaseException as err:
             raise PluginError(f"plug-in {source}: loading failed: {_one_line(err)}") from None
         file = getattr(module, "__file__", None) if isinstance(module, ModuleType) else None
         if file is None:
@@ -227,11 +229,16 @@ def missing(recorded: Any) -> str:
     return f" (this folder was made with plug-ins that are not loaded now: give {shown})"
 
 
-def folder_hint(meta_path: Path) -> str:
-    """`missing` for the folder record ``meta_path`` (``parts/sweep.json`` ...); "" when it is
-    unreadable or names no missing plug-in."""
+def folder_hint(path: Path) -> str:
+    """`missing` for a run folder's record: ``path`` is the record (``parts/sweep.json``) or
+    the folder (its sweep, search or tune record); "" when there is none, it is unreadable or
+    it names no missing plug-in."""
+    path = Path(path)
+    if path.is_dir():
+        found = [path / "parts" / f"{kind}.json" for kind in ("sweep", "search", "tune")]
+        path = next((p for p in found if p.is_file()), path / "parts" / "sweep.json")
     try:
-        meta = json.loads(Path(meta_path).read_text())
+        meta = json.loads(path.read_text())
     except (OSError, ValueError):
         return ""
     if not isinstance(meta, dict):

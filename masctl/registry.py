@@ -82,10 +82,12 @@ class Registry(Generic[T]):
             return self._entries[name]
         raise self._error(self.unknown(name, field))
 
-    def register(self, name: str, entry: T, source: str = "") -> T:
-        """Check ``entry`` against the kind's protocol and append it; returns it."""
+    def register(self, entry: T, source: str = "", name: str | None = None) -> T:
+        """Check ``entry`` against the kind's protocol, then append it under ``name`` (default:
+        its ``name`` attribute); returns it."""
         if self._check is not None:
             self._check(entry, source)
+        name = entry.name if name is None else name
         if name in self._entries:
             raise self._error(f"{self.kind} {name!r}: the name is already registered")
         self._entries[name] = entry

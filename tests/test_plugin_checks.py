@@ -223,14 +223,23 @@ def test_files_name_mechanisms_and_never_a_plugins_load_order_code(tmp_path):
 
 
 def test_a_folder_made_with_a_plugin_names_the_file_it_needs(tmp_path):
-    path = plugin(tmp_path)
-    record = plugins.load_file(path)
-    meta = tmp_path / "sweep.json"
-    meta.write_text(json.dumps({"plugins": plugins.loaded_plugins()}))
-    assert plugins.folder_hint(meta) == ""  # loaded now
+    from masctl.store.folder import RunFolder
+
+    class Folder(RunFolder):
+        kind = "sweep"
+
+    record = plugins.load_file(plugin(tmp_path))
+    folder = Folder(tmp_path / "run")
+    folder.parts.mkdir(parents=True)
+    assert folder.record({"x": 1}, {}, {})["plugins"] == plugins.loaded_plugins()
+    assert plugins.folder_hint(folder.root) == ""  # loaded now
     plugins.unload_all()
-    assert f"--plugin {record['source']}" in plugins.folder_hint(meta)
-    assert plugins.folder_hint(tmp_path / "absent.json") == ""
+    hint = plugins.folder_hint(folder.root)
+    assert f"give --plugin {record['source']}" in hint
+    meta = tmp_path / "old.json"  # an older record: the identity's names only
+    meta.write_text(json.dumps({"identity": {"environment": {"plugins": [record]}}}))
+    assert "probe" in plugins.folder_hint(meta)
+    assert plugins.folder_hint(tmp_path / "absent") == ""
 
 
 def test_run_start_check_uses_the_runs_own_shapes(tmp_path):
@@ -252,8 +261,8 @@ class _Sized:
 
 def test_one_registry_idiom():
     reg: Registry[int] = Registry("thing", [("a", 1), ("b", 2)], error=ParameterError, ordered=True)
-    reg.register("c", 3)
-    reg.register("d", 4)
+    reg.register(3, name="c")
+    reg.register(4, name="d")
     assert reg.names() == ("a", "b", "c", "d") and reg.code_of("c") == 2
     with pytest.raises(ParameterError, match="thing 'cc': unknown. Did you mean 'c'"):
         reg.get("cc")

@@ -24,6 +24,7 @@ from masctl.mechanisms.dynamic import DYNAMIC
 from masctl.mechanisms.event import EVENT
 from masctl.mechanisms.periodic import PERIODIC
 from masctl.params import ParameterError, ParamSpec
+from masctl.plants.base import Plant
 from masctl.registry import Registry
 
 
@@ -282,8 +283,7 @@ def check_protocol(m: Any, source: str = "") -> None:
     where = f"{source}: " if source else ""
 
     def fail(what: str) -> None:
-        name = getattr(m, "name", m) if isinstance(m, Mechanism) else m
-        raise ProtocolError(f"{where}mechanism {str(name)[:60]!r}: {what}")
+        raise ProtocolError(f"{where}mechanism {shown_name(m)!r}: {what}")
 
     try:
         _check_metadata(m, fail)
@@ -296,6 +296,20 @@ def check_protocol(m: Any, source: str = "") -> None:
         fail(f"checking it raised {type(err).__name__}: {str(err)[:200]}")
 
 
+#: The longest name a mechanism, plant, trigger name or parameter may have.
+MAX_NAME = 64
+
+
+def shown_name(obj: Any) -> str:
+    """A plug-in object's ``name`` for a message (the object itself where it has none or
+    reading it raises), at most 60 characters."""
+    try:
+        name = obj.name if isinstance(obj, Mechanism | Plant) else obj
+        return str(name)[:60]
+    except Exception:
+        return type(obj).__name__
+
+
 def _check_metadata(m: Any, fail: Callable[[str], None]) -> None:
     if not isinstance(m, Mechanism):
         fail("not a masctl.mechanisms.Mechanism (subclass it and set name, label, fires)")
@@ -303,8 +317,10 @@ def _check_metadata(m: Any, fail: Callable[[str], None]) -> None:
         fail("missing 'name' (a Python identifier, e.g. 'dwell')")
     if not m.name.isidentifier():
         fail("the name is not a valid Python identifier (letters, digits and _, e.g. 'my_trig')")
-    if m.name in names():
-        fail(f"the name {m.name!r} is already registered")
+    if len(m.name) > MAX_NAME:
+        fail(f"the name has {len(m.name)} characters; allowed: at most {MAX_NAME}")
+    if m.name.lower() in {name.lower() for name in names()}:
+        fail(f"the name {m.name!r} is already registered (names are case-insensitive)")
     if not isinstance(m.label, str) or not m.label:
         fail("missing 'label' (a short description for tables and help)")
     if not _overrides(m, "fires"):
@@ -331,6 +347,8 @@ def _check_metadata(m: Any, fail: Callable[[str], None]) -> None:
     for a in aliases:
         if not isinstance(a, Alias) or not isinstance(a.name, str) or not a.name:
             fail("'aliases' must be masctl.mechanisms.Alias objects with a name")
+        if len(a.name) > MAX_NAME:
+            fail(f"trigger name of {len(a.name)} characters; allowed: at most {MAX_NAME}")
         if a.name.lower() in taken:
             fail(f"the trigger name {a.name!r} is already registered")
         taken.add(a.name.lower())
@@ -350,7 +368,7 @@ def _check_metadata(m: Any, fail: Callable[[str], None]) -> None:
 def register(m: Mechanism, source: str = "") -> Mechanism:
     """Append ``m`` to the registry (its code is the next one); returns it. Register before the
     first simulation: a program compiled earlier does not know it."""
-    return REGISTRY.register(m.name, m, source)
+    return REGISTRY.register(m, source)
 
 
 def unregister(name: str) -> None:

@@ -81,8 +81,8 @@ def check_mechanism(m: Any, fail, shape: dict[str, int] | None = None) -> None:
     mask = out[0]
     if not hasattr(mask, "shape") or tuple(mask.shape) != (M, B) or mask.dtype != jnp.bool_:
         fail(
-            f"fires returned as its mask {_describe(mask)}; expected a bool array of shape (M, B) = "
-            f"({M}, {B}) (one decision per agent and run, e.g. jnp.abs(step.sigma) >= level)"
+            f"fires returned as its mask {_describe(mask)}; expected a bool array of shape "
+            f"(M, B) = ({M}, {B}) (one decision per agent and run, e.g. |sigma| >= level)"
         )
 
     def second(p, v, w, Delta):

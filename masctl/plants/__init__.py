@@ -45,13 +45,12 @@ def check_protocol(plant: object, source: str = "") -> None:
     """Refuse, naming what is missing, an object that is not a usable plant: its metadata, then
     its nonlinearity by abstract evaluation (`masctl.mechanisms.shapes.check_plant`). Any
     exception the object raises while being checked is refused the same way."""
-    from masctl.mechanisms import ProtocolError
+    from masctl.mechanisms import ProtocolError, shown_name
 
     where = f"{source}: " if source else ""
-    name = getattr(plant, "name", plant) if isinstance(plant, Plant) else plant
 
     def fail(what: str) -> None:
-        raise ProtocolError(f"{where}plant {str(name)[:60]!r}: {what}")
+        raise ProtocolError(f"{where}plant {shown_name(plant)!r}: {what}")
 
     try:
         _check_metadata(plant, fail)
@@ -72,8 +71,10 @@ def _check_metadata(plant: object, fail) -> None:
         fail("missing 'name' (a Python identifier)")
     if not plant.name.isidentifier():
         fail("the name is not a valid Python identifier (letters, digits and _)")
-    if plant.name in REGISTRY:
-        fail("the name is already registered")
+    if len(plant.name) > 64:
+        fail(f"the name has {len(plant.name)} characters; allowed: at most 64")
+    if plant.name.lower() in {name.lower() for name in REGISTRY}:
+        fail("the name is already registered (names are case-insensitive)")
     if not isinstance(plant.label, str) or not plant.label:
         fail("missing 'label' (a short description)")
     if type(plant).nonlinearity is Plant.nonlinearity:
@@ -89,7 +90,7 @@ def _check_metadata(plant: object, fail) -> None:
 
 def register(plant: Plant, source: str = "") -> Plant:
     """Add ``plant`` to the registry; returns it."""
-    return REGISTRY.register(plant.name, plant, source)
+    return REGISTRY.register(plant, source)
 
 
 def unregister(name: str) -> None:
