@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import difflib
 from collections.abc import Callable, Iterator, Sequence
-from typing import Any, Generic, TypeVar
+from typing import Any, Generic, TypeVar, cast
 
 T = TypeVar("T")
 
@@ -87,7 +87,7 @@ class Registry(Generic[T]):
         its ``name`` attribute); returns it."""
         if self._check is not None:
             self._check(entry, source)
-        name = entry.name if name is None else name
+        name = cast(Any, entry).name if name is None else name
         if name in self._entries:
             raise self._error(f"{self.kind} {name!r}: the name is already registered")
         self._entries[name] = entry
