@@ -229,10 +229,12 @@ def default_params(n_agents: int, n_states: int) -> dict[str, np.ndarray]:
 def parse_value(name: str, text: str) -> np.ndarray:
     """Parse ``--set`` text: a number, ``inf``, a flag word, or comma-separated per-agent values."""
     words = {"true": 1.0, "on": 1.0, "yes": 1.0, "false": 0.0, "off": 0.0, "no": 0.0}
-    if name == "mechanism":
+    if name == "mechanism":  # names (any case); a plug-in's load-order code is refused
         from masctl import mechanisms
 
-        words = {mechanism: float(code) for code, mechanism in enumerate(mechanisms.names())}
+        parts = [part.strip() for part in str(text).split(",")]
+        codes = [mechanisms.codes(_number_or_text(part)) for part in parts]
+        return np.asarray(codes[0] if len(codes) == 1 else codes, dtype=np.float64)
     out = []
     for part in str(text).split(","):
         part = part.strip()
@@ -247,6 +249,13 @@ def parse_value(name: str, text: str) -> np.ndarray:
                 f"(give a number, inf, or comma-separated per-agent numbers)"
             ) from None
     return np.asarray(out[0] if len(out) == 1 else out, dtype=np.float64)
+
+
+def _number_or_text(text: str) -> float | str:
+    try:
+        return float(text)
+    except ValueError:
+        return text
 
 
 def check_value(name: str, value: Any, n_agents: int, n_states: int) -> np.ndarray:

@@ -220,6 +220,11 @@ def test_files_name_mechanisms_and_never_a_plugins_load_order_code(tmp_path):
         parse_sweep(f"[parameters]\nmechanism = {code}\n")
     with pytest.raises(SweepError, match="'mixd': unknown"):
         parse_sweep('[parameters]\nmechanism = "mixd"\n')
+    from masctl.params import parse_value
+
+    assert float(parse_value("mechanism", "PROBE")) == code  # --set mechanism=NAME, any case
+    with pytest.raises(ParameterError, match="depends on the load order"):
+        parse_value("mechanism", str(code))
 
 
 def test_a_folder_made_with_a_plugin_names_the_file_it_needs(tmp_path):
