@@ -63,6 +63,8 @@ def refused(path, match):
         ("temperature", "column of the results table"),
         ("H", "already registered"),
         ("_hidden", "Python identifier"),
+        ("tree_flatten", "reserved"),
+        ("x" * 65, "longer than 64"),
     ],
 )
 def test_a_parameter_name_that_is_or_expands_to_an_existing_name_is_refused(tmp_path, name, why):
@@ -141,12 +143,20 @@ def test_a_plant_nonlinearity_of_the_wrong_shape_is_refused(tmp_path, body, why)
         ("raise KeyboardInterrupt", "importing it failed: KeyboardInterrupt"),
         ("MECHANISMS = 5", r"MECHANISMS = 5 \(int\); expected a list"),
         ("MECHANISMS = 'abc'", "expected a list"),
+        ("class E(BaseException): pass\nraise E('own')", "importing it failed: E: own"),
+        ("raise GeneratorExit", "importing it failed: GeneratorExit"),
+        (
+            "from masctl.mechanisms import Mechanism\nclass X(Mechanism):\n    label = 'x'\n"
+            "    @property\n    def name(self):\n        raise RuntimeError('no')\n"
+            "MECHANISMS = [X()]",
+            "mechanism 'X': checking it raised RuntimeError: no",
+        ),
     ],
 )
 def test_a_crashing_plugin_gives_one_line_naming_its_file(tmp_path, text, why):
     path = tmp_path / "crash.py"
     path.write_text(text + "\n")
-    with pytest.raises(plugins.PluginError, match=why) as info:
+    with pytest.raises(ConfigError, match=why) as info:
         plugins.load_file(path)
     assert "crash.py" in str(info.value) and "\n" not in str(info.value)
 
@@ -167,6 +177,14 @@ def test_missing_file_and_invalid_name_are_reported_as_what_they_are(tmp_path):
     with pytest.raises(plugins.PluginError, match="a folder, not a Python file"):
         plugins.load_file(tmp_path)
     refused(plugin(tmp_path, name="my-trig"), "not a valid Python identifier")
+    refused(plugin(tmp_path, name="EVENT"), "already registered \\(names are case-insensitive")
+    for obj in (5, None, object()):  # the Python API: masctl's own error, never AttributeError
+        with pytest.raises(ConfigError, match="not a masctl.mechanisms.Mechanism"):
+            mechanisms.register(obj)
+        with pytest.raises(ConfigError, match="not a masctl.plants.Plant"):
+            plants.register(obj)
+    with pytest.raises(plugins.PluginError, match="not a path"):
+        plugins.load_file(5)
 
 
 def test_a_plugin_is_registered_whole_or_not_at_all(tmp_path):
