@@ -374,3 +374,24 @@ def test_any_generated_mechanism_is_sound_or_refused_in_one_line(
         assert bool(jax.numpy.isfinite(sigma).all())
     finally:
         mechanisms.unregister(m.name)
+
+
+def test_trigger_labels_read_every_parameter_an_alias_pins(tmp_path):
+    """A plug-in alias that pins its own parameter (not H) labels runs by it; the label used
+    to be computed from H alone (a KeyError for such an alias)."""
+    from masctl.commands.simulate import _trigger_name
+
+    text = plugin(tmp_path, parameters="(ParamSpec('trigger_x', 's', '-', 'x', 1.0),)")
+    text.write_text(
+        text.read_text().replace(
+            "    label = 'probe'\n",
+            "    label = 'probe'\n    from masctl.mechanisms import Alias\n"
+            "    aliases = (Alias('px0', fixed={'trigger_x': 0.0}), Alias('px'))\n",
+        )
+    )
+    plugins.load_file(text)
+    code = float(mechanisms.code_of("probe"))
+    assert "trigger_x" in mechanisms.fixed_parameters()
+    params = {"mechanism": code, "H": 0.6, "trigger_x": 0.0}
+    assert mechanisms.trigger_label(code, params) == "px0" == _trigger_name(params)
+    assert _trigger_name({**params, "trigger_x": 2.0}) == "px"
