@@ -31,7 +31,7 @@ DT = 1e-3
 
 
 def params(**changes):
-    """The fields of `masctl.params.LoopParams` the trigger reads."""
+    """The fields of `masctl.loop_params.LoopParams` the trigger reads."""
     return SimpleNamespace(**{**P, **{k: jnp.asarray(v) for k, v in changes.items()}})
 
 
