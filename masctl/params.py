@@ -13,11 +13,13 @@ module imports no JAX (`masctl.lazy`), so reading a sweep file or a results fold
 from __future__ import annotations
 
 import difflib
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any, Protocol, overload
+from typing import Any, Protocol
 
 import numpy as np
+
+from masctl.registry import Live
 
 
 class ParameterError(ValueError):
@@ -116,31 +118,8 @@ def _registry() -> tuple[tuple[ParamSpec, ...], dict[str, ParamSpec]]:
     return _cache["specs"], _cache["by_name"]
 
 
-class _Parameters(Sequence):
-    """The parameter registry as a sequence of `ParamSpec` that follows the mechanism registry
-    (a mechanism registered later, a plug-in's, adds its parameters at the end)."""
-
-    @overload
-    def __getitem__(self, index: int) -> ParamSpec: ...
-
-    @overload
-    def __getitem__(self, index: slice) -> Sequence[ParamSpec]: ...
-
-    def __getitem__(self, index):
-        return _registry()[0][index]
-
-    def __len__(self) -> int:
-        return len(_registry()[0])
-
-    def __iter__(self) -> Iterator[ParamSpec]:
-        return iter(_registry()[0])
-
-    def __repr__(self) -> str:
-        return f"PARAMETERS{_registry()[0]!r}"
-
-
 #: Every traced parameter: `CORE_PARAMETERS`, then ``mechanism`` and the mechanisms' own.
-PARAMETERS: Sequence[ParamSpec] = _Parameters()
+PARAMETERS: Sequence[ParamSpec] = Live(lambda: _registry()[0])
 
 DOMAIN_TEXT = {
     "positive": "a finite number > 0",
@@ -152,6 +131,46 @@ DOMAIN_TEXT = {
     "real": "a finite number",
     "positive_or_inf": "a number > 0 or inf",
 }
+
+
+#: Names a plug-in's parameter may not take: the results table's own columns and categorical
+#: axes (`masctl.results.results_header`, the sweep's ``trigger`` and ``observer``) and the
+#: loop's extra field ``temperature``. Metric columns (``mae_1``, ...) are refused by pattern.
+RESERVED = ("run", "point", "seed", "diverged", "trigger", "observer", "temperature")
+#: The methods of the loop's `masctl.loop_params.LoopParams`, which an attribute would not reach.
+LOOP_ATTRIBUTES = ("tree_flatten", "tree_unflatten")
+
+
+def check_new_spec(spec: ParamSpec) -> str | None:
+    """Why a plug-in's parameter ``spec`` is refused (None: accepted): a name that equals or
+    expands to an existing name (``c1`` of the per-state ``c``, a results column such as
+    ``seed`` or ``mae_1``), a domain not in `DOMAIN_TEXT`, or a default outside its domain."""
+    from masctl.metrics import METRIC_NAMES
+
+    name = spec.name
+    if not isinstance(name, str) or not name.isidentifier() or name.startswith("_"):
+        return "the name must be a Python identifier not starting with _"
+    if len(name) > 64 or name in LOOP_ATTRIBUTES:
+        return "the name is reserved or longer than 64 characters"
+    by_name = _registry()[1]
+    if name in by_name:
+        return "the name is already registered"
+    base = name.rstrip("0123456789")
+    if base != name and base in by_name and by_name[base].per_state:
+        return f"the name is the per-state parameter {base!r} of state {name[len(base) :]}"
+    columns = (*RESERVED, *METRIC_NAMES)
+    if name in columns or (base.endswith("_") and base[:-1] in METRIC_NAMES and base != name):
+        return "the name is a column of the results table (run, point, seed, mae_1, ...)"
+    if spec.per_state or spec.per_agent_default:
+        return "a mechanism's parameters are one value per agent"
+    if spec.domain not in DOMAIN_TEXT:
+        return f"domain {spec.domain!r} is unknown; allowed: {', '.join(DOMAIN_TEXT)}"
+    default = spec.default
+    if isinstance(default, bool) or not isinstance(default, int | float):
+        return f"default {default!r} is not a number"
+    if not in_domain(np.asarray(float(default)), spec.domain):
+        return f"default {default!r} is not {domain_text(spec.domain)} (its domain {spec.domain})"
+    return None
 
 
 def domain_text(domain: str) -> str:
@@ -210,10 +229,12 @@ def default_params(n_agents: int, n_states: int) -> dict[str, np.ndarray]:
 def parse_value(name: str, text: str) -> np.ndarray:
     """Parse ``--set`` text: a number, ``inf``, a flag word, or comma-separated per-agent values."""
     words = {"true": 1.0, "on": 1.0, "yes": 1.0, "false": 0.0, "off": 0.0, "no": 0.0}
-    if name == "mechanism":
+    if name == "mechanism":  # names (any case); a plug-in's load-order code is refused
         from masctl import mechanisms
 
-        words = {mechanism: float(code) for code, mechanism in enumerate(mechanisms.names())}
+        parts = [part.strip() for part in str(text).split(",")]
+        codes = [mechanisms.codes(_number_or_text(part)) for part in parts]
+        return np.asarray(codes[0] if len(codes) == 1 else codes, dtype=np.float64)
     out = []
     for part in str(text).split(","):
         part = part.strip()
@@ -228,6 +249,13 @@ def parse_value(name: str, text: str) -> np.ndarray:
                 f"(give a number, inf, or comma-separated per-agent numbers)"
             ) from None
     return np.asarray(out[0] if len(out) == 1 else out, dtype=np.float64)
+
+
+def _number_or_text(text: str) -> float | str:
+    try:
+        return float(text)
+    except ValueError:
+        return text
 
 
 def check_value(name: str, value: Any, n_agents: int, n_states: int) -> np.ndarray:
@@ -319,32 +347,7 @@ def _mechanism_count() -> int:
     return len(mechanisms.registered())
 
 
-def check_timing(dt: float, params: Mapping[str, Any], *args: Any, **kwargs: Any) -> None:
-    """The registered mechanisms' checks that need the step ``dt``; the arguments are those of
-    `masctl.mechanisms.check_timing`."""
-    from masctl import mechanisms
-
-    mechanisms.check_timing(dt, params, *args, **kwargs)
-
-
-def timing_parameters() -> tuple[str, ...]:
-    """The parameters the step-dependent checks read (``mechanism`` first)."""
-    from masctl import mechanisms
-
-    return mechanisms.timing_parameters()
-
-
 # --- the parameter set inside the compiled loop: `masctl.loop_params` (a JAX pytree) -----------
-
-
-def __getattr__(name: str) -> Any:
-    """`LoopParams` and `loop_params`, still read from here, live in `masctl.loop_params`
-    (which imports JAX)."""
-    if name in ("LoopParams", "loop_params"):
-        from masctl import loop_params as module
-
-        return getattr(module, name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 class Shape(Protocol):

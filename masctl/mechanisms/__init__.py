@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import difflib
 import sys
-from collections.abc import Callable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -24,39 +24,54 @@ from masctl.mechanisms.dynamic import DYNAMIC
 from masctl.mechanisms.event import EVENT
 from masctl.mechanisms.periodic import PERIODIC
 from masctl.params import ParameterError, ParamSpec
+from masctl.plants.base import Plant
+from masctl.registry import Registry
 
 
 class ProtocolError(ConfigError):
     """A mechanism or plant that does not follow its protocol (exit status 2 from the CLI)."""
 
 
-_REGISTRY: list[Mechanism] = []
-_BUILTIN = 4
+def _changed() -> None:
+    jax = sys.modules.get("jax")  # nothing was compiled before JAX was imported
+    if jax is not None:
+        jax.clear_caches()  # a compiled step selects among the mechanisms registered when traced
+
+
+#: The mechanisms in code order: a mechanism's code is its position, plug-ins append.
+REGISTRY: Registry[Mechanism] = Registry(
+    "mechanism",
+    [(m.name, m) for m in (EVENT, PERIODIC, DYNAMIC, CONTINUOUS)],
+    check=lambda m, source: check_protocol(m, source),
+    error=ParameterError,
+    ordered=True,
+    on_change=_changed,
+)
 
 
 def registered() -> tuple[Mechanism, ...]:
     """Every registered mechanism; a mechanism's code is its index."""
-    return tuple(_REGISTRY)
+    return REGISTRY.entries()
 
 
 def names() -> tuple[str, ...]:
     """The mechanisms' names, in code order."""
-    return tuple(m.name for m in _REGISTRY)
+    return REGISTRY.names()
 
 
 def code_of(name: str) -> int:
     """The code of the mechanism ``name``."""
-    return names().index(name)
+    return REGISTRY.code_of(name)
 
 
 def triggers() -> dict[str, int]:
     """Every trigger name (the mechanisms' aliases, in code order) and its mechanism's code."""
-    return {alias.name: code for code, m in enumerate(_REGISTRY) for alias in m.names()}
+    return {alias.name: code for code, m in enumerate(registered()) for alias in m.names()}
 
 
 def alias(name: str) -> Alias:
     """The `Alias` of a canonical trigger name."""
-    for m in _REGISTRY:
+    for m in registered():
         for a in m.names():
             if a.name == name:
                 return a
@@ -77,6 +92,29 @@ def trigger_name(name: str) -> str:
     raise ParameterError(f"trigger {name!r}: unknown.{hint} Allowed: {allowed}")
 
 
+def codes(value: Any) -> Any:
+    """A file's value of ``mechanism`` with mechanism names (any case) as their codes: a name
+    or a list of them and numbers. A number that is a plug-in's code is refused: plug-in codes
+    follow the load order, so files name them."""
+
+    def one(item: Any) -> Any:
+        if isinstance(item, str):
+            lookup = {name.lower(): code for code, name in enumerate(names())}
+            if item.lower() not in lookup:
+                raise ParameterError(REGISTRY.unknown(item, "parameter 'mechanism':"))
+            return float(lookup[item.lower()])
+        shipped = len(REGISTRY.builtins())
+        if isinstance(item, int | float) and not isinstance(item, bool) and item >= shipped:
+            if float(item) in range(len(names())):
+                raise ParameterError(
+                    f"parameter 'mechanism' = {item!r}: a plug-in mechanism's code depends on "
+                    f"the load order; give its name ({names()[int(item)]!r})"
+                )
+        return item
+
+    return [one(item) for item in value] if isinstance(value, list) else one(value)
+
+
 def trigger_overrides(name: str) -> dict[str, float]:
     """The parameters a named trigger sets for one run (``--trigger``): ``mechanism`` and its
     alias's fixed and default values (FT, RT, ST: H = 0, inf, ST's level)."""
@@ -85,13 +123,25 @@ def trigger_overrides(name: str) -> dict[str, float]:
     return {"mechanism": float(triggers()[name]), **a.fixed, **a.default}
 
 
+def fixed_parameters() -> tuple[str, ...]:
+    """The parameters some trigger name pins (FT's and RT's ``H``): what `trigger_label`
+    reads besides the code."""
+    out: list[str] = []
+    for m in registered():
+        for a in m.names():
+            out += [name for name in a.fixed if name not in out]
+    return tuple(out)
+
+
 def trigger_label(code: float, values: Mapping[str, Any]) -> str:
-    """The trigger name of a run from its ``mechanism`` code and its parameters: the first
-    alias of the mechanism whose fixed values the run has (an alias with none matches)."""
-    for a in _REGISTRY[int(code)].names():
-        if all(float(values[k]) == v for k, v in a.fixed.items()):
+    """The trigger name of a run from its ``mechanism`` code and its parameters (those of
+    `fixed_parameters`): the first alias of the mechanism whose fixed values the run has (an
+    alias with none matches)."""
+    m = registered()[int(code)]
+    for a in m.names():
+        if all(k in values and float(values[k]) == v for k, v in a.fixed.items()):
             return a.name
-    return _REGISTRY[int(code)].name
+    return m.name
 
 
 def trigger_color(name: str) -> str:
@@ -104,14 +154,14 @@ def trigger_color(name: str) -> str:
 
 def trigger_help() -> str:
     """The trigger names with what each sets, for ``--trigger``'s help."""
-    items = [f"{a.name} ({a.help})" if a.help else a.name for m in _REGISTRY for a in m.names()]
+    items = [f"{a.name} ({a.help})" if a.help else a.name for m in registered() for a in m.names()]
     return ", ".join(items[:-1]) + " or " + items[-1] if len(items) > 1 else items[0]
 
 
 def fixed_levels(parameter: str) -> dict[str, float]:
     """The trigger names whose alias sets ``parameter`` and its value (FT / RT / ST by H)."""
     out = {}
-    for m in _REGISTRY:
+    for m in registered():
         for a in m.names():
             both = {**a.fixed, **a.default}
             if parameter in both:
@@ -124,7 +174,7 @@ def mechanism_spec() -> ParamSpec:
     codes = ", ".join(
         f"{code} {m.name}"
         + (f" ({' / '.join(a.name for a in m.aliases)} by H)" if m.aliases else "")
-        for code, m in enumerate(_REGISTRY)
+        for code, m in enumerate(registered())
     )
     return ParamSpec(
         "mechanism",
@@ -139,7 +189,7 @@ def mechanism_spec() -> ParamSpec:
 
 def parameters() -> tuple[ParamSpec, ...]:
     """``mechanism`` and every mechanism's own parameters, in code order."""
-    return (mechanism_spec(),) + tuple(spec for m in _REGISTRY for spec in m.parameters)
+    return (mechanism_spec(),) + tuple(spec for m in registered() for spec in m.parameters)
 
 
 def domain_text() -> str:
@@ -151,7 +201,7 @@ def domain_text() -> str:
 def timing_parameters() -> tuple[str, ...]:
     """``mechanism`` and the parameters the mechanisms' step-dependent checks read."""
     out = ["mechanism"]
-    for m in _REGISTRY:
+    for m in registered():
         out += [name for name in m.timing_parameters if name not in out]
     return tuple(out)
 
@@ -159,48 +209,27 @@ def timing_parameters() -> tuple[str, ...]:
 def discrete_parameters() -> tuple[str, ...]:
     """``mechanism`` and the mechanisms' parameters whose values are codes or whole steps (grid
     axes only, never random or tuned ones)."""
-    return ("mechanism",) + tuple(name for m in _REGISTRY for name in m.discrete)
-
-
-class Live(Sequence):
-    """A tuple computed from the registry each time it is read (so that it follows plug-ins
-    registered after the module that holds it was imported)."""
-
-    def __init__(self, compute: Callable[[], tuple]):
-        self._compute = compute
-
-    def __getitem__(self, index):
-        return self._compute()[index]
-
-    def __len__(self) -> int:
-        return len(self._compute())
-
-    def __iter__(self) -> Iterator:
-        return iter(self._compute())
-
-    def __contains__(self, item: object) -> bool:
-        return item in self._compute()
-
-    def __repr__(self) -> str:
-        return repr(self._compute())
+    return ("mechanism",) + tuple(name for m in registered() for name in m.discrete)
 
 
 #: `discrete_parameters`, live.
-DISCRETE: Sequence[str] = Live(discrete_parameters)
+DISCRETE: Sequence[str] = REGISTRY.live(discrete_parameters)
 #: `timing_parameters`, live.
-TIMING_PARAMETERS: Sequence[str] = Live(lambda: timing_parameters())
+TIMING_PARAMETERS: Sequence[str] = REGISTRY.live(timing_parameters)
+#: `triggers`, live: every trigger name and its mechanism's code.
+TRIGGERS: Mapping[str, int] = REGISTRY.live(triggers)  # type: ignore[assignment]
 
 
 def relaxable() -> tuple[int, ...]:
     """The codes of the mechanisms with a relaxed form."""
-    return tuple(code for code, m in enumerate(_REGISTRY) if m.relaxed is not None)
+    return tuple(code for code, m in enumerate(registered()) if m.relaxed is not None)
 
 
 def unrelaxed_parameters() -> tuple[str, ...]:
     """``mechanism`` and the parameters of the mechanisms without a relaxed form, which the
     relaxed loop never reads."""
     return ("mechanism",) + tuple(
-        spec.name for m in _REGISTRY if m.relaxed is None for spec in m.parameters
+        spec.name for m in registered() if m.relaxed is None for spec in m.parameters
     )
 
 
@@ -235,7 +264,7 @@ def check_timing(
         return index, f" ({rows} {first_row + int(row)})" if batch else ""
 
     code = values["mechanism"]
-    for c, m in enumerate(_REGISTRY):
+    for c, m in enumerate(registered()):
         m.check(dt, values, code == c, at)
 
 
@@ -247,45 +276,91 @@ def _overrides(m: Mechanism, method: str) -> bool:
 
 
 def check_protocol(m: Any, source: str = "") -> None:
-    """Refuse, naming what is missing, an object that is not a usable mechanism."""
+    """Refuse, naming what is missing, an object that is not a usable mechanism: its metadata
+    (name, label, aliases, parameters: `masctl.params.check_new_spec`), then its arrays by
+    abstract evaluation (`masctl.mechanisms.shapes.check_mechanism`). Any exception the
+    object raises while being checked is refused the same way."""
     where = f"{source}: " if source else ""
 
     def fail(what: str) -> None:
-        raise ProtocolError(f"{where}mechanism {getattr(m, 'name', m)!r}: {what}")
+        raise ProtocolError(f"{where}mechanism {shown_name(m)!r}: {what}")
 
+    try:
+        _check_metadata(m, fail)
+        from masctl.mechanisms.shapes import check_mechanism
+
+        check_mechanism(m, fail)
+    except ProtocolError:
+        raise
+    except (Exception, SystemExit, KeyboardInterrupt) as err:
+        fail(f"checking it raised {type(err).__name__}: {str(err)[:200]}")
+
+
+#: The longest name a mechanism, plant, trigger name or parameter may have.
+MAX_NAME = 64
+
+
+def shown_name(obj: Any) -> str:
+    """A plug-in object's ``name`` for a message (the object itself where it has none or
+    reading it raises), at most 60 characters."""
+    try:
+        name = obj.name if isinstance(obj, Mechanism | Plant) else obj
+        return str(name)[:60]
+    except Exception:
+        return type(obj).__name__
+
+
+def _check_metadata(m: Any, fail: Callable[[str], None]) -> None:
     if not isinstance(m, Mechanism):
         fail("not a masctl.mechanisms.Mechanism (subclass it and set name, label, fires)")
-    if not isinstance(m.name, str) or not m.name.isidentifier():
+    if not isinstance(m.name, str) or not m.name:
         fail("missing 'name' (a Python identifier, e.g. 'dwell')")
-    if m.name in names():
-        fail(f"the name {m.name!r} is already registered")
+    if not m.name.isidentifier():
+        fail("the name is not a valid Python identifier (letters, digits and _, e.g. 'my_trig')")
+    if len(m.name) > MAX_NAME:
+        fail(f"the name has {len(m.name)} characters; allowed: at most {MAX_NAME}")
+    if m.name.lower() in {name.lower() for name in names()}:
+        fail(f"the name {m.name!r} is already registered (names are case-insensitive)")
     if not isinstance(m.label, str) or not m.label:
         fail("missing 'label' (a short description for tables and help)")
     if not _overrides(m, "fires"):
         fail("missing 'fires(self, p, state, step) -> (mask, state)'")
-    taken = {key.lower() for key in triggers()}
-    for a in m.names():
-        if not isinstance(a, Alias) or not a.name:
-            fail("'aliases' must be masctl.mechanisms.Alias objects with a name")
-        if a.name.lower() in taken:
-            fail(f"the trigger name {a.name!r} is already registered")
-    from masctl.params import PARAMETERS
+    from masctl.params import PARAMETERS, check_new_spec
 
-    known = {spec.name for spec in PARAMETERS}
-    for spec in m.parameters:
+    specs = m.parameters
+    if not isinstance(specs, tuple | list):
+        fail(f"'parameters' is {type(specs).__name__}; expected a tuple of ParamSpec")
+    ours: set[str] = set()
+    for spec in specs:
         if not isinstance(spec, ParamSpec):
             fail(f"parameter {spec!r} is not a masctl.params.ParamSpec")
-        if spec.name in known:
-            fail(f"parameter {spec.name!r} is already registered")
-        if spec.per_state or spec.per_agent_default:
-            fail(f"parameter {spec.name!r}: a mechanism's parameters are one value per agent")
-    ours = known | {spec.name for spec in m.parameters}
-    for name in m.timing_parameters:
-        if name not in ours:
-            fail(f"timing parameter {name!r} is not a registered parameter")
-    for name in m.discrete:
-        if name not in ours:
-            fail(f"discrete parameter {name!r} is not a registered parameter")
+        if spec.name in ours:
+            fail(f"parameter {spec.name!r} is given twice")
+        if (why := check_new_spec(spec)) is not None:
+            fail(f"parameter {spec.name!r}: {why}")
+        ours.add(spec.name)
+    known = {spec.name for spec in PARAMETERS} | ours
+    taken = {key.lower() for key in triggers()}
+    aliases = m.names()
+    if not isinstance(aliases, tuple | list) or not aliases:
+        fail("'aliases' must be a tuple of masctl.mechanisms.Alias objects")
+    for a in aliases:
+        if not isinstance(a, Alias) or not isinstance(a.name, str) or not a.name:
+            fail("'aliases' must be masctl.mechanisms.Alias objects with a name")
+        if len(a.name) > MAX_NAME:
+            fail(f"trigger name of {len(a.name)} characters; allowed: at most {MAX_NAME}")
+        if a.name.lower() in taken:
+            fail(f"the trigger name {a.name!r} is already registered")
+        taken.add(a.name.lower())
+        for key, value in {**a.fixed, **a.default}.items():
+            if key not in known:
+                fail(f"trigger name {a.name!r} sets {key!r}, which is not a parameter")
+            if isinstance(value, bool) or not isinstance(value, int | float):
+                fail(f"trigger name {a.name!r} sets {key!r} = {value!r}; expected a number")
+    for attr in ("timing_parameters", "discrete"):
+        for name in getattr(m, attr):
+            if name not in known:
+                fail(f"{attr.replace('_', ' ')} parameter {name!r} is not a registered parameter")
     if m.relaxed is not None and not isinstance(m.relaxed, Relaxed):
         fail("'relaxed' must be None or a masctl.mechanisms.Relaxed")
 
@@ -293,24 +368,12 @@ def check_protocol(m: Any, source: str = "") -> None:
 def register(m: Mechanism, source: str = "") -> Mechanism:
     """Append ``m`` to the registry (its code is the next one); returns it. Register before the
     first simulation: a program compiled earlier does not know it."""
-    check_protocol(m, source)
-    _REGISTRY.append(m)
-    _changed()
-    return m
+    return REGISTRY.register(m, source)
 
 
 def unregister(name: str) -> None:
     """Remove a plug-in's mechanism (the last ones only; tests)."""
-    if names().index(name) < _BUILTIN or names()[-1] != name:
-        raise ValueError(f"only the last plug-in mechanism can be removed, not {name!r}")
-    _REGISTRY.pop()
-    _changed()
-
-
-def _changed() -> None:
-    jax = sys.modules.get("jax")  # nothing was compiled before JAX was imported
-    if jax is not None:
-        jax.clear_caches()  # a compiled step selects among the mechanisms registered when traced
+    REGISTRY.unregister(name)
 
 
 def table_markdown() -> str:
@@ -319,7 +382,7 @@ def table_markdown() -> str:
         "| code | mechanism | trigger names | parameters | relaxed form | |",
         "|---|---|---|---|---|---|",
     ]
-    for code, m in enumerate(_REGISTRY):
+    for code, m in enumerate(registered()):
         aliases = ", ".join(
             f"`{a.name}`" + (f" ({a.help})" if a.help and a.name != m.name else "")
             for a in m.names()
@@ -329,8 +392,6 @@ def table_markdown() -> str:
         lines.append(f"| {code} | `{m.name}` | {aliases} | {params} | {relaxed} | {m.label} |")
     return "\n".join(lines)
 
-
-_REGISTRY.extend((EVENT, PERIODIC, DYNAMIC, CONTINUOUS))
 
 __all__ = [
     "Alias",

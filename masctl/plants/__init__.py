@@ -6,34 +6,35 @@ single-link robot arm); plug-ins (`masctl.plugins`) add theirs with `register`.
 
 from __future__ import annotations
 
-import difflib
-
 from masctl.config import ConfigError
 from masctl.plants.base import Plant
 from masctl.plants.manipulator import MANIPULATOR
 from masctl.plants.paper import PAPER
+from masctl.registry import Registry
 
-_REGISTRY: dict[str, Plant] = {PAPER.name: PAPER, MANIPULATOR.name: MANIPULATOR}
+#: The plants by name, the default first.
+REGISTRY: Registry[Plant] = Registry(
+    "plant",
+    [(p.name, p) for p in (PAPER, MANIPULATOR)],
+    check=lambda plant, source: check_protocol(plant, source),
+)
 
 
 def names() -> tuple[str, ...]:
     """Every registered plant's name, the default first."""
-    return tuple(_REGISTRY)
+    return REGISTRY.names()
 
 
 def get(name: str) -> Plant:
     """The plant ``name``; a `KeyError` for an unknown one (`check` names it for users)."""
-    return _REGISTRY[name]
+    return REGISTRY.get(name)
 
 
 def check(name: object, n_states: int) -> str | None:
     """Why a scenario's ``plant`` is refused (None: accepted)."""
-    if not isinstance(name, str) or name not in _REGISTRY:
-        close = difflib.get_close_matches(str(name), list(_REGISTRY), n=1)
-        hint = f" Did you mean {close[0]!r}?" if close else ""
-        allowed = ", ".join(repr(key) for key in _REGISTRY)
-        return f"plant = {name!r}: unknown.{hint} Allowed: {allowed}"
-    states = _REGISTRY[name].states
+    if name not in REGISTRY:
+        return REGISTRY.unknown(name, "plant =")
+    states = REGISTRY.get(name).states
     if states is not None and n_states not in states:
         shown = " or ".join(str(k) for k in states)
         return f"plant = {name!r} is defined for n = {shown} states, not {n_states}"
@@ -41,35 +42,60 @@ def check(name: object, n_states: int) -> str | None:
 
 
 def check_protocol(plant: object, source: str = "") -> None:
-    """Refuse, naming what is missing, an object that is not a usable plant."""
-    from masctl.mechanisms import ProtocolError
+    """Refuse, naming what is missing, an object that is not a usable plant: its metadata, then
+    its nonlinearity by abstract evaluation (`masctl.mechanisms.shapes.check_plant`). Any
+    exception the object raises while being checked is refused the same way."""
+    from masctl.mechanisms import ProtocolError, shown_name
 
     where = f"{source}: " if source else ""
-    name = getattr(plant, "name", plant)
+
+    def fail(what: str) -> None:
+        raise ProtocolError(f"{where}plant {shown_name(plant)!r}: {what}")
+
+    try:
+        _check_metadata(plant, fail)
+        from masctl.mechanisms.shapes import check_plant
+
+        check_plant(plant, fail)
+    except ProtocolError:
+        raise
+    except (Exception, SystemExit, KeyboardInterrupt) as err:
+        fail(f"checking it raised {type(err).__name__}: {str(err)[:200]}")
+
+
+def _check_metadata(plant: object, fail) -> None:
     if not isinstance(plant, Plant):
-        raise ProtocolError(f"{where}plant {name!r}: not a masctl.plants.Plant (subclass it)")
-    if not isinstance(plant.name, str) or not plant.name.isidentifier():
-        raise ProtocolError(f"{where}plant {name!r}: missing 'name' (a Python identifier)")
-    if plant.name in _REGISTRY:
-        raise ProtocolError(f"{where}plant {name!r}: the name is already registered")
+        fail("not a masctl.plants.Plant (subclass it)")
+    assert isinstance(plant, Plant)
+    if not isinstance(plant.name, str) or not plant.name:
+        fail("missing 'name' (a Python identifier)")
+    if not plant.name.isidentifier():
+        fail("the name is not a valid Python identifier (letters, digits and _)")
+    if len(plant.name) > 64:
+        fail(f"the name has {len(plant.name)} characters; allowed: at most 64")
+    if plant.name.lower() in {name.lower() for name in REGISTRY}:
+        fail("the name is already registered (names are case-insensitive)")
     if not isinstance(plant.label, str) or not plant.label:
-        raise ProtocolError(f"{where}plant {name!r}: missing 'label' (a short description)")
+        fail("missing 'label' (a short description)")
     if type(plant).nonlinearity is Plant.nonlinearity:
-        raise ProtocolError(f"{where}plant {name!r}: missing 'nonlinearity(self, iota) -> list'")
+        fail("missing 'nonlinearity(self, iota) -> list'")
+    states = plant.states
+    if states is not None and (
+        not isinstance(states, tuple)
+        or not states
+        or not all(isinstance(k, int) and not isinstance(k, bool) and k >= 2 for k in states)
+    ):
+        fail(f"states = {states!r}; expected None (any n >= 2) or a tuple of integers >= 2")
 
 
 def register(plant: Plant, source: str = "") -> Plant:
     """Add ``plant`` to the registry; returns it."""
-    check_protocol(plant, source)
-    _REGISTRY[plant.name] = plant
-    return plant
+    return REGISTRY.register(plant, source)
 
 
 def unregister(name: str) -> None:
     """Remove a plug-in's plant (tests)."""
-    if name in (PAPER.name, MANIPULATOR.name):
-        raise ValueError(f"plant {name!r} is shipped with masctl")
-    del _REGISTRY[name]
+    REGISTRY.unregister(name)
 
 
 __all__ = ["Plant", "ConfigError", "names", "get", "check", "register", "unregister"]
