@@ -6,6 +6,8 @@ from __future__ import annotations
 
 import difflib
 import math
+import os
+import stat
 import tomllib
 from collections.abc import Iterable, Mapping
 from pathlib import Path
@@ -20,24 +22,61 @@ class ConfigError(ValueError):
 SEED_LIMIT = 2**32
 
 
-def read_toml(
-    path: str | Path, error: type[ConfigError] = ConfigError, what: str = "file"
-) -> tuple[str, dict[str, Any]]:
-    """The text and the parsed document of a TOML file, or ``error`` naming the file: missing,
-    unreadable, not UTF-8, or malformed TOML."""
+#: The largest text file masctl reads (a TOML file, a CSV edge list): 16 MiB, about 5 s of
+#: parsing. A larger file, or anything that is not a regular file (``/dev/zero``, a pipe, a
+#: folder), is refused before it is read.
+MAX_TEXT_BYTES = 16 << 20
+
+#: Byte order marks of the encodings a spreadsheet program may save text in (UTF-8's is skipped).
+_BOMS = {
+    b"\xff\xfe\x00\x00": "UTF-32",
+    b"\x00\x00\xfe\xff": "UTF-32",
+    b"\xff\xfe": "UTF-16",
+    b"\xfe\xff": "UTF-16",
+}
+
+
+def read_text(path: str | Path, error: type[ConfigError] = ConfigError, what: str = "file") -> str:
+    """The text of a UTF-8 file (a leading byte order mark skipped, CRLF line ends kept for the
+    parser), or ``error`` naming the file: missing, not a regular file, over `MAX_TEXT_BYTES`,
+    unreadable, or not UTF-8 (UTF-16 and Latin-1 named as such)."""
     path = Path(path)
     try:
-        raw = path.read_bytes()
+        info = os.stat(path)
+        if not stat.S_ISREG(info.st_mode):
+            kind = "a folder" if stat.S_ISDIR(info.st_mode) else "not a regular file"
+            raise error(f"{path}: {kind}; allowed: a {what} (a regular file)")
+        if info.st_size > MAX_TEXT_BYTES:
+            raise error(f"{path}: {_size(info.st_size)}; allowed: a {what} of at most {_size()}")
+        with open(path, "rb") as fh:
+            raw = fh.read(MAX_TEXT_BYTES + 1)
     except FileNotFoundError:
         raise error(f"{path}: the {what} does not exist") from None
     except OSError as err:
         raise error(f"{path}: cannot read the {what} ({err.strerror})") from None
+    if len(raw) > MAX_TEXT_BYTES:
+        raise error(f"{path}: over {_size()}; allowed: a {what} of at most {_size()}")
+    for bom, encoding in _BOMS.items():
+        if raw.startswith(bom):
+            raise error(f"{path}: {encoding} text; save the {what} as UTF-8")
     try:
-        text = raw.decode("utf-8")
+        return raw.decode("utf-8").removeprefix("\ufeff")
     except UnicodeDecodeError as err:
         raise error(
             f"{path}: not UTF-8 text (invalid byte at offset {err.start}); save the {what} as UTF-8"
         ) from None
+
+
+def _size(n: int = MAX_TEXT_BYTES) -> str:
+    return f"{n / (1 << 20):.3g} MiB" if n >= 1 << 20 else f"{n:,} bytes"
+
+
+def read_toml(
+    path: str | Path, error: type[ConfigError] = ConfigError, what: str = "file"
+) -> tuple[str, dict[str, Any]]:
+    """The text and the parsed document of a TOML file (`read_text`), or ``error`` naming the
+    file: missing, unreadable, too large, not UTF-8, or malformed TOML."""
+    text = read_text(path, error, what)
     return text, parse_toml(text, str(path), error)
 
 
@@ -51,6 +90,31 @@ def parse_toml(text: str, source: str, error: type[ConfigError] = ConfigError) -
 
 def _shown(values: Iterable[Any]) -> str:
     return ", ".join(repr(v) if isinstance(v, str) else str(v) for v in values)
+
+
+#: How many items a message lists before it counts the rest (`listed`).
+LISTED = 5
+
+
+def listed(items: Iterable[Any], limit: int = LISTED) -> str:
+    """``"1, 2, 3"``, or the first ``limit`` items and a count: ``"1, 2, 3, 4, 5 and 995 more"``
+    (a message that names many agents stays one short line)."""
+    items = list(items)
+    head = ", ".join(str(v) for v in items[:limit])
+    return head if len(items) <= limit else f"{head} and {len(items) - limit:,} more"
+
+
+def key_text(key: Any) -> str:
+    """A key as a message shows it: bare when short and printable, else `shown_value`."""
+    if isinstance(key, str) and key.isprintable() and len(key) <= 60:
+        return key
+    return shown_value(key)
+
+
+def shown_value(value: Any, limit: int = 60) -> str:
+    """``repr(value)`` cut to about ``limit`` characters (a hostile value may be huge)."""
+    text = repr(value)
+    return text if len(text) <= limit else f"{text[: limit - 5]}... ({len(text):,} characters)"
 
 
 class Checker:
@@ -71,7 +135,8 @@ class Checker:
                 close = difflib.get_close_matches(str(key), allowed, n=1)
                 hint = f" (did you mean {close[0]!r}?)" if close else ""
                 self.fail(
-                    f"{where} {key}".strip(), f"unknown key{hint}; allowed: {_shown(allowed)}"
+                    f"{where} {key_text(key)}".strip(),
+                    f"unknown key{hint}; allowed: {_shown(allowed)}",
                 )
 
     def table(self, doc: Mapping[str, Any], name: str, required: bool = False) -> dict[str, Any]:
@@ -88,23 +153,26 @@ class Checker:
     def integer(self, key: str, value: Any, low: int, high: int | None = None) -> int:
         """An integer in ``[low, high]`` (TOML integers only: no floats, no booleans)."""
         if isinstance(value, bool) or not isinstance(value, int) or value < low:
-            self.fail(key, f"{value!r}; allowed: an integer >= {low}")
+            self.fail(key, f"{shown_value(value)}; allowed: an integer >= {low}")
         if high is not None and value > high:
-            self.fail(key, f"{value!r}; allowed: an integer <= {high}")
+            self.fail(key, f"{shown_value(value)}; allowed: an integer <= {high}")
         return value
 
     def number(self, key: str, value: Any, low: float | None = None, strict: bool = False) -> float:
         """A finite number, ``> low`` (``strict``) or ``>= low``."""
         ok = isinstance(value, int | float) and not isinstance(value, bool)
         if not ok or not math.isfinite(value):
-            self.fail(key, f"{value!r}; allowed: a finite number")
+            self.fail(key, f"{shown_value(value)}; allowed: a finite number")
         if low is not None and (value <= low if strict else value < low):
-            self.fail(key, f"{value!r}; allowed: a finite number {'>' if strict else '>='} {low:g}")
+            self.fail(
+                key,
+                f"{shown_value(value)}; allowed: a finite number {'>' if strict else '>='} {low:g}",
+            )
         return float(value)
 
     def boolean(self, key: str, value: Any) -> bool:
         if not isinstance(value, bool):
-            self.fail(key, f"{value!r}; allowed: true, false")
+            self.fail(key, f"{shown_value(value)}; allowed: true, false")
         return value
 
     def choice(self, key: str, value: Any, allowed: Iterable[Any]) -> Any:
@@ -113,7 +181,7 @@ class Checker:
         if value not in allowed:
             close = difflib.get_close_matches(str(value), [str(a) for a in allowed], n=1)
             hint = f" (did you mean {close[0]!r}?)" if close else ""
-            self.fail(key, f"{value!r}{hint}; allowed: {_shown(allowed)}")
+            self.fail(key, f"{shown_value(value)}{hint}; allowed: {_shown(allowed)}")
         return value
 
     def seeds(self, key: str, value: Any) -> tuple[int, ...]:
@@ -123,5 +191,5 @@ class Checker:
             self.fail(key, "an empty list; allowed: at least one seed")
         seeds = tuple(self.integer(key, v, 0, SEED_LIMIT - 1) for v in values)
         if len(set(seeds)) != len(seeds):
-            self.fail(key, f"{value!r}; allowed: distinct seeds")
+            self.fail(key, f"{shown_value(value)}; allowed: distinct seeds")
         return seeds

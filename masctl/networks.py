@@ -13,15 +13,23 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from masctl.topology import TopologyError, TopologyMode
+from masctl.config import listed, shown_value
+from masctl.topology import MAX_AGENTS, TopologyError, TopologyMode
 
 #: Generator kinds (the ``generate`` key of a scenario file's mode).
 KINDS = ("ring", "chain", "star", "tree", "digraph")
 
+#: The most random edges `digraph` adds (``extra_edges``): about 7 s of rejection sampling.
+MAX_EXTRA_EDGES = 1_000_000
+
 
 def _count(n_agents: object) -> int:
-    if isinstance(n_agents, bool) or not isinstance(n_agents, int | np.integer) or n_agents < 1:
-        raise TopologyError(f"agents = {n_agents!r}: allowed: an integer >= 1")
+    if (
+        isinstance(n_agents, bool)
+        or not isinstance(n_agents, int | np.integer)
+        or not 1 <= n_agents <= MAX_AGENTS
+    ):
+        raise TopologyError(f"agents = {n_agents!r}: allowed: an integer >= 1 (at most {MAX_AGENTS:,})")
     return int(n_agents)
 
 
@@ -71,9 +79,13 @@ def digraph(n_agents: int, seed: int, extra_edges: int, start: float = 0.0) -> T
             lw[i] = tree_w[k]
         else:
             edges[(int(i), int(order[attach[k] - 1]))] = float(tree_w[k])
-    free = m * (m - 1) - len(edges)
-    if isinstance(extra_edges, bool) or not 0 <= extra_edges <= free:
-        raise TopologyError(f"extra_edges = {extra_edges!r}: allowed: an integer 0..{free}")
+    free = min(m * (m - 1) - len(edges), MAX_EXTRA_EDGES)
+    if (
+        isinstance(extra_edges, bool)
+        or not isinstance(extra_edges, int | np.integer)
+        or not 0 <= extra_edges <= free
+    ):
+        raise TopologyError(f"extra_edges = {extra_edges!r}: allowed: an integer 0 .. {free:,}")
     weights = _random_weights(rng, int(extra_edges))
     added = 0
     while added < extra_edges:  # rejection sampling: the free pairs are never listed (M² of them)
@@ -87,8 +99,8 @@ def digraph(n_agents: int, seed: int, extra_edges: int, start: float = 0.0) -> T
 def camp_signs(camps: Sequence[Sequence[int]], n_agents: int) -> np.ndarray:
     """+1 for the agents of the first camp, -1 for the second's (1-based agent numbers in,
     every agent in exactly one camp)."""
-    if len(camps) != 2:
-        raise TopologyError(f"camps: give two lists of agents, got {len(camps)}")
+    if len(camps) != 2 or not all(isinstance(camp, list | tuple) for camp in camps):
+        raise TopologyError(f"camps: {shown_value(camps)}; allowed: two lists of agents")
     signs = np.zeros(n_agents, dtype=np.int64)
     for sign, camp in zip((1, -1), camps):
         for agent in camp:
@@ -99,7 +111,7 @@ def camp_signs(camps: Sequence[Sequence[int]], n_agents: int) -> np.ndarray:
             signs[agent - 1] = sign
     missing = np.flatnonzero(signs == 0)
     if missing.size:
-        shown = ", ".join(str(i + 1) for i in missing[:10])
+        shown = listed(int(i) + 1 for i in missing)
         raise TopologyError(f"camps: agents {shown} are in no camp; every agent needs one")
     return signs
 

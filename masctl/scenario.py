@@ -8,6 +8,7 @@ static argument of `jax.jit`.
 from __future__ import annotations
 
 import dataclasses
+import difflib
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -16,8 +17,29 @@ from typing import Any
 import numpy as np
 
 from masctl import params as params_mod
+from masctl.config import shown_value
 from masctl.jsonutil import json_list
-from masctl.topology import TopologyMode, paper_modes, switching_tables
+from masctl.topology import (
+    MAGNITUDE_LIMIT,
+    MAX_AGENTS,
+    TopologyMode,
+    paper_modes,
+    switching_tables,
+)
+
+#: The most states per agent (n): the plant's order; M x n initial values are held on the host.
+MAX_STATES = 100
+
+#: The most RBF centres ς_j (each one a weight per agent and state in the compiled loop).
+MAX_CENTERS = 1_000
+
+#: The narrowest RBF width ζ: ζ² divides in Φ_j, and float32 keeps it well above 0.
+MIN_RBF_WIDTH = 1e-3
+
+#: The largest ``divergence_bound``: states are compared with it in float32, whose largest
+#: number is about 3.4e38; a larger bound would be inf there and flag nothing but non-finite
+#: states.
+MAX_DIVERGENCE_BOUND = 1e30
 
 
 class ScenarioError(ValueError):
@@ -137,16 +159,24 @@ class Scenario:
         return dataclasses.replace(self, **changes).validated()
 
     def validated(self) -> Scenario:
-        """Check every field; raise `ScenarioError` naming the field, value and what is allowed."""
+        """Check every field; raise `ScenarioError` naming the field, value and what is allowed.
+
+        Every number must be finite and of magnitude at most `MAGNITUDE_LIMIT` (times may be
+        larger, fault onsets ``inf``), the initial state below ``divergence_bound``: the run
+        then starts from numbers float32 holds, before any work."""
+        self._check_types()
         M, n = self.n_agents, self.n_states
-        if n < 2 or any(len(row) != n for row in self.initial_state):
+        if not 1 <= M <= MAX_AGENTS:
+            raise ScenarioError(f"initial_state: {M:,} agents; allowed: 1 .. {MAX_AGENTS:,}")
+        if not 2 <= n <= MAX_STATES or any(len(row) != n for row in self.initial_state):
             raise ScenarioError(
-                f"initial_state: every agent needs the same n >= 2 states, got {self.initial_state}"
+                f"initial_state: every agent needs the same n states, 2 <= n <= {MAX_STATES}, "
+                f"got rows of {sorted({len(row) for row in self.initial_state})[:5]} states"
             )
         if not all(math.isfinite(x) for row in self.initial_state for x in row):
             raise ScenarioError(
-                f"initial_state = {self.initial_state}: allowed: finite numbers (a non-finite "
-                f"start diverges at step 0)"
+                f"initial_state = {shown_value(self.initial_state)}: allowed: finite numbers (a "
+                f"non-finite start diverges at step 0)"
             )
         for label, value in (("horizon", self.horizon), ("dt", self.dt)):
             if not (math.isfinite(value) and value > 0):
@@ -173,10 +203,20 @@ class Scenario:
             raise ScenarioError("disturbance: give at least one state's terms")
         if not self.rbf_centers or not all(math.isfinite(c) for c in self.rbf_centers):
             raise ScenarioError(
-                f"rbf_centers = {self.rbf_centers}: allowed: finite numbers, one or more"
+                f"rbf_centers = {shown_value(self.rbf_centers)}: allowed: finite numbers, one or "
+                f"more"
+            )
+        if len(self.rbf_centers) > MAX_CENTERS:
+            raise ScenarioError(
+                f"rbf_centers: {len(self.rbf_centers):,} centres; allowed: 1 .. {MAX_CENTERS:,}"
             )
         if not (math.isfinite(self.rbf_width) and self.rbf_width > 0):
             raise ScenarioError(f"rbf_width = {self.rbf_width}: allowed: a finite number > 0")
+        if not MIN_RBF_WIDTH <= self.rbf_width <= MAGNITUDE_LIMIT:
+            raise ScenarioError(
+                f"rbf_width = {self.rbf_width}: allowed: {MIN_RBF_WIDTH:g} .. "
+                f"{MAGNITUDE_LIMIT:g} (the width ζ of exp(-|x - ς|² / ζ²))"
+            )
         if isinstance(self.noise_block, bool) or not isinstance(self.noise_block, int | np.integer):
             raise ScenarioError(f"noise_block = {self.noise_block!r}: allowed: an integer >= 1")
         if self.noise_block < 1:
@@ -186,6 +226,12 @@ class Scenario:
                 f"divergence_bound = {self.divergence_bound}: allowed: a finite number > 0 (a run "
                 f"is flagged diverged when a state exceeds it; 0 or less flags every run)"
             )
+        if self.divergence_bound > MAX_DIVERGENCE_BOUND:
+            raise ScenarioError(
+                f"divergence_bound = {self.divergence_bound:g}: allowed: at most "
+                f"{MAX_DIVERGENCE_BOUND:g} (states are compared with it in float32)"
+            )
+        self._check_magnitudes()
         for label in (
             "sensor_onset",
             "actuator_onset",
@@ -205,6 +251,98 @@ class Scenario:
                 f"topology has {tables.parents.shape[1]} agents but initial_state has {M}"
             )
         return self
+
+    def _check_types(self) -> None:
+        """Each structured field has its type (tuples, so that the scenario is hashable, a
+        static argument of ``jax.jit``), or `ScenarioError` naming the field."""
+
+        def tuple_of(value: Any, kind: Any) -> bool:
+            return isinstance(value, tuple) and all(isinstance(v, kind) for v in value)
+
+        real = (int, float, np.integer, np.floating)
+        checks = (
+            (
+                "topology",
+                tuple_of(self.topology, TopologyMode) and bool(self.topology),
+                "a non-empty tuple of TopologyMode",
+            ),
+            (
+                "initial_state",
+                tuple_of(self.initial_state, tuple)
+                and bool(self.initial_state)
+                and all(tuple_of(row, real) for row in self.initial_state),
+                "a tuple of one tuple of numbers per agent",
+            ),
+            ("faults", isinstance(self.faults, Faults), "a masctl.Faults"),
+            ("leader", tuple_of(self.leader, Sinusoid), "a tuple of Sinusoid"),
+            (
+                "disturbance",
+                tuple_of(self.disturbance, tuple)
+                and all(tuple_of(k, Sinusoid) for k in self.disturbance),
+                "a tuple of one tuple of Sinusoid per state",
+            ),
+            ("rbf_centers", tuple_of(self.rbf_centers, real), "a tuple of numbers"),
+            ("integrator", isinstance(self.integrator, str), "text: 'rk4' or 'euler'"),
+            ("plant", isinstance(self.plant, str), "text: a plant's name"),
+            ("name", isinstance(self.name, str), "text"),
+        )
+        for label, ok, allowed in checks:
+            if not ok:
+                raise ScenarioError(
+                    f"{label} = {shown_value(getattr(self, label))}: allowed: {allowed}"
+                )
+        for label in (
+            "horizon",
+            "dt",
+            "noise_amplitude",
+            "rbf_width",
+            "theta0",
+            "phi_hat0",
+            "r_hat0",
+            "divergence_bound",
+        ):
+            value = getattr(self, label)
+            if isinstance(value, bool) or not isinstance(value, real):
+                raise ScenarioError(f"{label} = {shown_value(value)}: allowed: a number")
+
+    def _check_magnitudes(self) -> None:
+        """Every number finite and within `MAGNITUDE_LIMIT`; the initial state below
+        ``divergence_bound`` (beyond it the run is flagged diverged at step 0)."""
+        f = self.faults
+        terms = [t for t in self.leader] + [t for k in self.disturbance for t in k]
+        groups: tuple[tuple[str, Any], ...] = (
+            ("initial_state", [x for row in self.initial_state for x in row]),
+            ("theta0", [self.theta0]),
+            ("phi_hat0", [self.phi_hat0]),
+            ("r_hat0", [self.r_hat0]),
+            ("noise_amplitude", [self.noise_amplitude]),
+            ("rbf_centers", self.rbf_centers),
+            ("leader, disturbance", [v for t in terms for v in dataclasses.astuple(t)]),
+            ("faults.sensor_gain", f.sensor_gain),
+            ("faults.sensor_bias", f.sensor_bias),
+            ("faults.actuator_efficiency", f.actuator_efficiency),
+            ("faults.actuator_bias", f.actuator_bias),
+            ("faults.bias_frequency", [f.bias_frequency]),
+        )
+        for label, values in groups:
+            for v in values:
+                if not (isinstance(v, int | float | np.number) and abs(v) <= MAGNITUDE_LIMIT):
+                    raise ScenarioError(
+                        f"{label}: {shown_value(v)}; allowed: finite numbers of magnitude <= "
+                        f"{MAGNITUDE_LIMIT:g}"
+                    )
+        for label in ("sensor_onset", "actuator_onset"):
+            if any(
+                not isinstance(t, int | float | np.number) or math.isnan(t)
+                for t in getattr(f, label)
+            ):
+                raise ScenarioError(f"faults.{label}: allowed: times in s (inf: never), not nan")
+        top = max(abs(x) for row in self.initial_state for x in row)
+        if top > self.divergence_bound:
+            raise ScenarioError(
+                f"initial_state: a value of magnitude {top:g}; allowed: below divergence_bound "
+                f"= {self.divergence_bound:g} (beyond it the run is flagged diverged at step 0)"
+            )
 
     def disturbance_terms(self, k: int) -> tuple[Sinusoid, ...]:
         """Deterministic disturbance terms of state k (0-based), repeating the paper's pattern."""
@@ -262,52 +400,81 @@ def preset(name: str, **overrides: Any) -> Scenario:
     return PRESETS[name](**overrides)
 
 
-def _check_field_type(key: str, value: Any) -> None:
-    """A file's value for a scenario field has the field's type (a number for a float field,
-    an integer for an int field, text for a text field), or `ScenarioError` naming the key."""
+#: Scalar fields a scenario file sets by name, in the order a written scenario lists them.
+SCALAR_FIELDS = (
+    "name",
+    "horizon",
+    "dt",
+    "integrator",
+    "noise_amplitude",
+    "rbf_centers",
+    "rbf_width",
+    "theta0",
+    "phi_hat0",
+    "r_hat0",
+    "divergence_bound",
+    "noise_block",
+)
+
+#: Fields a ``[scenario]`` table overrides on a preset or on a scenario file it names (with
+#: ``noise = false``): the scalar fields but the name, and the plant. The structured fields
+#: (topology, faults, initial state, leader, disturbance) come from a scenario file.
+OVERRIDES = (*SCALAR_FIELDS[1:], "plant")
+
+#: Structured fields a ``[scenario]`` table may not override, with where they are set instead.
+_STRUCTURED = ("leader", "disturbance", "initial_state", "faults", "topology")
+
+
+def field_refusal(key: str, value: Any) -> str | None:
+    """What a file's value for scalar field ``key`` must be when it is not of the field's kind
+    (a number, an integer, text, a list of numbers), else None. Values are checked by
+    `Scenario.validated`; this checks the kind only."""
     kind = {f.name: f.type for f in dataclasses.fields(Scenario)}[key]
     number = isinstance(value, int | float) and not isinstance(value, bool)
     if kind == "float" and not number:
-        allowed = "a number"
-    elif kind == "int" and (isinstance(value, bool) or not isinstance(value, int)):
-        allowed = "an integer"
-    elif kind == "str" and not isinstance(value, str):
-        allowed = "text"
-    else:
-        return
-    raise ScenarioError(f"[scenario] {key} = {value!r}: allowed: {allowed}")
+        return "a number"
+    if kind == "int" and (isinstance(value, bool) or not isinstance(value, int)):
+        return "an integer"
+    if kind == "str" and not isinstance(value, str):
+        return "text"
+    if key == "rbf_centers" and not (
+        isinstance(value, list | tuple)
+        and value
+        and all(isinstance(v, int | float) and not isinstance(v, bool) for v in value)
+    ):
+        return "a list of finite numbers, one or more"
+    return None
 
 
 def override_fields(table: Mapping[str, Any]) -> dict[str, Any]:
     """The field changes of a ``[scenario]`` table's overrides (no ``preset``, no ``file``):
-    scalar fields by name and ``noise = false``; raises `ScenarioError` naming the key."""
+    the fields of `OVERRIDES` by name and ``noise = false``; raises `ScenarioError` naming the
+    key. Values keep their TOML type (``horizon = 10`` stays an integer), lists become tuples."""
     table = dict(table)
     noise = table.pop("noise", None)
-    allowed = {f.name for f in dataclasses.fields(Scenario)} - {
-        "topology",
-        "faults",
-        "initial_state",
-        "name",
-    }
     for key in table:
-        if key not in allowed:
-            close = sorted(allowed)
+        if key in _STRUCTURED:
             raise ScenarioError(
-                f"[scenario] unknown key {key!r}; allowed: preset, file, noise, {', '.join(close)}"
+                f"[scenario] {key}: set it in a scenario file (docs/scenarios.md) and name it "
+                f'with file = "...", or hold the whole scenario inline'
+            )
+        if key not in OVERRIDES:
+            close = difflib.get_close_matches(str(key), OVERRIDES, n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            raise ScenarioError(
+                f"[scenario] unknown key {shown_value(key)}{hint}; allowed: preset, file, noise, "
+                f"{', '.join(sorted(OVERRIDES))}"
             )
     if noise is not None:
         if not isinstance(noise, bool):
             raise ScenarioError(f"[scenario] noise = {noise!r}: allowed values are true, false")
         if not noise:
             table["noise_amplitude"] = 0.0
-    for key in ("leader", "disturbance", "rbf_centers"):
-        if key in table:
-            raise ScenarioError(
-                f"[scenario] {key}: set it in a scenario file (docs/scenarios.md) and name it "
-                f'with file = "...", or hold the whole scenario inline'
-            )
     for key, value in table.items():
-        _check_field_type(key, value)
+        if (allowed := field_refusal(key, value)) is not None:
+            raise ScenarioError(f"[scenario] {key} = {shown_value(value)}: allowed: {allowed}")
+    if "rbf_centers" in table:
+        table["rbf_centers"] = tuple(float(c) for c in table["rbf_centers"])
     return table
 
 

@@ -16,8 +16,10 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import io
 import json
 import math
+import re
 import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -27,38 +29,44 @@ from typing import Any, NoReturn
 import numpy as np
 
 from masctl import networks
-from masctl.config import Checker, ConfigError, read_toml
-from masctl.scenario import Faults, Scenario, ScenarioError, Sinusoid, apply_overrides
+from masctl.config import Checker, ConfigError, read_text, read_toml, shown_value
+from masctl.scenario import (
+    MAX_STATES,
+    OVERRIDES,
+    Faults,
+    Scenario,
+    ScenarioError,
+    Sinusoid,
+    apply_overrides,
+    field_refusal,
+)
+from masctl.scenario import SCALAR_FIELDS as SCALARS
 from masctl.scenario import scenario_from_mapping as preset_from_mapping
-from masctl.topology import TopologyError, TopologyMode
+from masctl.topology import (
+    MAGNITUDE_LIMIT,
+    MAX_AGENTS,
+    TopologyError,
+    TopologyMode,
+    weight_refusal,
+)
 
 
 class ScenarioFileError(ConfigError):
     """A scenario file (or inline ``[scenario]`` table) that masctl refuses."""
 
 
-#: Scalar `Scenario` fields a file sets by their own name (and a ``[scenario]`` table overrides).
-SCALARS = (
-    "name",
-    "horizon",
-    "dt",
-    "integrator",
-    "noise_amplitude",
-    "rbf_centers",
-    "rbf_width",
-    "theta0",
-    "phi_hat0",
-    "r_hat0",
-    "divergence_bound",
-    "noise_block",
-)
+#: An agent range ``"first-last"``, ASCII digits only (`str.isdigit` accepts ``"²"`` and
+#: ``"١"``, which `int` then reads or refuses).
+_RANGE = re.compile(r"\s*([0-9]+)\s*-\s*([0-9]+)\s*")
+#: A CSV cell read as an agent number, and as a weight: ASCII decimal text only (`int` and
+#: `float` also accept ``"1_0"`` and non-ASCII digits, which a CSV file never means).
+_INTEGER = re.compile(r"[+-]?[0-9]+")
+_DECIMAL = re.compile(r"[+-]?([0-9]+\.?[0-9]*|\.[0-9]+)([eE][+-]?[0-9]+)?")
+
+
 TABLES = ("leader", "disturbance", "initial", "faults", "modes")
 #: Keys of a ``[scenario]`` table that names a preset (its overrides included).
-PRESET_KEYS = {
-    "preset",
-    "noise",
-    *(f.name for f in dataclasses.fields(Scenario) if f.name not in ("topology", "faults")),
-} - {"initial_state", "name", "leader", "disturbance", "rbf_centers"}
+PRESET_KEYS = {"preset", "noise", *OVERRIDES}
 TOP_KEYS = ("agents", "states", "plant", *SCALARS, *TABLES)
 MODE_KEYS = (
     "start",
@@ -115,8 +123,8 @@ def scenario_from_table(table: Mapping[str, Any], source: str, base_dir: Path) -
         clash = [k for k in ("preset", "agents", "states", *TABLES) if k in table]
         if clash:
             raise ScenarioError(
-                f"[scenario] {clash[0]}: with file = {name!r} only overrides of the scalar "
-                f"fields are allowed ({', '.join(SCALARS[1:])}, noise)"
+                f"[scenario] {clash[0]}: with file = {shown_value(name)} only overrides of the "
+                f"scalar fields are allowed ({', '.join(OVERRIDES)}, noise)"
             )
         if not isinstance(name, str) or not name:
             raise ScenarioError(f"[scenario] file = {name!r}: allowed: a path to a TOML file")
@@ -298,8 +306,8 @@ class _Reader(Checker):
         self.known(doc, TOP_KEYS, "")
         if "agents" not in doc:
             self.fail("agents", "missing; give the number of agents M, e.g. agents = 4")
-        M = self.integer("agents", doc["agents"], 1)
-        n = self.integer("states", doc.get("states", 2), 2)
+        M = self.integer("agents", doc["agents"], 1, MAX_AGENTS)
+        n = self.integer("states", doc.get("states", 2), 2, MAX_STATES)
         self.M, self.n = M, n
         fields: dict[str, Any] = {}
         for key in SCALARS:
@@ -313,7 +321,7 @@ class _Reader(Checker):
             fields["disturbance"] = self.disturbance(self.sub(doc, "disturbance", ("terms",)))
         fields["initial_state"] = self.initial(doc.get("initial"))
         fields["faults"] = self.faults(doc.get("faults", {}))
-        horizon = fields.get("horizon", Scenario.horizon)
+        horizon = float(fields.get("horizon", Scenario.horizon))
         fields["topology"] = self.modes(doc.get("modes"), horizon)
         try:
             return Scenario(**fields).validated()
@@ -323,20 +331,15 @@ class _Reader(Checker):
     # --- values -------------------------------------------------------------------------------
 
     def scalar(self, key: str, value: Any) -> Any:
+        """A scalar field's value of the field's kind (`masctl.scenario.field_refusal`);
+        numbers as floats, ``rbf_centers`` as a tuple of them."""
+        if (allowed := field_refusal(key, value)) is not None:
+            self.fail(key, f"{shown_value(value)}; allowed: {allowed}")
         if key == "rbf_centers":
-            if not isinstance(value, list) or not value:
-                self.fail(key, f"{value!r}; allowed: a list of finite numbers, one or more")
             return tuple(self.number(f"{key}[{k + 1}]", v) for k, v in enumerate(value))
-        if key in ("name", "integrator"):
-            if not isinstance(value, str):
-                self.fail(key, f"{value!r}; allowed: text")
-            return value
         if key == "noise_block":
             return self.integer(key, value, 1)
-        number = isinstance(value, int | float) and not isinstance(value, bool)
-        if not number:
-            self.fail(key, f"{value!r}; allowed: a number")
-        return float(value)
+        return value if isinstance(value, str) else float(value)
 
     def sub(self, doc: Mapping[str, Any], name: str, keys: tuple[str, ...]) -> Any:
         table = self.table(doc, name)
@@ -348,7 +351,10 @@ class _Reader(Checker):
     def sinusoids(self, key: str, terms: Any) -> tuple[Sinusoid, ...]:
         """``[{amplitude, frequency, phase = 0}, ...]`` or ``[[A, ω], [A, ω, φ]]``."""
         if not isinstance(terms, list):
-            self.fail(key, f"{terms!r}; allowed: a list of terms {{amplitude, frequency, phase}}")
+            self.fail(
+                key,
+                f"{shown_value(terms)}; allowed: a list of terms {{amplitude, frequency, phase}}",
+            )
         out = []
         for k, term in enumerate(terms):
             where = f"{key}[{k + 1}]"
@@ -361,7 +367,8 @@ class _Reader(Checker):
                 values = term + [0.0] * (3 - len(term))
             else:
                 self.fail(
-                    where, f"{term!r}; allowed: {{amplitude, frequency, phase}} or [A, w, phi]"
+                    where,
+                    f"{shown_value(term)}; allowed: {{amplitude, frequency, phase}} or [A, w, phi]",
                 )
             a, w, phi = (self.number(where, v) for v in values)
             out.append(Sinusoid(a, w, phi))
@@ -378,13 +385,15 @@ class _Reader(Checker):
         """A 1-based agent number in 1..M, returned 0-based."""
         if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= self.M:
             self.fail(
-                key, f"agent {value!r} does not exist; allowed: 1..{self.M} (agents = {self.M})"
+                key,
+                f"agent {shown_value(value)} does not exist; allowed: 1..{self.M} "
+                f"(agents = {self.M})",
             )
         return value - 1
 
     def state(self, key: str, value: Any) -> tuple[float, ...]:
         if not isinstance(value, list) or len(value) != self.n:
-            self.fail(key, f"{value!r}; allowed: {self.n} numbers (states = {self.n})")
+            self.fail(key, f"{shown_value(value)}; allowed: {self.n} numbers (states = {self.n})")
         return tuple(self.number(key, v) for v in value)
 
     def initial(self, table: Any) -> tuple[tuple[float, ...], ...]:
@@ -398,7 +407,7 @@ class _Reader(Checker):
                 self.fail("[initial] state", "give state, or default with agents, not both")
             rows = table["state"]
             if not isinstance(rows, list) or len(rows) != self.M:
-                count = len(rows) if isinstance(rows, list) else rows
+                count = len(rows) if isinstance(rows, list) else shown_value(rows)
                 self.fail(
                     "[initial] state",
                     f"{count} rows; allowed: one row per agent ({self.M}); agents that do not "
@@ -409,10 +418,16 @@ class _Reader(Checker):
             self.fail("[initial] default", "missing; give default = [x1, x2] (or state)")
         out = [self.state("[initial] default", table["default"])] * self.M
         seen: set[int] = set()
-        for k, row in enumerate(table.get("agents", [])):
+        rows = table.get("agents", [])
+        if not isinstance(rows, list):
+            self.fail(
+                "[initial] agents",
+                f"{shown_value(rows)}; allowed: a list of rows [[agent, x1, .., x{self.n}], ...]",
+            )
+        for k, row in enumerate(rows):
             key = f"[initial] agents[{k + 1}]"
             if not isinstance(row, list) or len(row) != self.n + 1:
-                self.fail(key, f"{row!r}; allowed: [agent, x1, .., x{self.n}]")
+                self.fail(key, f"{shown_value(row)}; allowed: [agent, x1, .., x{self.n}]")
             i = self.agent(key, row[0])
             if i in seen:
                 self.fail(key, f"agent {i + 1} is given twice")
@@ -421,14 +436,21 @@ class _Reader(Checker):
         return tuple(out)
 
     def agent_list(self, key: str, value: Any) -> list[int]:
-        """``"all"``, a range ``"first-last"`` (1-based, inclusive), a number or a list."""
+        """``"all"``, a range ``"first-last"`` (1-based, inclusive, first <= last), a number or
+        a list."""
         if value == "all":
             return list(range(self.M))
         if isinstance(value, str):
-            first, sep, last = value.partition("-")
-            if not (sep and first.strip().isdigit() and last.strip().isdigit()):
-                self.fail(key, f'{value!r}; allowed: "all", "first-last", agent numbers')
-            lo, hi = self.agent(key, int(first)), self.agent(key, int(last))
+            match = _RANGE.fullmatch(value)
+            if match is None:
+                self.fail(key, f'{shown_value(value)}; allowed: "all", "first-last", agent numbers')
+            lo, hi = self.agent(key, int(match[1])), self.agent(key, int(match[2]))
+            if lo > hi:
+                self.fail(
+                    key,
+                    f"{shown_value(value)}: a reversed range; allowed: first <= last, "
+                    f'e.g. "{hi + 1}-{lo + 1}"',
+                )
             return list(range(lo, hi + 1))
         values = value if isinstance(value, list) else [value]
         return [self.agent(key, v) for v in values]
@@ -468,7 +490,9 @@ class _Reader(Checker):
                 onset = entry["onset"]
                 ok = isinstance(onset, int | float) and not isinstance(onset, bool)
                 if not ok or math.isnan(onset):
-                    self.fail(f"{where} onset", f"{onset!r}; allowed: a time in s (inf: never)")
+                    self.fail(
+                        f"{where} onset", f"{shown_value(onset)}; allowed: a time in s (inf: never)"
+                    )
                 magnitude = self.number(f"{where} {keys[2]}", entry.get(keys[2], 1.0))
                 bias = self.number(f"{where} bias", entry.get("bias", 0.0))
                 for i in agents:
@@ -483,28 +507,44 @@ class _Reader(Checker):
 
     # --- topology -----------------------------------------------------------------------------
 
-    def modes(self, modes: Any, horizon: float) -> tuple[TopologyMode, ...]:
+    def modes(self, modes: Any, horizon: Any) -> tuple[TopologyMode, ...]:
         if not isinstance(modes, list) or not modes:
             self.fail("[[modes]]", "missing; give at least one [[modes]] table (start, edges ...)")
-        out = []
+        out: list[TopologyMode] = []
+        previous = -math.inf
         for k, mode in enumerate(modes):
             where = f"modes[{k + 1}]"
             if not isinstance(mode, dict):
                 self.fail(where, "allowed: a table ([[modes]])")
             self.known(mode, MODE_KEYS, where)
             start = self.number(f"{where}.start", mode.get("start", 0.0))
-            if start > horizon and not self.where:  # a file's own horizon, not an override
-                self.fail(
-                    f"{where}.start",
-                    f"{start:g}: the mode starts after the horizon {horizon:g} s; allowed: a "
-                    f"start <= horizon (a mode that never starts is a typo)",
-                )
+            self.mode_start(where, start, previous, horizon)
+            previous = start
             try:
                 out.append(self.mode(where, mode, start))
                 out[-1].hierarchy()  # Assumption 1: the leader reaches every agent
             except TopologyError as err:
                 self.fail(where, str(err))
         return tuple(out)
+
+    def mode_start(self, where: str, start: float, previous: float, horizon: Any) -> None:
+        """Modes in order of start, the first at 0 or before, none after a valid file horizon
+        (a bad horizon is `Scenario.validated`'s to report, not a mode's)."""
+        if start <= previous:
+            self.fail(
+                f"{where}.start",
+                f"{start:g}: the modes must be listed in order of start; the mode before starts "
+                f"at {previous:g}",
+            )
+        if previous == -math.inf and start > 0:
+            self.fail(f"{where}.start", f"{start:g}: the first mode must start at 0 or before")
+        valid = isinstance(horizon, float) and math.isfinite(horizon) and horizon > 0
+        if valid and start > horizon and not self.where:  # a file's own horizon, not an override
+            self.fail(
+                f"{where}.start",
+                f"{start:g}: the mode starts after the horizon {horizon:g} s; allowed: a "
+                f"start <= horizon (a mode that never starts is a typo)",
+            )
 
     def mode(self, where: str, mode: dict, start: float) -> TopologyMode:
         sources = [key for key in ("edges", "edges_csv", "generate") if key in mode]
@@ -520,11 +560,13 @@ class _Reader(Checker):
         lw = [0.0] * self.M
         pairs = mode["leader_edges"]
         if not isinstance(pairs, list):
-            self.fail(f"{where}.leader_edges", f"{pairs!r}; allowed: [[agent, l_i], ...]")
+            self.fail(
+                f"{where}.leader_edges", f"{shown_value(pairs)}; allowed: [[agent, l_i], ...]"
+            )
         for e, pair in enumerate(pairs):
             key = f"{where}.leader_edges[{e + 1}]"
             if not isinstance(pair, list) or len(pair) != 2:
-                self.fail(key, f"{pair!r}; allowed: [agent, l_i]")
+                self.fail(key, f"{shown_value(pair)}; allowed: [agent, l_i]")
             i = self.agent(key, pair[0])
             if lw[i]:
                 self.fail(key, f"duplicate leader edge to agent {i + 1}")
@@ -532,55 +574,79 @@ class _Reader(Checker):
         if "edges" in mode:
             rows = mode["edges"]
             if not isinstance(rows, list):
-                self.fail(f"{where}.edges", f"{rows!r}; allowed: [[from, to, weight], ...]")
+                self.fail(
+                    f"{where}.edges", f"{shown_value(rows)}; allowed: [[from, to, weight], ...]"
+                )
             keys = [f"{where}.edges[{e + 1}]" for e in range(len(rows))]
         else:
             keys, rows = self.csv_edges(f"{where}.edges_csv", mode["edges_csv"])
         edges: dict[tuple[int, int], float] = {}
         for key, row in zip(keys, rows):
             if not isinstance(row, list) or len(row) != 3:
-                self.fail(key, f"{row!r}; allowed: [from, to, weight] (agent 'to' receives)")
+                self.fail(
+                    key, f"{shown_value(row)}; allowed: [from, to, weight] (agent 'to' receives)"
+                )
             j, i = self.agent(key, row[0]), self.agent(key, row[1])
             if i == j:
-                self.fail(key, f"{row!r}: a self loop (agent {i + 1} to itself) is not allowed")
+                self.fail(
+                    key, f"{shown_value(row)}: a self loop (agent {i + 1} to itself) is not allowed"
+                )
             if (i, j) in edges:
-                self.fail(key, f"{row!r}: duplicate edge from agent {j + 1} to agent {i + 1}")
+                self.fail(
+                    key, f"{shown_value(row)}: duplicate edge from agent {j + 1} to agent {i + 1}"
+                )
             edges[(i, j)] = self.weight(key, row[2])
         return TopologyMode(start, tuple((i, j, w) for (i, j), w in edges.items()), tuple(lw))
 
     def weight(self, key: str, value: Any) -> float:
         ok = isinstance(value, int | float) and not isinstance(value, bool)
-        if not ok or not math.isfinite(value) or value == 0:
+        if not ok or weight_refusal(float(value)) is not None:
             self.fail(
                 key,
-                f"weight {value!r}; allowed: a finite nonzero number (its sign: "
-                f"cooperative > 0, antagonistic < 0)",
+                f"weight {shown_value(value)}; allowed: a finite nonzero number of magnitude "
+                f"<= {MAGNITUDE_LIMIT:g} (its sign: cooperative > 0, antagonistic < 0)",
             )
         return float(value)
 
     def csv_edges(self, key: str, name: Any) -> tuple[list[str], list[list[Any]]]:
-        """Rows ``from,to,weight`` of a CSV file (a header line naming them first)."""
+        """Rows ``from,to,weight`` of a UTF-8 CSV file (`masctl.config.read_text`: a byte order
+        mark skipped, CRLF or LF line ends), a header line naming them first; agents are ASCII
+        integers, weights ASCII decimals (``1_0``, ``١`` and ``nan`` are refused by line)."""
         if not isinstance(name, str):
-            self.fail(key, f"{name!r}; allowed: a path to a CSV file (from,to,weight)")
+            self.fail(key, f"{shown_value(name)}; allowed: a path to a CSV file (from,to,weight)")
         path = self.base_dir / name
         try:
-            with open(path, newline="", encoding="utf-8") as fh:
-                lines = list(csv.reader(fh))
-        except OSError as err:
-            self.fail(key, f"{str(path)!r}: cannot read it ({err.strerror})")
-        if not lines or [c.strip() for c in lines[0]] != ["from", "to", "weight"]:
-            self.fail(key, f"{path}: the first line must be the header from,to,weight")
+            text = read_text(path, ScenarioFileError, "CSV file")
+        except ScenarioFileError as err:
+            self.fail(key, str(err))
+        try:
+            lines = list(csv.reader(io.StringIO(text, newline="")))
+        except csv.Error as err:
+            self.fail(key, f"{path}: not a CSV file ({err})")
+        header = [c.strip() for c in lines[0]] if lines else []
+        if header != ["from", "to", "weight"]:
+            self.fail(
+                key,
+                f"{path} line 1: {shown_value(','.join(header))}; the first line must be the "
+                f"header from,to,weight",
+            )
         keys, rows = [], []
         for number, line in enumerate(lines[1:], start=2):
             if not line or not "".join(line).strip():
                 continue
-            keys.append(f"{key} {path} line {number}")
-            try:
-                rows.append(
-                    [int(line[0]), int(line[1]), float(line[2])] if len(line) == 3 else line
+            where = f"{key} {path} line {number}"
+            cells = [c.strip() for c in line]
+            if len(cells) != 3:
+                self.fail(where, f"{len(cells)} cells; allowed: from,to,weight")
+            for cell, what in zip(cells[:2], ("from", "to")):
+                if not _INTEGER.fullmatch(cell):
+                    self.fail(where, f"{what} = {shown_value(cell)}; allowed: an agent number")
+            if not _DECIMAL.fullmatch(cells[2]):
+                self.fail(
+                    where, f"weight = {shown_value(cells[2])}; allowed: a number such as -1.5"
                 )
-            except ValueError:
-                rows.append(line)
+            keys.append(where)
+            rows.append([int(cells[0]), int(cells[1]), float(cells[2])])
         return keys, rows
 
     def generated(self, where: str, mode: dict, start: float) -> TopologyMode:
@@ -614,10 +680,14 @@ class _Reader(Checker):
             and all(isinstance(v, int) and not isinstance(v, bool) for v in value)
         ):
             if value[0] < 0 or value[1] < 0 or sum(value) != self.M:
-                self.fail(key, f"{value!r}: camp sizes must be >= 0 and add up to {self.M}")
+                self.fail(
+                    key, f"{shown_value(value)}: camp sizes must be >= 0 and add up to {self.M}"
+                )
             value = [list(range(1, value[0] + 1)), list(range(value[0] + 1, self.M + 1))]
         if not isinstance(value, list):
-            self.fail(key, f"{value!r}; allowed: [[agents], [agents]] or sizes [k, M - k]")
+            self.fail(
+                key, f"{shown_value(value)}; allowed: [[agents], [agents]] or sizes [k, M - k]"
+            )
         try:
             return networks.camp_signs(value, self.M)
         except TopologyError as err:

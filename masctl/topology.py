@@ -16,12 +16,25 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from masctl.config import listed
+
 LEADER = -1
 """Parent index of a layer-1 agent in :class:`Hierarchy` (its parent is the leader ``y_d``)."""
 
 
 class TopologyError(ValueError):
     """A topology (mode) is malformed or violates Assumption 1 (leader reaches every agent)."""
+
+
+#: The most agents a network may have: a 100,000-agent tree takes about a second on the host
+#: (hierarchy and scenario checks); beyond, a typo such as ``agents = 10000000`` would take
+#: minutes and gigabytes before any run.
+MAX_AGENTS = 100_000
+
+#: The largest magnitude of a weight a_ij or l_i (and of every other number of a scenario,
+#: `masctl.scenario.Scenario.validated`): float32 holds its square with room to spare, so a
+#: run that diverges does so because of the dynamics, not because the input overflowed.
+MAGNITUDE_LIMIT = 1e6
 
 
 @dataclass(frozen=True, eq=False)
@@ -57,10 +70,19 @@ def _frozen(x: np.ndarray) -> np.ndarray:
 
 
 def _agents(indices: Iterable[int]) -> str:
-    """'agent 3' or 'agents 3, 4' (1-based, as in the paper)."""
+    """'agent 3', 'agents 3, 4' or 'agents 1, 2, 3, 4, 5 and 95 more' (1-based, as in the
+    paper; a few named, the rest counted)."""
     indices = list(indices)
-    names = ", ".join(str(int(i) + 1) for i in indices)
+    names = listed(int(i) + 1 for i in indices)
     return f"agent {names}" if len(indices) == 1 else f"agents {names}"
+
+
+def weight_refusal(value: float) -> str | None:
+    """Why ``value`` is not a weight a_ij or l_i (None when it is one): allowed are finite
+    nonzero numbers of magnitude at most `MAGNITUDE_LIMIT`."""
+    if math.isfinite(value) and value != 0 and abs(value) <= MAGNITUDE_LIMIT:
+        return None
+    return f"allowed: a finite nonzero number of magnitude <= {MAGNITUDE_LIMIT:g}"
 
 
 def _validate(adjacency, leader_weights) -> tuple[np.ndarray, np.ndarray]:
@@ -78,6 +100,10 @@ def _validate(adjacency, leader_weights) -> tuple[np.ndarray, np.ndarray]:
         raise TopologyError(f"leader weights l must have shape ({m},) to match A, got {lw.shape}")
     if not (np.all(np.isfinite(a)) and np.all(np.isfinite(lw))):
         raise TopologyError("adjacency A and leader weights l must be finite")
+    if max(np.abs(a).max(initial=0.0), np.abs(lw).max(initial=0.0)) > MAGNITUDE_LIMIT:
+        raise TopologyError(
+            f"adjacency A and leader weights l: allowed magnitudes <= {MAGNITUDE_LIMIT:g}"
+        )
     loops = np.flatnonzero(np.diag(a) != 0)
     if loops.size:
         raise TopologyError(f"self loops are not allowed: a_ii != 0 for {_agents(loops)}")
@@ -165,9 +191,15 @@ class TopologyMode:
         if not math.isfinite(start):
             raise TopologyError(f"mode start time must be finite, got {self.start!r}")
         lw = tuple(float(v) for v in self.leader_weights)
-        if not all(math.isfinite(v) for v in lw):
-            raise TopologyError(f"leader weights l must be finite, got {lw}")
+        bad = [i for i, v in enumerate(lw) if v != 0 and weight_refusal(v)]
+        if bad:
+            raise TopologyError(
+                f"leader weight l_{bad[0] + 1} = {lw[bad[0]]}: {weight_refusal(lw[bad[0]])} "
+                f"(or 0: no leader edge)"
+            )
         m = len(lw)
+        if not 1 <= m <= MAX_AGENTS:
+            raise TopologyError(f"{m:,} agents; allowed: 1 .. {MAX_AGENTS:,}")
         edges = []
         for edge in self.edges:
             if len(edge) != 3:
@@ -179,10 +211,8 @@ class TopologyMode:
                 )
             if i == j:
                 raise TopologyError(f"self loops are not allowed: a_ii != 0 for {_agents([i])}")
-            if not (math.isfinite(w) and w != 0):
-                raise TopologyError(
-                    f"edge a_{i + 1}{j + 1} = {w}: allowed weights are finite and nonzero"
-                )
+            if (refused := weight_refusal(w)) is not None:
+                raise TopologyError(f"edge a_{i + 1},{j + 1} = {w}: {refused}")
             edges.append((i, j, w))
         edges.sort(key=lambda e: (e[0], e[1]))
         for (i, j, _), (i2, j2, _) in zip(edges, edges[1:]):
@@ -274,14 +304,14 @@ def _switching_tables(modes: tuple[TopologyMode, ...]) -> SwitchingTables:
     if not modes:
         raise TopologyError("a switching topology needs at least one mode")
     starts = np.array([md.start for md in modes], dtype=float)
-    if starts[0] > 0.0:
-        raise TopologyError(f"the first mode must start at t <= 0, got t_start = {starts[0]}")
-    for k in range(1, len(modes)):
+    for k in range(1, len(modes)):  # the order first: a mode out of place is not a late start
         if not starts[k] > starts[k - 1]:
             raise TopologyError(
                 f"mode start times must be strictly increasing: mode {k} starts at "
                 f"t = {starts[k]} after mode {k - 1} at t = {starts[k - 1]}"
             )
+    if starts[0] > 0.0:
+        raise TopologyError(f"the first mode must start at t <= 0, got t_start = {starts[0]}")
     m = modes[0].n_agents
     trees = []
     for k, md in enumerate(modes):

@@ -7,6 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from masctl.config import LISTED
 from masctl.networks import random_signed_topology
 from masctl.topology import (
     Hierarchy,
@@ -320,8 +321,10 @@ def test_property_arbitrary_graphs(graph):
     with pytest.raises(TopologyError) as info:
         hierarchy(a, lw)
     named = str(info.value).split(" cannot be reached")[0]
-    expected = ", ".join(str(i + 1) for i in missing)
-    assert named == (f"agent {expected}" if len(missing) == 1 else f"agents {expected}")
+    shown = ", ".join(str(i + 1) for i in missing[:LISTED])
+    more = f" and {len(missing) - LISTED} more" if len(missing) > LISTED else ""
+    expected = f"agent {shown}" if len(missing) == 1 else f"agents {shown}{more}"
+    assert named == expected
 
 
 @settings(max_examples=50, deadline=None)
