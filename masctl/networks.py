@@ -29,7 +29,9 @@ def _count(n_agents: object) -> int:
         or not isinstance(n_agents, int | np.integer)
         or not 1 <= n_agents <= MAX_AGENTS
     ):
-        raise TopologyError(f"agents = {n_agents!r}: allowed: an integer >= 1 (at most {MAX_AGENTS:,})")
+        raise TopologyError(
+            f"agents = {n_agents!r}: allowed: an integer >= 1 (at most {MAX_AGENTS:,})"
+        )
     return int(n_agents)
 
 

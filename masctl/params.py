@@ -176,6 +176,8 @@ def parameter_names(n_states: int) -> tuple[str, ...]:
 
 def spec_of(name: str, n_states: int) -> ParamSpec:
     """The `ParamSpec` behind a canonical flat name, or a `ParameterError` with a suggestion."""
+    if not isinstance(name, str):
+        raise ParameterError(f"parameter name {name!r}: allowed: text (a parameter's name)")
     by_name = _registry()[1]
     if name in by_name and not by_name[name].per_state:
         return by_name[name]
@@ -305,6 +307,11 @@ def with_overrides(
     params: Mapping[str, Any], overrides: Mapping[str, Any], n_agents: int, n_states: int
 ) -> dict[str, np.ndarray]:
     """A copy of ``params`` with validated ``overrides`` (values or ``--set`` strings)."""
+    for label, value in (("params", params), ("overrides", overrides)):
+        if not isinstance(value, Mapping):
+            raise ParameterError(
+                f"{label}: {type(value).__name__}; allowed: a mapping of names to values"
+            )
     out = dict(params)
     for name, value in overrides.items():
         if isinstance(value, str):
@@ -390,6 +397,11 @@ def validate_batched(
 ) -> tuple[dict[str, np.ndarray], int]:
     """Check names, shapes and domains of batched leaves; returns them and the batch size."""
     M, n = scenario.n_agents, scenario.n_states
+    if not isinstance(batched, Mapping):
+        raise ParameterError(
+            f"batched: {type(batched).__name__}; allowed: a mapping of names to arrays of shape "
+            f"(batch,) or (batch, {M}), e.g. {{'c1': [10.0, 20.0]}}"
+        )
     out, size = {}, None
     for name, value in batched.items():
         spec_of(name, n)

@@ -31,7 +31,7 @@ from masctl.params import (
     validate_params,
     with_overrides,
 )
-from masctl.scenario import Scenario
+from masctl.scenario import Scenario, ScenarioError
 from masctl.simulation import RECORDABLE, LoopOptions, simulate_core
 
 #: Runs per device are padded to a multiple of this, so every run sits in full SIMD vectors
@@ -77,6 +77,12 @@ def run(
     the reference semantics of the batch API: ``jax.vmap(run, (None, 0, 0))`` over parameter
     sets equals `simulate_batch`.
     """
+    _check_scenario(scenario)
+    _check_every(every)
+    if not isinstance(params, Mapping):
+        raise ParameterError(
+            f"params: {type(params).__name__}; allowed: a mapping of names to values"
+        )
     concrete = not any(isinstance(v, jax.core.Tracer) for v in params.values())
     params = validate_params(params, scenario.n_agents, scenario.n_states, values=concrete)
     dtype = jnp.asarray(params["c1"]).dtype
@@ -225,6 +231,7 @@ def simulate_batch(
             up to 65,536 on an accelerator, `batch_layout`); a larger batch runs as a sequence
             of such calls. Results do not depend on it.
     """
+    _check_arguments(scenario, batched, record, every, x64, devices, max_batch)
     warn_if_unconfigured()
     defaults = scenario.default_params()
     M, n = scenario.n_agents, scenario.n_states
@@ -250,9 +257,6 @@ def simulate_batch(
         raise ParameterError(
             f"record: unknown signal(s) {unknown}; allowed: {', '.join(RECORDABLE)}"
         )
-    if every < 1:
-        raise ParameterError(f"every = {every}: allowed: an integer >= 1")
-
     for name, value in [*base.items(), *batched.items()]:
         limits.check_representable(name, value, x64)
     n_dev, call, padded = check_batch(
@@ -282,6 +286,54 @@ def simulate_batch(
     }
     time = (np.arange(0, scenario.n_steps, every) * scenario.dt) if record else None
     return BatchResult(result, trajectory, time)
+
+
+def _check_scenario(scenario: Any) -> None:
+    """``scenario`` is a valid `Scenario` (`Scenario.validated`, host side, before any work)."""
+    if not isinstance(scenario, Scenario):
+        raise ScenarioError(
+            f"scenario: {type(scenario).__name__} {scenario!r:.60}; allowed: a masctl.Scenario "
+            f"(masctl.paper_scenario(), masctl.preset(NAME), masctl.scenario_file.load_scenario)"
+        )
+    scenario.validated()
+
+
+def _check_every(every: Any) -> None:
+    if isinstance(every, bool) or not isinstance(every, int | np.integer) or every < 1:
+        raise ParameterError(f"every = {every!r}: allowed: an integer >= 1")
+
+
+def _check_arguments(
+    scenario: Any,
+    batched: Any,
+    record: Any,
+    every: Any,
+    x64: Any,
+    devices: Any,
+    max_batch: Any,
+) -> None:
+    """The types of `simulate_batch`'s arguments, each refused by name with a masctl error
+    (`ScenarioError`, `ParameterError`), never an AttributeError from deep inside."""
+    _check_scenario(scenario)
+    if batched is not None and not isinstance(batched, Mapping):
+        raise ParameterError(
+            f"batched: {type(batched).__name__}; allowed: a mapping of names to arrays of shape "
+            f"(batch,) or (batch, M), e.g. {{'c1': [10.0, 20.0]}}"
+        )
+    if isinstance(record, str) or not (
+        isinstance(record, Sequence) and all(isinstance(r, str) for r in record)
+    ):
+        raise ParameterError(
+            f"record: {record!r:.60}; allowed: a list of names of {', '.join(RECORDABLE)}"
+        )
+    _check_every(every)
+    if not isinstance(x64, bool | np.bool_):
+        raise ParameterError(f"x64 = {x64!r:.60}: allowed: True, False")
+    for label, value in (("devices", devices), ("max_batch", max_batch)):
+        if value is not None and (
+            isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 1
+        ):
+            raise ParameterError(f"{label} = {value!r:.60}: allowed: an integer >= 1 (or None)")
 
 
 def _seed_array(seeds: Any) -> np.ndarray:
@@ -365,6 +417,13 @@ def simulate(
 
     ``overrides`` maps canonical names to values or ``--set``-style strings, validated first.
     """
+    _check_scenario(scenario)
+    if params is not None and not isinstance(params, Mapping):
+        raise ParameterError(
+            f"params: {type(params).__name__}; allowed: a mapping of names to values"
+        )
+    if isinstance(seed, bool) or not isinstance(seed, int | np.integer):
+        raise ParameterError(f"seed = {seed!r:.60}: allowed: an integer 0 .. {SEED_LIMIT - 1}")
     base = scenario.default_params() if params is None else dict(params)
     base = with_overrides(base, overrides or {}, scenario.n_agents, scenario.n_states)
     out = simulate_batch(

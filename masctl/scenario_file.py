@@ -300,7 +300,10 @@ class _Reader(Checker):
         self.base_dir, self.where = base_dir, where
 
     def fail(self, key: str, message: str) -> NoReturn:
-        super().fail(f"{self.where}{key}", message)
+        where = f"{self.where}{key}".strip()
+        if not where:  # a whole-scenario check (`Scenario.validated`): its message names the field
+            raise self.error(f"{self.source}: {message}")
+        super().fail(where, message)
 
     def scenario(self, doc: Mapping[str, Any]) -> Scenario:
         self.known(doc, TOP_KEYS, "")
@@ -507,19 +510,21 @@ class _Reader(Checker):
 
     # --- topology -----------------------------------------------------------------------------
 
-    def modes(self, modes: Any, horizon: Any) -> tuple[TopologyMode, ...]:
+    def modes(self, modes: Any, horizon: float) -> tuple[TopologyMode, ...]:
         if not isinstance(modes, list) or not modes:
             self.fail("[[modes]]", "missing; give at least one [[modes]] table (start, edges ...)")
-        out: list[TopologyMode] = []
-        previous = -math.inf
         for k, mode in enumerate(modes):
-            where = f"modes[{k + 1}]"
             if not isinstance(mode, dict):
-                self.fail(where, "allowed: a table ([[modes]])")
-            self.known(mode, MODE_KEYS, where)
-            start = self.number(f"{where}.start", mode.get("start", 0.0))
-            self.mode_start(where, start, previous, horizon)
-            previous = start
+                self.fail(f"modes[{k + 1}]", "allowed: a table ([[modes]])")
+            self.known(mode, MODE_KEYS, f"modes[{k + 1}]")
+        starts = [
+            self.number(f"modes[{k + 1}].start", mode.get("start", 0.0))
+            for k, mode in enumerate(modes)
+        ]
+        self.mode_starts(starts, horizon)
+        out: list[TopologyMode] = []
+        for k, (mode, start) in enumerate(zip(modes, starts)):
+            where = f"modes[{k + 1}]"
             try:
                 out.append(self.mode(where, mode, start))
                 out[-1].hierarchy()  # Assumption 1: the leader reaches every agent
@@ -527,24 +532,28 @@ class _Reader(Checker):
                 self.fail(where, str(err))
         return tuple(out)
 
-    def mode_start(self, where: str, start: float, previous: float, horizon: Any) -> None:
-        """Modes in order of start, the first at 0 or before, none after a valid file horizon
-        (a bad horizon is `Scenario.validated`'s to report, not a mode's)."""
-        if start <= previous:
-            self.fail(
-                f"{where}.start",
-                f"{start:g}: the modes must be listed in order of start; the mode before starts "
-                f"at {previous:g}",
-            )
-        if previous == -math.inf and start > 0:
-            self.fail(f"{where}.start", f"{start:g}: the first mode must start at 0 or before")
-        valid = isinstance(horizon, float) and math.isfinite(horizon) and horizon > 0
-        if valid and start > horizon and not self.where:  # a file's own horizon, not an override
-            self.fail(
-                f"{where}.start",
-                f"{start:g}: the mode starts after the horizon {horizon:g} s; allowed: a "
-                f"start <= horizon (a mode that never starts is a typo)",
-            )
+    def mode_starts(self, starts: list[float], horizon: float) -> None:
+        """Modes in order of start (checked first: a mode out of place is not a late first
+        mode), the first at 0 or before, none after a valid file horizon (a bad horizon is
+        `Scenario.validated`'s to report, not a mode's)."""
+        for k in range(1, len(starts)):
+            if starts[k] <= starts[k - 1]:
+                self.fail(
+                    f"modes[{k + 1}].start",
+                    f"{starts[k]:g}: the modes must be listed in order of start; modes[{k}] "
+                    f"starts at {starts[k - 1]:g}",
+                )
+        if starts[0] > 0:
+            self.fail("modes[1].start", f"{starts[0]:g}: the first mode must start at 0 or before")
+        if not (math.isfinite(horizon) and horizon > 0) or self.where:
+            return  # a file's own horizon only, not an override
+        for k, start in enumerate(starts):
+            if start > horizon:
+                self.fail(
+                    f"modes[{k + 1}].start",
+                    f"{start:g}: the mode starts after the horizon {horizon:g} s; allowed: a "
+                    f"start <= horizon (a mode that never starts is a typo)",
+                )
 
     def mode(self, where: str, mode: dict, start: float) -> TopologyMode:
         sources = [key for key in ("edges", "edges_csv", "generate") if key in mode]
