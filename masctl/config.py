@@ -7,6 +7,7 @@ from __future__ import annotations
 import difflib
 import math
 import os
+import re
 import stat
 import tomllib
 from collections.abc import Iterable, Mapping
@@ -59,6 +60,11 @@ def read_text(path: str | Path, error: type[ConfigError] = ConfigError, what: st
     for bom, encoding in _BOMS.items():
         if raw.startswith(bom):
             raise error(f"{path}: {encoding} text; save the {what} as UTF-8")
+    if b"\x00" in raw:  # valid UTF-8, but no text file holds it: UTF-16 without a BOM
+        raise error(
+            f"{path}: a NUL byte at offset {raw.index(0)}, not text (UTF-16?); save the {what} "
+            f"as UTF-8"
+        )
     try:
         return raw.decode("utf-8").removeprefix("\ufeff")
     except UnicodeDecodeError as err:
@@ -67,7 +73,8 @@ def read_text(path: str | Path, error: type[ConfigError] = ConfigError, what: st
         ) from None
 
 
-def _size(n: int = MAX_TEXT_BYTES) -> str:
+def _size(n: int | None = None) -> str:
+    n = MAX_TEXT_BYTES if n is None else n
     return f"{n / (1 << 20):.3g} MiB" if n >= 1 << 20 else f"{n:,} bytes"
 
 
@@ -90,6 +97,11 @@ def parse_toml(text: str, source: str, error: type[ConfigError] = ConfigError) -
 
 def _shown(values: Iterable[Any]) -> str:
     return ", ".join(repr(v) if isinstance(v, str) else str(v) for v in values)
+
+
+#: A number as text, ASCII only: a decimal (``1``, ``-2.5``, ``3e-1``). `int` and `float` also
+#: read ``"1_0"`` and non-ASCII digits (``"١"``, ``"１"``), which no input of masctl means.
+DECIMAL = re.compile(r"[+-]?([0-9]+\.?[0-9]*|\.[0-9]+)([eE][+-]?[0-9]+)?")
 
 
 #: How many items a message lists before it counts the rest (`listed`).

@@ -19,6 +19,8 @@ from typing import Any, Protocol, overload
 
 import numpy as np
 
+from masctl.config import DECIMAL
+
 
 class ParameterError(ValueError):
     """A parameter name or value that the simulator does not accept."""
@@ -209,6 +211,11 @@ def default_params(n_agents: int, n_states: int) -> dict[str, np.ndarray]:
     }
 
 
+#: The non-decimal numbers ``--set`` reads (``inf`` is a valid threshold; ``nan`` is refused by
+#: the domains, naming the parameter).
+_SPECIAL = ("inf", "infinity", "nan")
+
+
 def parse_value(name: str, text: str) -> np.ndarray:
     """Parse ``--set`` text: a number, ``inf``, a flag word, or comma-separated per-agent values."""
     words = {"true": 1.0, "on": 1.0, "yes": 1.0, "false": 0.0, "off": 0.0, "no": 0.0}
@@ -223,6 +230,8 @@ def parse_value(name: str, text: str) -> np.ndarray:
             out.append(words[part.lower()])
             continue
         try:
+            if not (DECIMAL.fullmatch(part) or part.lower().lstrip("+-") in _SPECIAL):
+                raise ValueError(part)
             out.append(float(part))
         except ValueError:
             raise ParameterError(

@@ -193,7 +193,7 @@ class Scenario:
             raise ScenarioError(refused)
         if self.integrator not in ("rk4", "euler"):
             raise ScenarioError(
-                f"integrator = {self.integrator!r}: allowed values are 'rk4', 'euler'"
+                f"integrator = {shown_value(self.integrator)}: allowed values are 'rk4', 'euler'"
             )
         if not (self.noise_amplitude >= 0 and math.isfinite(self.noise_amplitude)):
             raise ScenarioError(
@@ -218,7 +218,9 @@ class Scenario:
                 f"{MAGNITUDE_LIMIT:g} (the width ζ of exp(-|x - ς|² / ζ²))"
             )
         if isinstance(self.noise_block, bool) or not isinstance(self.noise_block, int | np.integer):
-            raise ScenarioError(f"noise_block = {self.noise_block!r}: allowed: an integer >= 1")
+            raise ScenarioError(
+                f"noise_block = {shown_value(self.noise_block)}: allowed: an integer >= 1"
+            )
         if self.noise_block < 1:
             raise ScenarioError(f"noise_block = {self.noise_block}: allowed: an integer >= 1")
         if not (math.isfinite(self.divergence_bound) and self.divergence_bound > 0):

@@ -29,7 +29,7 @@ from typing import Any, NoReturn
 import numpy as np
 
 from masctl import networks
-from masctl.config import Checker, ConfigError, read_text, read_toml, shown_value
+from masctl.config import DECIMAL, Checker, ConfigError, read_text, read_toml, shown_value
 from masctl.scenario import (
     MAX_STATES,
     OVERRIDES,
@@ -58,10 +58,8 @@ class ScenarioFileError(ConfigError):
 #: An agent range ``"first-last"``, ASCII digits only (`str.isdigit` accepts ``"²"`` and
 #: ``"١"``, which `int` then reads or refuses).
 _RANGE = re.compile(r"\s*([0-9]+)\s*-\s*([0-9]+)\s*")
-#: A CSV cell read as an agent number, and as a weight: ASCII decimal text only (`int` and
-#: `float` also accept ``"1_0"`` and non-ASCII digits, which a CSV file never means).
+#: A CSV cell read as an agent number: ASCII digits (a weight: `masctl.config.DECIMAL`).
 _INTEGER = re.compile(r"[+-]?[0-9]+")
-_DECIMAL = re.compile(r"[+-]?([0-9]+\.?[0-9]*|\.[0-9]+)([eE][+-]?[0-9]+)?")
 
 
 TABLES = ("leader", "disturbance", "initial", "faults", "modes")
@@ -300,10 +298,9 @@ class _Reader(Checker):
         self.base_dir, self.where = base_dir, where
 
     def fail(self, key: str, message: str) -> NoReturn:
-        where = f"{self.where}{key}".strip()
-        if not where:  # a whole-scenario check (`Scenario.validated`): its message names the field
-            raise self.error(f"{self.source}: {message}")
-        super().fail(where, message)
+        if not key:  # a whole-scenario check (`Scenario.validated`): its message names the field
+            raise self.error(f"{self.source}: {self.where}{message}")
+        super().fail(f"{self.where}{key}", message)
 
     def scenario(self, doc: Mapping[str, Any]) -> Scenario:
         self.known(doc, TOP_KEYS, "")
@@ -650,7 +647,7 @@ class _Reader(Checker):
             for cell, what in zip(cells[:2], ("from", "to")):
                 if not _INTEGER.fullmatch(cell):
                     self.fail(where, f"{what} = {shown_value(cell)}; allowed: an agent number")
-            if not _DECIMAL.fullmatch(cells[2]):
+            if not DECIMAL.fullmatch(cells[2]):
                 self.fail(
                     where, f"weight = {shown_value(cells[2])}; allowed: a number such as -1.5"
                 )

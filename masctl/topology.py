@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from masctl.config import listed
+from masctl.config import listed, shown_value
 
 LEADER = -1
 """Parent index of a layer-1 agent in :class:`Hierarchy` (its parent is the leader ``y_d``)."""
@@ -187,6 +187,17 @@ class TopologyMode:
     leader_weights: tuple[float, ...]
 
     def __post_init__(self) -> None:
+        try:
+            self._check()
+        except TopologyError:
+            raise
+        except (TypeError, ValueError) as err:
+            raise TopologyError(
+                f"a mode of {type(self.edges).__name__} edges: {err}; allowed: a start time, "
+                f"edges (i, j, a_ij) with integer agents and numeric weights, leader weights"
+            ) from None
+
+    def _check(self) -> None:
         start = float(self.start)
         if not math.isfinite(start):
             raise TopologyError(f"mode start time must be finite, got {self.start!r}")
@@ -203,11 +214,11 @@ class TopologyMode:
         edges = []
         for edge in self.edges:
             if len(edge) != 3:
-                raise TopologyError(f"an edge is (i, j, a_ij), got {edge!r}")
+                raise TopologyError(f"an edge is (i, j, a_ij), got {shown_value(edge)}")
             i, j, w = int(edge[0]), int(edge[1]), float(edge[2])
             if i != edge[0] or j != edge[1] or not (0 <= i < m and 0 <= j < m):
                 raise TopologyError(
-                    f"edge {edge!r}: agent indices must be integers 0..{m - 1} (M = {m})"
+                    f"edge {shown_value(edge)}: agent indices must be integers 0..{m - 1} (M = {m})"
                 )
             if i == j:
                 raise TopologyError(f"self loops are not allowed: a_ii != 0 for {_agents([i])}")
