@@ -19,7 +19,7 @@ from typing import Any, Protocol, overload
 
 import numpy as np
 
-from masctl.config import DECIMAL
+from masctl.config import DECIMAL, shown_value
 
 
 class ParameterError(ValueError):
@@ -249,14 +249,14 @@ def check_value(name: str, value: Any, n_agents: int, n_states: int) -> np.ndarr
     try:
         arr = np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError):
-        raise ParameterError(f"parameter {name!r}: {value!r} is not a number") from None
+        raise ParameterError(f"parameter {name!r}: {shown_value(value)} is not a number") from None
     if arr.ndim > 1 or (arr.ndim == 1 and arr.shape[0] != n_agents):
         raise ParameterError(
             f"parameter {name!r}: got shape {arr.shape}; allowed: a scalar or one value per "
             f"agent ({n_agents} values)"
         )
     if not in_domain(arr, spec.domain):
-        shown = value if arr.ndim == 0 else arr.tolist()
+        shown = value if arr.ndim == 0 else shown_value(arr.tolist(), 100)
         raise ParameterError(
             f"parameter {name!r} = {shown}: allowed values are {domain_text(spec.domain)}"
         )
@@ -316,10 +316,10 @@ def with_overrides(
     params: Mapping[str, Any], overrides: Mapping[str, Any], n_agents: int, n_states: int
 ) -> dict[str, np.ndarray]:
     """A copy of ``params`` with validated ``overrides`` (values or ``--set`` strings)."""
-    for label, value in (("params", params), ("overrides", overrides)):
-        if not isinstance(value, Mapping):
+    for label, given in (("params", params), ("overrides", overrides)):
+        if not isinstance(given, Mapping):
             raise ParameterError(
-                f"{label}: {type(value).__name__}; allowed: a mapping of names to values"
+                f"{label}: {type(given).__name__}; allowed: a mapping of names to values"
             )
     out = dict(params)
     for name, value in overrides.items():

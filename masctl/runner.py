@@ -19,7 +19,7 @@ import numpy as np
 from jax.sharding import Mesh, PartitionSpec
 
 from masctl import limits
-from masctl.config import SEED_LIMIT
+from masctl.config import SEED_LIMIT, shown_value
 from masctl.cpu import backend_started, warn_if_unconfigured
 from masctl.metrics import METRIC_NAMES
 from masctl.noise import seed_keys
@@ -344,9 +344,9 @@ def _seed_array(seeds: Any) -> np.ndarray:
         try:
             values = [int(v) for v in arr.ravel()]
         except (TypeError, ValueError, OverflowError):
-            raise ParameterError(f"seeds: {seeds!r}; allowed: integers") from None
+            raise ParameterError(f"seeds: {shown_value(seeds)}; allowed: integers") from None
         if any(v != w for v, w in zip(values, arr.ravel())):
-            raise ParameterError(f"seeds: {seeds!r}; allowed: integers")
+            raise ParameterError(f"seeds: {shown_value(seeds)}; allowed: integers")
         bad = [v for v in values if not 0 <= v < SEED_LIMIT]
         if bad:
             _bad_seed(bad[0])

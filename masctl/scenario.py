@@ -328,7 +328,8 @@ class Scenario:
         )
         for label, values in groups:
             for v in values:
-                if not (isinstance(v, int | float | np.number) and abs(v) <= MAGNITUDE_LIMIT):
+                number = isinstance(v, int | float | np.integer | np.floating)
+                if not (number and abs(v) <= MAGNITUDE_LIMIT):
                     raise ScenarioError(
                         f"{label}: {shown_value(v)}; allowed: finite numbers of magnitude <= "
                         f"{MAGNITUDE_LIMIT:g}"
