@@ -336,28 +336,51 @@ CELLS = st.one_of(
 )
 
 
+BENIGN = st.floats(-1, 1, allow_nan=False)
+WEIGHTS = st.floats(0.1, 3).map(lambda w: round(w, 3)) | st.floats(-3, -0.1).map(
+    lambda w: round(w, 3)
+)
+#: Hostile values per place in a document (a path of keys and indices, and what to put there).
+HOSTILE = {
+    ("agents",): st.sampled_from([0, -1, 10_000_000, "3", 2.5, True]),
+    ("horizon",): st.sampled_from([-1.0, 0.0, math.nan, math.inf, 0.0015, "1"]),
+    ("initial", "default", 0): VALUES,
+    ("modes", 0, "start"): st.sampled_from([0.5, -1.0, math.nan, math.inf, "0"]),
+    ("modes", 0, "leader_edges", 0, 1): VALUES,
+    ("modes", 0, "edges", 0, 2): VALUES,
+    ("modes", 0, "edges", 1, 0): VALUES,
+    ("theta0",): VALUES,
+    ("r_hat0",): VALUES,
+    ("rbf_width",): VALUES,
+    ("faults", "sensor", 0, "agents"): st.sampled_from(["3-1", "1-9", "x", 5, [2, 2], "١-3"]),
+    ("faults", "sensor", 0, "onset"): VALUES,
+}
+
+
 @st.composite
 def documents(draw):
-    """A scenario document close to a valid one, a few of its values replaced by hostile ones."""
+    """A valid scenario document of 3 agents, and up to two of its values made hostile."""
     doc = {
-        "agents": draw(st.sampled_from([3, 3, 3, 0, 10_000_000, "3", 2.5])),
-        "horizon": draw(st.sampled_from([1.0, 1.0, -1.0, 0.0, math.nan, 0.0015])),
-        "initial": {"default": [draw(NUMBERS), 0.2]},
+        "agents": 3,
+        "horizon": 1.0,
+        "theta0": draw(BENIGN),
+        "r_hat0": draw(BENIGN),
+        "rbf_width": draw(st.floats(0.5, 3)),
+        "initial": {"default": [draw(BENIGN), draw(BENIGN)]},
+        "faults": {"sensor": [{"agents": "1-3", "onset": draw(st.floats(0, 2))}]},
         "modes": [
             {
-                "start": draw(st.sampled_from([0.0, 0.0, 0.5, -1.0, math.nan])),
-                "leader_edges": [[1, draw(NUMBERS)]],
-                "edges": [[1, 2, draw(NUMBERS)], [draw(VALUES), 3, -1.0]],
+                "start": 0.0,
+                "leader_edges": [[1, draw(WEIGHTS)]],
+                "edges": [[1, 2, draw(WEIGHTS)], [2, 3, draw(WEIGHTS)]],
             }
         ],
     }
-    for key in draw(st.sets(st.sampled_from(["theta0", "phi_hat0", "r_hat0", "rbf_width"]))):
-        doc[key] = draw(VALUES)
-    if draw(st.booleans()):
-        doc["faults"] = {
-            "sensor": [{"agents": draw(st.sampled_from(["1-3", "3-1", "all", 5, [2]])),
-                        "onset": draw(NUMBERS)}]
-        }  # fmt: skip
+    for path in draw(st.sets(st.sampled_from(sorted(HOSTILE, key=str)), max_size=2)):
+        place = doc
+        for key in path[:-1]:
+            place = place[key]
+        place[path[-1]] = draw(HOSTILE[path])
     return doc
 
 
