@@ -19,6 +19,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from masctl.config import DECIMAL, shown_value
 from masctl.registry import Live
 
 
@@ -195,6 +196,8 @@ def parameter_names(n_states: int) -> tuple[str, ...]:
 
 def spec_of(name: str, n_states: int) -> ParamSpec:
     """The `ParamSpec` behind a canonical flat name, or a `ParameterError` with a suggestion."""
+    if not isinstance(name, str):
+        raise ParameterError(f"parameter name {name!r}: allowed: text (a parameter's name)")
     by_name = _registry()[1]
     if name in by_name and not by_name[name].per_state:
         return by_name[name]
@@ -226,6 +229,11 @@ def default_params(n_agents: int, n_states: int) -> dict[str, np.ndarray]:
     }
 
 
+#: The non-decimal numbers ``--set`` reads (``inf`` is a valid threshold; ``nan`` is refused by
+#: the domains, naming the parameter).
+_SPECIAL = ("inf", "infinity", "nan")
+
+
 def parse_value(name: str, text: str) -> np.ndarray:
     """Parse ``--set`` text: a number, ``inf``, a flag word, or comma-separated per-agent values."""
     words = {"true": 1.0, "on": 1.0, "yes": 1.0, "false": 0.0, "off": 0.0, "no": 0.0}
@@ -242,6 +250,8 @@ def parse_value(name: str, text: str) -> np.ndarray:
             out.append(words[part.lower()])
             continue
         try:
+            if not (DECIMAL.fullmatch(part) or part.lower().lstrip("+-") in _SPECIAL):
+                raise ValueError(part)
             out.append(float(part))
         except ValueError:
             raise ParameterError(
@@ -266,14 +276,14 @@ def check_value(name: str, value: Any, n_agents: int, n_states: int) -> np.ndarr
     try:
         arr = np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError):
-        raise ParameterError(f"parameter {name!r}: {value!r} is not a number") from None
+        raise ParameterError(f"parameter {name!r}: {shown_value(value)} is not a number") from None
     if arr.ndim > 1 or (arr.ndim == 1 and arr.shape[0] != n_agents):
         raise ParameterError(
             f"parameter {name!r}: got shape {arr.shape}; allowed: a scalar or one value per "
             f"agent ({n_agents} values)"
         )
     if not in_domain(arr, spec.domain):
-        shown = value if arr.ndim == 0 else arr.tolist()
+        shown = value if arr.ndim == 0 else shown_value(arr.tolist(), 100)
         raise ParameterError(
             f"parameter {name!r} = {shown}: allowed values are {domain_text(spec.domain)}"
         )
@@ -333,6 +343,11 @@ def with_overrides(
     params: Mapping[str, Any], overrides: Mapping[str, Any], n_agents: int, n_states: int
 ) -> dict[str, np.ndarray]:
     """A copy of ``params`` with validated ``overrides`` (values or ``--set`` strings)."""
+    for label, given in (("params", params), ("overrides", overrides)):
+        if not isinstance(given, Mapping):
+            raise ParameterError(
+                f"{label}: {type(given).__name__}; allowed: a mapping of names to values"
+            )
     out = dict(params)
     for name, value in overrides.items():
         if isinstance(value, str):
@@ -393,6 +408,11 @@ def validate_batched(
 ) -> tuple[dict[str, np.ndarray], int]:
     """Check names, shapes and domains of batched leaves; returns them and the batch size."""
     M, n = scenario.n_agents, scenario.n_states
+    if not isinstance(batched, Mapping):
+        raise ParameterError(
+            f"batched: {type(batched).__name__}; allowed: a mapping of names to arrays of shape "
+            f"(batch,) or (batch, {M}), e.g. {{'c1': [10.0, 20.0]}}"
+        )
     out, size = {}, None
     for name, value in batched.items():
         spec_of(name, n)
