@@ -4,8 +4,8 @@ integrators, scenario presets, network generators).
 A `Registry` keeps its entries in registration order (an entry's code is its position, so the
 built-ins keep theirs and plug-ins append), looks a name up with a "did you mean" refusal,
 runs the kind's protocol check before an entry is added, removes only plug-in entries, and
-hands out `Live` views that follow later registrations. It imports nothing of masctl, so
-every layer may use it.
+hands out `Live` views that follow later registrations. It imports only `masctl.config` (for
+a refused value's text), so every layer may use it.
 """
 
 from __future__ import annotations
@@ -71,10 +71,12 @@ class Registry(Generic[T]):
     def unknown(self, name: object, field: str = "") -> str:
         """The refusal of an unknown name: ``FIELD 'x': unknown. Did you mean 'y'? Allowed: ...``
         (``field`` defaults to the kind)."""
-        close = difflib.get_close_matches(str(name), list(self._entries), n=1)
+        from masctl.config import shown_value
+
+        close = difflib.get_close_matches(str(name)[:100], list(self._entries), n=1)
         hint = f" Did you mean {close[0]!r}?" if close else ""
         allowed = ", ".join(repr(key) for key in self._entries)
-        return f"{field or self.kind} {name!r}: unknown.{hint} Allowed: {allowed}"
+        return f"{field or self.kind} {shown_value(name)}: unknown.{hint} Allowed: {allowed}"
 
     def get(self, name: object, field: str = "") -> T:
         """The entry ``name``, or the kind's error with `unknown`'s text."""
