@@ -40,6 +40,7 @@ _EXPORTS = {
     "enable_compilation_cache": "masctl.compilation_cache",
     "mechanism_H": "masctl.paper",
     "PARAMETERS": "masctl.params",
+    "MasctlError": "masctl.errors",
     "ParameterError": "masctl.params",
     "default_params": "masctl.params",
     "parameter_names": "masctl.params",
@@ -82,6 +83,7 @@ def __dir__() -> list[str]:
 if TYPE_CHECKING:  # the names as mypy and editors see them
     from masctl.compilation_cache import enable_compilation_cache
     from masctl.cpu import configure_cpu
+    from masctl.errors import MasctlError
     from masctl.frames import load_results
     from masctl.networks import random_signed_topology
     from masctl.paper import mechanism_H

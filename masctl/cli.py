@@ -12,6 +12,8 @@ import importlib
 import os
 import sys
 
+from masctl.errors import MasctlError
+
 #: Subcommands, each a module of masctl.commands with ``register(subparsers)``.
 COMMANDS = ("simulate", "scenario", "sweep", "pareto", "search", "tune", "reproduce", "bench")
 
@@ -168,17 +170,13 @@ def main(argv: list[str] | None = None) -> int:
             plugins.load_entry_points()
             for path in files:
                 plugins.load_file(path)
-        except plugins.ConfigError as err:
+        except MasctlError as err:
             print(f"masctl: error: {err}", file=sys.stderr)
             return 2
     parser = build_parser()
     args = parser.parse_args(argv)
-    from masctl.config import ConfigError
     from masctl.limits import set_limits
-    from masctl.params import ParameterError
-    from masctl.scenario import ScenarioError
     from masctl.store.folder import WorkError
-    from masctl.topology import TopologyError
 
     if args.command not in UNCACHED + NO_JAX:
         from masctl.compilation_cache import enable_compilation_cache
@@ -192,15 +190,15 @@ def main(argv: list[str] | None = None) -> int:
         return code
     except BrokenPipeError:
         return closed_pipe()
-    except (ConfigError, ParameterError, ScenarioError, TopologyError) as err:
+    except WorkError as err:  # the file system failed during work; what was done is kept
+        print(f"masctl {args.command}: error: {err}", file=sys.stderr)
+        return 1
+    except MasctlError as err:  # every refusal of input: one line
         print(f"masctl {args.command}: error: {err}", file=sys.stderr)
         return 2
     except KeyboardInterrupt as err:  # one line, no traceback (a sweep says what it kept)
         print(f"masctl {args.command}: {str(err) or 'interrupted'}", file=sys.stderr)
         return 130
-    except WorkError as err:  # the file system failed during work; what was done is kept
-        print(f"masctl {args.command}: error: {err}", file=sys.stderr)
-        return 1
     except OSError as err:  # one line naming the path, never a traceback
         print(f"masctl {args.command}: error: {os_error_text(err)}", file=sys.stderr)
         return 1 if err.errno in DURING_WORK else 2

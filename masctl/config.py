@@ -14,8 +14,10 @@ from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any, NoReturn
 
+from masctl.errors import MasctlError
 
-class ConfigError(ValueError):
+
+class ConfigError(MasctlError, ValueError):
     """A file, table or key that masctl refuses (the base of `SweepError` and `TuneError`)."""
 
 

@@ -20,10 +20,11 @@ from typing import Any, Protocol
 import numpy as np
 
 from masctl.config import DECIMAL, shown_value
+from masctl.errors import MasctlError
 from masctl.registry import Live
 
 
-class ParameterError(ValueError):
+class ParameterError(MasctlError, ValueError):
     """A parameter name or value that the simulator does not accept."""
 
 

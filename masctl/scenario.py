@@ -18,6 +18,7 @@ import numpy as np
 
 from masctl import params as params_mod
 from masctl.config import shown_value
+from masctl.errors import MasctlError
 from masctl.jsonutil import json_list
 from masctl.registry import Registry
 from masctl.topology import (
@@ -43,7 +44,7 @@ MIN_RBF_WIDTH = 1e-3
 MAX_DIVERGENCE_BOUND = 1e30
 
 
-class ScenarioError(ValueError):
+class ScenarioError(MasctlError, ValueError):
     """A scenario field with a value the simulator does not accept."""
 
 

@@ -17,12 +17,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from masctl.config import listed, shown_value
+from masctl.errors import MasctlError
 
 LEADER = -1
 """Parent index of a layer-1 agent in :class:`Hierarchy` (its parent is the leader ``y_d``)."""
 
 
-class TopologyError(ValueError):
+class TopologyError(MasctlError, ValueError):
     """A topology (mode) is malformed or violates Assumption 1 (leader reaches every agent)."""
 
 

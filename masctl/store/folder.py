@@ -20,6 +20,7 @@ from pathlib import Path
 
 from masctl.atomic import ENCODING, atomic_open, atomic_write
 from masctl.config import ConfigError
+from masctl.errors import MasctlError
 from masctl.jsonutil import dumps
 from masctl.results import csv_text
 from masctl.store import identity as ident
@@ -35,7 +36,7 @@ class StoreError(ConfigError):
     """A run folder that a command refuses to read or write (the message names the file)."""
 
 
-class WorkError(RuntimeError):
+class WorkError(MasctlError, RuntimeError):
     """A failure of the file system during work (disk full, ...): the message names the file,
     what is kept and how to resume (``masctl`` exits with status 1)."""
 
