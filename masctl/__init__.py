@@ -42,6 +42,9 @@ _EXPORTS = {
     "random_signed_topology": "masctl.networks",
     "switching_tables": "masctl.topology",
     "load_results": "masctl.frames",
+    "load_scenario": "masctl.scenario_file",
+    "from_networkx": "masctl.netx",
+    "to_networkx": "masctl.netx",
 }
 
 __all__ = [*_EXPORTS, "__version__"]
@@ -65,6 +68,7 @@ if TYPE_CHECKING:  # the names as mypy and editors see them
     from masctl.cpu import configure_cpu
     from masctl.frames import load_results
     from masctl.networks import random_signed_topology
+    from masctl.netx import from_networkx, to_networkx
     from masctl.paper import mechanism_H
     from masctl.params import (
         PARAMETERS,
@@ -75,5 +79,6 @@ if TYPE_CHECKING:  # the names as mypy and editors see them
     )
     from masctl.runner import BatchResult, RunResult, run, simulate, simulate_batch
     from masctl.scenario import Faults, Scenario, ScenarioError, paper_scenario, preset
+    from masctl.scenario_file import load_scenario
     from masctl.simulation import RECORDABLE
     from masctl.topology import TopologyError, TopologyMode, hierarchy, switching_tables

@@ -202,6 +202,16 @@ class TopologyMode:
         edges = zip(rows.tolist(), cols.tolist(), a[rows, cols].tolist())
         return cls(float(start), tuple(edges), tuple(lw.tolist()))
 
+    @classmethod
+    def from_edges(
+        cls, start: float, edges, leader_edges, agents: int | None = None
+    ) -> TopologyMode:
+        """A mode in the scenario file's convention: 1-based ``[[from, to, weight], ...]`` and
+        ``leader_edges = [[agent, l_i], ...]`` (`masctl.edgelist.mode_from_edges`)."""
+        from masctl.edgelist import mode_from_edges
+
+        return mode_from_edges(start, edges, leader_edges, agents)
+
     @property
     def n_agents(self) -> int:
         return len(self.leader_weights)

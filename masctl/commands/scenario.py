@@ -28,6 +28,14 @@ def register(sub) -> None:
         default=None,
         help=f"draw the topology figure (one panel per mode; up to {LISTED_AGENTS} agents)",
     )
+    parser.add_argument(
+        "--export",
+        metavar="PATH",
+        default=None,
+        help="write the network: edges.csv (the edges_csv format), graph.graphml or graph.json "
+        "(networkx node-link); one file per mode, STEM.modeK.SUFFIX, for several modes",
+    )
+    parser.add_argument("--force", action="store_true", help="replace an existing --export file")
     parser.set_defaults(func=main)
 
 
@@ -51,6 +59,10 @@ def main(args: argparse.Namespace) -> int:
         print(dumps({"scenario": scenario.describe(), "modes": modes}))
     else:
         print_network(scenario, modes)
+    if args.export:
+        from masctl.export import export_and_report
+
+        export_and_report(scenario, args.export, args.force, quiet=args.json)
     if args.plot:
         from masctl.plots import plot_topologies, topology_panels
 
