@@ -50,10 +50,16 @@ def _written_by_masctl(path: Path) -> bool:
     return path.suffix == ".graphml" and f">{WRITER}</data>" in text
 
 
+def _refuse_folder(path: Path) -> None:
+    if path.is_dir():
+        raise OutputError(
+            f"--export {path}: is a folder; allowed: a file name ending in {_SUFFIXES}"
+        )
+
+
 def check_target(path: Path, force: bool) -> bool:
     """Raise `OutputError` unless ``path`` may be written; True when it replaces a file."""
-    if path.is_dir():
-        raise OutputError(f"--export {path}: is a folder; allowed: a file name ending in {_SUFFIXES}")
+    _refuse_folder(path)
     if not path.parent.is_dir():
         raise OutputError(f"--export {path}: the folder {path.parent} does not exist")
     if path.exists() or path.is_symlink():
@@ -90,8 +96,7 @@ def export(scenario: Scenario, target: str, force: bool = False) -> list[Path]:
             f"--export {target}: unknown format {path.suffix or '(no suffix)'!r}; allowed: "
             f"{', '.join(FORMATS)} (the edges_csv file, GraphML, networkx node-link JSON)"
         )
-    if path.is_dir():
-        raise OutputError(f"--export {target}: is a folder; allowed: a file name ending in {_SUFFIXES}")
+    _refuse_folder(path)
     paths = export_paths(path, len(scenario.topology))
     texts = [mode_text(mode, suffix) for mode in scenario.topology]
     replaced = [p for p in paths if check_target(p, force)]

@@ -74,7 +74,9 @@ def _text_number(v: Any) -> int | None:
     return int(v) if isinstance(v, str) and v.isascii() and v.isdigit() else None
 
 
-def from_networkx(graph: Any, start: float | None = None, leader: Any = LEADER_NODE) -> TopologyMode:
+def from_networkx(
+    graph: Any, start: float | None = None, leader: Any = LEADER_NODE
+) -> TopologyMode:
     """The `TopologyMode` of a `networkx.DiGraph` (see the module docstring); ``start``:
     default the graph attribute ``start``, else 0. Raises `TopologyError` naming the node or
     edge: an undirected or multi graph, no leader node, an edge into the leader, a missing or
@@ -118,7 +120,9 @@ def from_networkx(graph: Any, start: float | None = None, leader: Any = LEADER_N
     try:
         mode.hierarchy()
     except TopologyError as err:
-        names = ", ".join(repr(nodes[i]) for i in _unreached(mode))
+        unreached = _unreached(mode)
+        names = ", ".join(repr(nodes[i]) for i in unreached[:10])
+        names += f" and {len(unreached) - 10} more" if len(unreached) > 10 else ""
         raise TopologyError(f"from_networkx: nodes {names}: {err}") from None
     return mode
 
