@@ -23,6 +23,7 @@ from masctl import tune
 from masctl.cli import main
 from masctl.metrics import METRIC_NAMES
 from masctl.tune.optimise import TuneRun
+from masctl.tune.spec import TuneError
 
 TUNING_FILE = """\
 [scenario]
@@ -207,7 +208,10 @@ def test_cli_tune_exit_codes(spec, fixed_optimise, tmp_path, capsys):
     good.write_text(TUNING_FILE)
     assert main(["tune", str(good), "--out", str(tmp_path / "out"), "--quiet"]) == 0
     out = capsys.readouterr().out
-    assert "dominates start" in out and "hypervolume" in out
+    assert "dominates start" not in out and "hypervolume" in out
+    assert out.count("dominates the start") == 1  # the set's verdict once, for λ = 0
+    assert "agent set (1, 2; mean MAE and updates over it): λ = 0 dominates the start" in out
+    assert "against its start: diverged" in out  # λ = 1's point diverges
     assert loads((tmp_path / "out" / "tuned.json").read_text())["agents"] == [1, 2]
     bad = tmp_path / "bad.toml"
     bad.write_text(TUNING_FILE.replace("seeds = [7, 8]", "seeds = [1, 9]"))  # a tuning seed
@@ -216,3 +220,11 @@ def test_cli_tune_exit_codes(spec, fixed_optimise, tmp_path, capsys):
     assert main(["tune", str(tmp_path / "missing.toml"), "--out", str(tmp_path / "o3")]) == 2
     assert main(["tune", str(good), "--out", str(tmp_path / "o4"), "--steps", "0"]) == 2
     assert not (tmp_path / "o2").exists() and not (tmp_path / "o4").exists()
+
+
+def test_objective_agents_all_is_every_agent():
+    doc = tomllib.loads(TUNING_FILE.replace("agents = [1, 2]", 'agents = "all"'))
+    assert tune.parse_spec(doc).agents == (0, 1, 2, 3)
+    doc = tomllib.loads(TUNING_FILE.replace("agents = [1, 2]", 'agents = "al"'))
+    with pytest.raises(TuneError, match='or "all"'):
+        tune.parse_spec(doc)

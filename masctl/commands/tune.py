@@ -119,6 +119,39 @@ def _fmt(summary: dict, agent: int) -> str:
     return f"MAE {m:.6f} ± {s:.1e}, triggers {t:8.1f} ± {ts:.1f}"
 
 
+def agent_versus(start: dict, tuned: dict, agent: int) -> str:
+    """What holds for one agent: its tuned mean MAE and updates against its own start."""
+    m0, t0 = start["mae"]["mean"][agent], start["triggers"]["mean"][agent]
+    m, t = tuned["mae"]["mean"][agent], tuned["triggers"]["mean"][agent]
+    if m is None or t is None:
+        return "diverged"
+    if m0 is None or t0 is None:
+        return "the start diverged"
+    if m < m0 and t < t0:
+        return "better in both"
+    if m < m0:
+        return "lower MAE only"
+    if t < t0:
+        return "fewer updates only"
+    return "better in neither"
+
+
+def set_verdict(spec, start: dict, entries: list[dict]) -> str:
+    """The verdict of the whole agent set, once: ``dominates_start`` compares the means over
+    the set, so individual agents may still be worse; the count of agents better in both says
+    how many are not."""
+    agents = list(spec.agents)
+    named = ", ".join(str(a + 1) for a in agents) if len(agents) <= 12 else f"{len(agents)} agents"
+    parts = []
+    for entry in entries:
+        better = sum(agent_versus(start, entry["metrics"], a) == "better in both" for a in agents)
+        verdict = "dominates the start" if entry["dominates_start"] else "does not dominate it"
+        parts.append(
+            f"λ = {entry['lambda']:g} {verdict} ({better} of {len(agents)} agents better in both)"
+        )
+    return f"  the agent set ({named}; mean MAE and updates over it): " + "; ".join(parts)
+
+
 def print_summary(spec, doc: dict, out, figure_name: str = "tuning.png") -> None:
     grad = doc["gradient"]
     rss = f"peak RSS {grad['peak_rss_bytes'] / 2**20:.0f} MiB"
@@ -141,14 +174,17 @@ def print_summary(spec, doc: dict, out, figure_name: str = "tuning.png") -> None
     ev = doc["evaluation"]
     print(f"hard re-simulation, {len(ev['seeds'])} held-out seeds, {ev['horizon']:g} s:")
     entries = doc["tuned"] if isinstance(doc["tuned"], list) else [doc["tuned"]]
+    start = doc["start"]["metrics"]
     for agent in spec.agents:
-        print(f"  agent {agent + 1} start            : {_fmt(doc['start']['metrics'], agent)}")
+        print(f"  agent {agent + 1} start            : {_fmt(start, agent)}")
         for entry in entries:
-            flag = "  dominates start" if entry["dominates_start"] else ""
+            versus = agent_versus(start, entry["metrics"], agent)
             print(
                 f"  agent {agent + 1} λ = {entry['lambda']:<9g}: "
-                f"{_fmt(entry['metrics'], agent)}  (step {entry['selection']['step']}){flag}"
+                f"{_fmt(entry['metrics'], agent)}  (step {entry['selection']['step']}; "
+                f"against its start: {versus})"
             )
+    print(set_verdict(spec, start, entries))
     hv = doc["hypervolume"]
     extra = f", sweep front {hv['front']:.4g}" if "front" in hv else ""
     print(f"hypervolume beyond the start point: tuned {hv['tuned']:.4g}{extra}")

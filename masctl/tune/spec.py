@@ -173,13 +173,14 @@ def parse_spec(
 
     obj = tables["objective"]
     agents = obj.get("agents", [1])
+    agents = list(range(1, M + 1)) if agents == "all" else agents
     agents = agents if isinstance(agents, list) else [agents]
     if not agents or any(
         not isinstance(a, int) or isinstance(a, bool) or not 1 <= a <= M for a in agents
     ):
         check.fail(
             "[objective] agents",
-            f"{obj.get('agents')!r}; allowed: agent numbers 1..{M} (a number or a list)",
+            f'{obj.get("agents")!r}; allowed: agent numbers 1..{M} (a number or a list) or "all"',
         )
     if "lambda" not in obj:
         check.fail("[objective] lambda", "missing; allowed: a number >= 0 or a list of them")
