@@ -104,6 +104,22 @@ def test_search_generations_are_whole_colours_and_the_front_stays_in_view(tmp_pa
     assert len(saved.figure.axes[0].get_xticks()) > 2
 
 
+def test_search_axes_fit_a_narrow_front(tmp_path):
+    px = np.array([100.0, 150.0, 200.0])
+    py = np.array([0.051, 0.0505, 0.050])  # MAE within 2 %: flat on an axis from 0
+    saved = plot_search(
+        tmp_path / "s.png",
+        {"m": ([8, 16], [1.0, 2.0])},
+        points=(px, py, np.array([0, 1, 1])),
+        front=np.arange(3),
+        base=(180.0, 0.0512),
+        reference=(210.0, 0.0515),
+    )
+    low, high = saved.figure.axes[1].get_ylim()
+    assert 0.049 < low < 0.050 and 0.0515 < high < 0.053
+    assert saved.figure.axes[1].get_xlim()[0] > 50
+
+
 def test_tuning_legend_names_each_lambda_and_paths_have_arrows(tmp_path):
     paths = {0.1: ([10.0, 9.0, 8.0, 7.0], [1.0, 1.1, 1.2, 1.3]), 0.4: ([10.0, 8.0], [1.0, 2.0])}
     saved = plot_tuning(tmp_path / "t.png", paths, {0.1: (7.0, 1.3)}, (10.0, 1.0))

@@ -15,6 +15,18 @@ from masctl.plots.canvas import save, subplots
 from masctl.plots.front import _x_label, _y_label
 
 
+def fitted(values: Sequence[float], margin: float = 0.08) -> tuple[float, float]:
+    """Axis limits around the finite ``values`` (the front, the base design, the reference
+    point) with ``margin`` of their span on each side, not from 0: a front whose MAE spans a
+    few percent fills the panel instead of lying flat on a 0-based axis."""
+    finite = np.asarray([v for v in values if np.isfinite(v)], dtype=float)
+    if not finite.size:
+        return 0.0, 1.0
+    lo, hi = float(finite.min()), float(finite.max())
+    pad = margin * (hi - lo) if hi > lo else 0.05 * max(abs(hi), 1e-12)
+    return lo - pad, hi + pad
+
+
 def plot_search(
     path: str | Path,
     curves: Mapping[str, tuple[Sequence[float], Sequence[float]]],
@@ -69,10 +81,9 @@ def plot_search(
             rx, ry = reference
             ax.plot(rx, ry, "kx", ms=8, label="reference point")
             shown_front = front if front is not None and len(front) else np.arange(0)
-            top = max([1.25 * ry, *(1.05 * py[shown_front])])  # the whole front stays in view
-            right = max([1.25 * rx, *(1.05 * px[shown_front])])
-            ax.set_xlim(0, right)
-            ax.set_ylim(0, top)
+            kept = [(rx, ry)] + ([base] if base is not None else [])
+            ax.set_xlim(*fitted([*px[shown_front], *(k[0] for k in kept)]))
+            ax.set_ylim(*fitted([*py[shown_front], *(k[1] for k in kept)]))
         ax.set_xlabel(_x_label(agent, horizon))
         ax.set_ylabel(_y_label(y, agent))
         ax.grid(True, alpha=0.3)
