@@ -26,7 +26,8 @@ def register(sub) -> None:
         "--plot",
         metavar="PNG",
         default=None,
-        help=f"draw the topology figure (one panel per mode; up to {LISTED_AGENTS} agents)",
+        help="draw the topology figure (one panel per mode; by layers beyond 16 agents, up to "
+        "1000)",
     )
     parser.add_argument(
         "--export",
@@ -50,10 +51,10 @@ def main(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.file, **changes)
     target_gains(scenario, force=True)  # a warning on stderr outside the band; nothing runs
     modes = summary(scenario.topology)
-    if args.plot and scenario.n_agents > LISTED_AGENTS:
+    if args.plot and scenario.n_agents > (drawn := _drawn_agents()):
         raise ScenarioError(
-            f"--plot: {scenario.n_agents} agents; the figure draws every node, allowed: up to "
-            f"{LISTED_AGENTS} agents (use --json for the whole network)"
+            f"--plot: {scenario.n_agents} agents; the figure draws up to {drawn} agents "
+            f"by layers; export the network instead (--export graph.graphml) for a graph tool"
         )
     if args.json:
         print(dumps({"scenario": scenario.describe(), "modes": modes}))
@@ -70,6 +71,12 @@ def main(args: argparse.Namespace) -> int:
         if not args.json:
             print(f"figure: {saved}")
     return 0
+
+
+def _drawn_agents() -> int:
+    from masctl.plots.topology import DRAWN_AGENTS
+
+    return DRAWN_AGENTS
 
 
 def _agents(numbers: list[int]) -> str:

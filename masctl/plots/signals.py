@@ -27,6 +27,7 @@ import numpy as np
 
 from masctl.plots.canvas import AGENT_COLORS, agent_color, save, subplots
 from masctl.plots.drawn import SavedFigure
+from masctl.plots.groups import GROUPED_ABOVE
 
 #: Signals `run_figures` needs; pass as ``record=`` to `masctl.simulate`.
 RUN_SIGNALS = ("y", "target", "y_d", "tau1", "w", "v", "triggered")
@@ -170,7 +171,7 @@ def plot_outputs(
             color=agent_color(i),
             linewidth=width,
             linestyle=style,
-            label=f"follower {i + 1}: $y_{i + 1} = \\iota_{{{i + 1},1}}$",
+            label=f"follower {i + 1}: $y_{{{i + 1}}} = \\iota_{{{i + 1},1}}$",
         )
     arrays = [y, target]
     if y_measured is not None:
@@ -184,7 +185,7 @@ def plot_outputs(
                     linewidth=0.9,
                     linestyle=(0, (2, 1.5)),
                     alpha=0.8,
-                    label=f"follower {i + 1}: measured $y^f_{i + 1}$ (faulty sensor)",
+                    label=f"follower {i + 1}: measured $y^f_{{{i + 1}}}$ (faulty sensor)",
                 )
                 arrays.append(y_measured[:, i])
     mark_events(ax, scenario, time[-1], labels=False)
@@ -319,8 +320,8 @@ def plot_control(time, w, v, scenario, path, agent: int, title: str | None = Non
             v,
             scenario,
             agent,
-            f"continuous law $w_{agent + 1}$",
-            f"held input $v_{agent + 1}$ (event-triggered)",
+            f"continuous law $w_{{{agent + 1}}}$",
+            f"held input $v_{{{agent + 1}}}$ (event-triggered)",
         )
         ax.set_ylabel("control input [-]")
         if r == 0:
@@ -333,7 +334,9 @@ def plot_control(time, w, v, scenario, path, agent: int, title: str | None = Non
     handles, _ = axes[0].get_legend_handles_labels()
     _legend_outside(fig, scenario, time[-1], extra=handles)
     _title_layout(
-        fig, title or f"Follower {agent + 1}: $w_{agent + 1}$ and $v_{agent + 1}$", legend_rows=2
+        fig,
+        title or f"Follower {agent + 1}: $w_{{{agent + 1}}}$ and $v_{{{agent + 1}}}$",
+        legend_rows=2,
     )
     return _finish(fig, path)
 
@@ -462,6 +465,8 @@ def plot_compare(
 
 def run_figures(result, out_dir) -> list[Path]:
     """Standard figures of one `RunResult` recorded with `RUN_SIGNALS`; returns the paths.
+    Beyond `GROUPED_ABOVE` agents the same four files group the agents
+    (`masctl.plots.groups`).
 
     ``outputs.png`` (outputs vs ±y_d), ``tracking_errors.png`` (τ_{i,1}), ``control.png``
     (w and v of every agent) and ``inter_event.png`` (inter-event times of every agent; exact
@@ -478,6 +483,10 @@ def run_figures(result, out_dir) -> list[Path]:
     scn, tr, time = result.scenario, result.trajectory, np.asarray(result.time)
     every = int(round((time[1] - time[0]) / scn.dt)) if time.size > 1 else 1
     tag = f"seed {result.seed}, H = {float(np.max(result.parameters['H'])):g}"
+    if scn.n_agents > GROUPED_ABOVE:
+        from masctl.plots.groups import grouped_run_figures
+
+        return grouped_run_figures(result, out, tag, every)
     paths = [
         plot_outputs(
             time,
@@ -506,8 +515,8 @@ def run_figures(result, out_dir) -> list[Path]:
             tr["v"][:, i],
             scn,
             i,
-            f"$w_{i + 1}$ (continuous law)",
-            f"$v_{i + 1}$ (held input)",
+            f"$w_{{{i + 1}}}$ (continuous law)",
+            f"$v_{{{i + 1}}}$ (held input)",
             w_width=0.8,
             v_alpha=0.8,
         )

@@ -134,7 +134,7 @@ def figures(out: Path, scenario, traj, metrics, tick=lambda n=1: None) -> list[P
                 file(f"control_follower{i + 1}"),
                 agent=i,
                 title=f"Fig. {NUMBERS[f'control_follower{i + 1}']}: follower {i + 1}, "
-                f"continuous law $w_{i + 1}$ and held input $v_{i + 1}$ ({tag})",
+                f"continuous law $w_{{{i + 1}}}$ and held input $v_{{{i + 1}}}$ ({tag})",
             )
         )
     for i in range(M):
