@@ -276,6 +276,14 @@ def run_pareto(
         colors = (color_by, group_labels(points, color_by, spec, "--color-by"))
     front_csv = Path(out).with_suffix(".csv") if out else out_dir / "front.csv"
     _write_front(front_csv, points, written, x, y, front_view(agent, worst_case))
+    if plot and out is not None and Path(out).suffix.lower() == ".html":  # masctl[html]
+        from masctl.plots.html import front_page, write_front_html
+
+        xy = (reference[0], reference[1])
+        report = ParetoReport(points, front, xy, hv, front_csv, None, notes, by, groups)
+        page = front_page(report, table, x, y, agent, worst_case, colors)
+        report.figure = write_front_html(Path(out), page)
+        return report
     figure = None
     if plot:
         from masctl import plots  # matplotlib: only for the figure

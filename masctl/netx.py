@@ -99,7 +99,8 @@ def from_networkx(
     if not nodes:
         raise TopologyError("from_networkx: no agent nodes besides the leader")
     number = {v: k + 1 for k, v in enumerate(nodes)}
-    edges, leader_edges = [], []
+    edges: list[tuple[int, int, float]] = []
+    leader_edges: list[list[Any]] = []
     for u, v, data in graph.edges(data=True):
         w = _weight(u, v, data)
         if u == v:
@@ -107,7 +108,7 @@ def from_networkx(
         if u == leader:
             leader_edges.append([number[v], w])
         else:
-            edges.append([number[u], number[v], w])
+            edges.append((number[u], number[v], w))
     if start is None:
         start = graph.graph.get("start", 0.0)
     if isinstance(start, bool) or not isinstance(start, numbers.Real) or not math.isfinite(start):
@@ -128,7 +129,7 @@ def from_networkx(
 
 
 def _weight(u: Any, v: Any, data: dict) -> float:
-    w = data.get("weight")
+    w: Any = data.get("weight")
     ok = isinstance(w, numbers.Real) and not isinstance(w, bool)
     if not ok or not math.isfinite(w) or w == 0:
         raise TopologyError(

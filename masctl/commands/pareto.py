@@ -67,10 +67,10 @@ def register(sub) -> None:
         "--out",
         metavar="FILE",
         default=None,
-        help="figure path, .png, .pdf or .svg (default DIR/front.png, or front.FORMAT with "
-        "--format); the front table is written beside it (FILE with .csv; default "
-        "DIR/front.csv), so DIR is only read; an existing figure is replaced only if it is a "
-        "front figure of masctl pareto",
+        help="figure path, .png, .pdf or .svg, or .html for an interactive page (default "
+        "DIR/front.png, or front.FORMAT with --format); the front table is written beside it "
+        "(FILE with .csv; default DIR/front.csv), so DIR is only read; an existing figure is "
+        "replaced only if it is a front figure of masctl pareto",
     )
     parser.add_argument(
         "--by",
@@ -151,8 +151,12 @@ def _figure_problem(figure, force: bool, fmt: str | None = None) -> str | None:
     from masctl.plots.front import FRONT_TITLE
 
     suffix = figure.suffix.lower().lstrip(".")
+    if suffix == "html" and fmt is None:  # the interactive front (masctl.plots.html)
+        from masctl.plots.html import html_problem
+
+        return html_problem(figure, force)
     if suffix not in FORMATS:
-        return f"--out {figure}: allowed: a .png, .pdf or .svg file"
+        return f"--out {figure}: allowed: a .png, .pdf, .svg or .html file"
     if fmt is not None and fmt != suffix:
         return f"--out {figure} and --format {fmt}: choose one (the extension names the format)"
     if figure.exists() and not force and figure_title(figure) != FRONT_TITLE:

@@ -194,8 +194,8 @@ def plot_inter_event_grouped(triggered, triggers, scenario, path, every: int, ti
     fig, (bars, gaps_ax) = subplots(2, 1, figsize=(12, 7.6), squeeze=True)
     counts = np.asarray(triggers, dtype=float)
     recorded = ~np.isfinite(counts)  # a diverged run's metrics are NaN: count the recording
-    for i in np.flatnonzero(recorded):
-        counts[i] = inter_event_times(triggered[:, i], scenario.dt, every)[0].size + 1
+    for agent in np.flatnonzero(recorded):
+        counts[agent] = inter_event_times(triggered[:, agent], scenario.dt, every)[0].size + 1
     colors = [GROUPS[0][2] if s > 0 else GROUPS[1][2] for s in signs]
     bars.bar(np.arange(1, M + 1), np.nan_to_num(counts), color=colors, width=0.8)
     top = worst_agents(counts)
@@ -244,7 +244,7 @@ def _pooled_gaps(triggered, dt, every, inter_event_times) -> tuple[np.ndarray, n
     return np.concatenate([p[0] for p in pairs]), np.concatenate([p[1] for p in pairs])
 
 
-def grouped_run_figures(result, out: Path, tag: str, every: int) -> list[SavedFigure]:
+def grouped_run_figures(result, out: Path, tag: str, every: int) -> list[Path]:
     """The four figures of `masctl.plots.signals.run_figures`, grouped (see the module)."""
     scn, tr, time = result.scenario, result.trajectory, np.asarray(result.time)
     mae = np.asarray(result.metrics.get("mae", np.full(scn.n_agents, np.nan)), dtype=float)
