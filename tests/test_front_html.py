@@ -110,6 +110,8 @@ def test_cli_html_no_replaced_file_and_refusals(sweep, tmp_path, capsys):
     (tmp_path / "dir.html").mkdir()
     code, _, err = run(capsys, "pareto", sweep, "--out", tmp_path / "dir.html")
     assert code == 2 and "is a folder" in err
+    code, _, err = run(capsys, "pareto", sweep, "--out", page, "--format", "svg")
+    assert code == 2 and "choose one" in err
     dead = tmp_path / "dead"
     write_results(
         dead, {"H": np.array([0.1, 0.2])}, [10.0, 20.0], [0.1, 0.2], diverged={0, 1, 2, 3}

@@ -151,10 +151,10 @@ def _figure_problem(figure, force: bool, fmt: str | None = None) -> str | None:
     from masctl.plots.front import FRONT_TITLE
 
     suffix = figure.suffix.lower().lstrip(".")
-    if suffix == "html" and fmt is None:  # the interactive front (masctl.plots.html)
+    if suffix == "html":  # the interactive front (masctl.plots.html)
         from masctl.plots.html import html_problem
 
-        return html_problem(figure, force)
+        return html_problem(figure, force, fmt)
     if suffix not in FORMATS:
         return f"--out {figure}: allowed: a .png, .pdf, .svg or .html file"
     if fmt is not None and fmt != suffix:

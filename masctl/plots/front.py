@@ -19,6 +19,8 @@ from masctl.plots.canvas import save, subplots
 
 #: Colours of other groups, in order: matplotlib's cycle without its grey (C7), which the faint
 #: points use.
+#: With more distinct numeric ``--color-by`` values than this, a colour scale, not a legend.
+LEGEND_VALUES = 9
 OTHER_COLORS = ("C0", "C1", "C2", "C3", "C4", "C5", "C6", "C8", "C9")
 
 #: The title stamped into every front figure: `masctl pareto` overwrites only such files.
@@ -225,7 +227,7 @@ def _color_points(ax, points, color_by, fig) -> None:
         numbers = values.astype(np.float64)
     except (TypeError, ValueError):
         numbers = None
-    if numbers is not None and len(np.unique(numbers)) > 9:
+    if numbers is not None and len(np.unique(numbers)) > LEGEND_VALUES:
         finite = numbers[np.isfinite(numbers)]
         positive = finite.size and finite.min() > 0 and finite.max() > 10 * finite.min()
         norm = matplotlib.colors.LogNorm() if positive else None

@@ -20,14 +20,13 @@ from typing import Any
 
 import numpy as np
 
+from masctl.plots.front import LEGEND_VALUES
 from masctl.results import atomic_write
 
 GENERATOR = "masctl pareto"
 _META = f'<meta name="generator" content="{GENERATOR}">'
 #: Run ids listed per point on hover, at most.
 LISTED_RUNS = 12
-#: With more distinct numeric ``--color-by`` values than this, a colour scale, not a legend.
-LEGEND_VALUES = 10
 
 
 def _plotly() -> Any:
@@ -38,8 +37,10 @@ def _plotly() -> Any:
     return go
 
 
-def html_problem(path: Path, force: bool) -> str | None:
-    """Why the page may not be written to ``path`` (None: it may)."""
+def html_problem(path: Path, force: bool, fmt: str | None = None) -> str | None:
+    """Why the page may not be written to ``path`` (None: it may); ``fmt``: ``--format``."""
+    if fmt is not None:
+        return f"--out {path} and --format {fmt}: choose one (an .html page has no --format)"
     if _plotly() is None:
         return f"--out {path}: the HTML front needs plotly: pip install 'masctl[html]'"
     if path.is_dir():
