@@ -114,7 +114,13 @@ def _finish(fig, path: Path | str) -> SavedFigure:
     return save(fig, path)
 
 
+#: Height (in) of the panels of a one-panel-per-agent figure together, at most: up to
+#: `GROUPED_ABOVE` agents the panels shrink to fit one page instead of growing with M.
+PANELS_HEIGHT = 10.0
+
+
 def _grid(n: int, width: float = 12.0, height: float = 2.6, sharex: bool = True):
+    height = min(height, PANELS_HEIGHT / n)
     fig, axes = subplots(n, 1, figsize=(width, 1.2 + height * n), sharex=sharex, squeeze=False)
     return fig, axes[:, 0]
 
@@ -520,7 +526,10 @@ def run_figures(result, out_dir) -> list[Path]:
             w_width=0.8,
             v_alpha=0.8,
         )
-        ax.set_ylabel(f"follower {i + 1} [-]")
+        if M <= 6:
+            ax.set_ylabel(f"follower {i + 1} [-]")
+        else:  # a shorter label for the shorter panels
+            ax.set_ylabel(f"follower {i + 1}", fontsize=7)
         _note_clip(ax, _robust_ylim(ax, [tr["w"][:, i], tr["v"][:, i]], time))
         ax.legend(fontsize=8, loc="upper right", ncol=2)
     axes[-1].set_xlabel("time t [s]")
