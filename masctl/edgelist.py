@@ -15,6 +15,8 @@ from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from masctl.topology import TopologyMode
 
 EdgeRows = list[list[Any]]
@@ -54,12 +56,21 @@ def mode_from_edges(
     naming the entry (``edges[2]: agent 9 does not exist; allowed: 1..3``)."""
     from masctl.scenario_file import ScenarioFileError, _Reader
 
+    for key, rows in (("edges", edges), ("leader_edges", leader_edges)):
+        if isinstance(rows, str | bytes) or not isinstance(rows, Sequence | np.ndarray):
+            raise ScenarioFileError(f"{source}: {key}: {rows!r}; allowed: a list of rows")
     edge_rows, leader_rows = _plain(list(edges)), _plain(list(leader_edges))
     reader = _Reader(source, Path("."), "")
     if agents is None:
         named = _agent_numbers(edge_rows, 2) + _agent_numbers(leader_rows, 1)
         agents = max(named, default=0)
     reader.M = reader.integer("agents", agents, 1)
+    if reader.M > len(edge_rows) + len(leader_rows):  # before [0.0] * M: M may be huge
+        reader.fail(
+            "agents",
+            f"{reader.M} agents but {len(edge_rows) + len(leader_rows)} edges and leader edges: "
+            f"some agents receive nothing and cannot be reached from the leader (Assumption 1)",
+        )
     reader.n = 2
     if not isinstance(start, numbers.Real) or isinstance(start, bool):
         raise ScenarioFileError(f"{source}: start: {start!r}; allowed: a finite number (s)")

@@ -35,6 +35,10 @@ def to_networkx(mode: TopologyMode) -> Any:
     edges ``from -> to`` with ``weight``; node attributes ``layer``, ``group``, ``target``,
     ``parent`` (0 for the leader); graph attribute ``start`` (s)."""
     nx = _networkx()
+    if not isinstance(mode, TopologyMode):
+        raise TopologyError(
+            f"to_networkx: {type(mode).__name__}; allowed: a TopologyMode (scenario.topology[k])"
+        )
     h = mode.hierarchy()
     graph = nx.DiGraph(start=mode.start)
     graph.add_node(LEADER_NODE, layer=0, group=1, target=1.0, parent=-1)

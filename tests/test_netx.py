@@ -45,12 +45,26 @@ def test_from_edges_is_the_files_mode():
 @pytest.mark.parametrize(
     "edges, leader, agents, message",
     [
-        ([[1, 9, 1.0]], [[1, 1.0]], 3, "edges[1]: agent 9 does not exist; allowed: 1..3"),
+        (
+            [[1, 2, 1.0], [1, 9, 1.0]],
+            [[1, 1.0]],
+            3,
+            "edges[2]: agent 9 does not exist; allowed: 1..3",
+        ),
         ([[2, 2, 1.0]], [[1, 1.0]], None, "a self loop"),
         ([[1, 2, 1.0], [1, 2, 2.0]], [[1, 1.0]], None, "duplicate edge"),
         ([[1, 2, math.nan]], [[1, 1.0]], None, "weight nan; allowed: a finite nonzero"),
         ([[1, 2]], [[1, 1.0]], None, "allowed: [from, to, weight]"),
         ([[1, 2, 1.0]], [[1, 0]], None, "leader_edges[1]: weight 0"),
+        (None, [[1, 1.0]], None, "edges: None; allowed: a list of rows"),
+        ("1,2,1.0", [[1, 1.0]], None, "edges: '1,2,1.0'; allowed: a list of rows"),
+        (
+            [[1, 10**12, 1.0]],
+            [[1, 1.0]],
+            None,
+            "1000000000000 agents but 2 edges",
+        ),  # no MemoryError
+        ([], [[1, 1.0]], 10**12, "cannot be reached from the leader"),
     ],
 )
 def test_from_edges_refuses_as_the_file_does(edges, leader, agents, message):
@@ -89,6 +103,11 @@ def test_named_nodes_are_numbered_in_node_order():
     assert from_networkx(graph) == TopologyMode.from_edges(
         0.0, [[1, 2, -1.0], [2, 3, 0.5]], [[1, 2.0]]
     )
+
+
+def test_to_networkx_takes_a_mode_only():
+    with pytest.raises(TopologyError, match="allowed: a TopologyMode"):
+        to_networkx(load_scenario(PAPER))
 
 
 def _graph(*edges, **attrs):
@@ -182,9 +201,10 @@ def test_export_replaces_no_user_file(capsys, tmp_path):
         ("edges.txt", "unknown format '.txt'; allowed: .csv, .graphml, .json"),
         ("folder.csv", "is a folder"),
         ("missing/edges.csv", "does not exist"),
+        ("", "unknown format '(no suffix)'"),  # an empty --export is no silent no-op
     ],
 )
 def test_export_refuses_bad_targets(capsys, tmp_path, name, message):
     (tmp_path / "folder.csv").mkdir()  # the name itself, though two modes write .modeK
-    code, _, err = run(capsys, "scenario", PAPER, "--export", tmp_path / name)
+    code, _, err = run(capsys, "scenario", PAPER, "--export", tmp_path / name if name else "")
     assert code == 2 and message in err and len(err.strip().splitlines()) == 1

@@ -99,6 +99,7 @@ def test_labels_of_agent_ten_and_up_are_whole_subscripts(tmp_path):
     assert "follower 12: $y_{12} = \\iota_{12,1}$" in labels
     assert "$w_{10}$ (continuous law)" in [line.label for line in control.axes[9].lines]
     assert not any("y_1" + "0" in label for label in labels)
+    assert control.figure.get_size_inches()[1] <= 11.5  # one page, panels shrunk
 
 
 def test_topology_by_layers_up_to_a_thousand_agents(tmp_path):

@@ -60,7 +60,7 @@ def main(args: argparse.Namespace) -> int:
         print(dumps({"scenario": scenario.describe(), "modes": modes}))
     else:
         print_network(scenario, modes)
-    if args.export:
+    if args.export is not None:
         from masctl.export import export_and_report
 
         export_and_report(scenario, args.export, args.force, quiet=args.json)
