@@ -116,8 +116,9 @@ def test_search_axes_fit_a_narrow_front(tmp_path):
         reference=(210.0, 0.0515),
     )
     low, high = saved.figure.axes[1].get_ylim()
-    assert 0.049 < low < 0.050 and 0.0515 < high < 0.053
+    assert 0.049 < low < 0.050 and 0.0512 < high < 0.0515
     assert saved.figure.axes[1].get_xlim()[0] > 50
+    assert "reference point (210, 0.0515) beyond the view" in saved.axes[1].texts
 
 
 def test_tuning_legend_names_each_lambda_and_paths_have_arrows(tmp_path):

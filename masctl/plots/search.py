@@ -16,8 +16,8 @@ from masctl.plots.front import _x_label, _y_label
 
 
 def fitted(values: Sequence[float], margin: float = 0.08) -> tuple[float, float]:
-    """Axis limits around the finite ``values`` (the front, the base design, the reference
-    point) with ``margin`` of their span on each side, not from 0: a front whose MAE spans a
+    """Axis limits around the finite ``values`` (the front, the base design, the bulk of the
+    points) with ``margin`` of their span on each side, not from 0: a front whose MAE spans a
     few percent fills the panel instead of lying flat on a 0-based axis."""
     finite = np.asarray([v for v in values if np.isfinite(v)], dtype=float)
     if not finite.size:
@@ -25,6 +25,14 @@ def fitted(values: Sequence[float], margin: float = 0.08) -> tuple[float, float]
     lo, hi = float(finite.min()), float(finite.max())
     pad = margin * (hi - lo) if hi > lo else 0.05 * max(abs(hi), 1e-12)
     return lo - pad, hi + pad
+
+
+def _bulk(values: np.ndarray, quantile: float = 90.0) -> list[float]:
+    """The lowest and the ``quantile``-th percentile of the finite ``values``: the bulk of the
+    searched points stays in view, a few far ones (a diverging corner) do not flatten it."""
+    finite = np.asarray(values, dtype=float)
+    finite = finite[np.isfinite(finite)]
+    return [float(finite.min()), float(np.percentile(finite, quantile))] if finite.size else []
 
 
 def plot_search(
@@ -81,9 +89,22 @@ def plot_search(
             rx, ry = reference
             ax.plot(rx, ry, "kx", ms=8, label="reference point")
             shown_front = front if front is not None and len(front) else np.arange(0)
-            kept = [(rx, ry)] + ([base] if base is not None else [])
-            ax.set_xlim(*fitted([*px[shown_front], *(k[0] for k in kept)]))
-            ax.set_ylim(*fitted([*py[shown_front], *(k[1] for k in kept)]))
+            kept = [base] if base is not None else []
+            xlim = fitted([*px[shown_front], *(k[0] for k in kept), *_bulk(px)])
+            ylim = fitted([*py[shown_front], *(k[1] for k in kept), *_bulk(py)])
+            ax.set_xlim(*xlim)
+            ax.set_ylim(*ylim)
+            if not (xlim[0] <= rx <= xlim[1] and ylim[0] <= ry <= ylim[1]):
+                ax.text(
+                    0.99,
+                    0.02,
+                    f"reference point ({rx:.4g}, {ry:.4g}) beyond the view",
+                    transform=ax.transAxes,
+                    ha="right",
+                    va="bottom",
+                    fontsize=7,
+                    color="0.3",
+                )
         ax.set_xlabel(_x_label(agent, horizon))
         ax.set_ylabel(_y_label(y, agent))
         ax.grid(True, alpha=0.3)
