@@ -208,6 +208,8 @@ def plot_inter_event_grouped(triggered, triggers, scenario, path, every: int, ti
     bars.set_xlabel(f"agent (colour: group in mode 1){source}")
     bars.set_ylabel("updates [-]")
     bars.set_xlim(0.3, M + 0.7)
+    if np.isfinite(counts).any() and np.nanmax(counts) > 0:
+        bars.set_ylim(0.0, 1.1 * float(np.nanmax(counts)))  # room for the names on top
     bars.grid(alpha=0.3, axis="y")
     named = ", ".join(f"{i + 1} ({counts[i]:.0f})" for i in top)
     bars.set_title(
