@@ -87,16 +87,16 @@ def test_worst_agents_skip_nan_and_break_ties_by_index():
 
 
 def test_labels_of_agent_ten_and_up_are_whole_subscripts(tmp_path):
-    mode = networks.chain(GROUPED_ABOVE)
+    mode = networks.chain(10)
     scenario = load_scenario(ROOT / "scenarios" / "ring20_camps.toml", horizon=0.2)
     scenario = scenario.replace(
         topology=(mode,),
-        initial_state=((0.2, 0.2),) * GROUPED_ABOVE,
-        faults=type(scenario.faults).none(GROUPED_ABOVE),
+        initial_state=((0.2, 0.2),) * 10,
+        faults=type(scenario.faults).none(10),
     )
     outputs, errors, control, _ = plots.run_figures(synthetic_run(scenario), tmp_path)
     labels = [line.label for line in outputs.axes[0].lines]
-    assert "follower 12: $y_{12} = \\iota_{12,1}$" in labels
+    assert "follower 10: $y_{10} = \\iota_{10,1}$" in labels
     assert "$w_{10}$ (continuous law)" in [line.label for line in control.axes[9].lines]
     assert not any("y_1" + "0" in label for label in labels)
     assert control.figure.get_size_inches()[1] <= 11.5  # one page, panels shrunk
