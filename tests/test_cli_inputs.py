@@ -376,8 +376,8 @@ def test_pareto_out_overwrites_only_its_own_figures(tmp_path, capsys):
     assert (
         code == 2
         and err
-        == f"masctl pareto: error: --out {folder / 'results.csv'}: allowed: a .png, .pdf or "
-        ".svg file\n"
+        == f"masctl pareto: error: --out {folder / 'results.csv'}: allowed: a .png, .pdf, "
+        ".svg or .html file\n"
     )
     other = tmp_path / "photo.png"
     other.write_bytes(b"\x89PNG\r\n\x1a\n" + b"\0" * 16)
