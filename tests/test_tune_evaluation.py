@@ -210,7 +210,9 @@ def test_cli_tune_exit_codes(spec, fixed_optimise, tmp_path, capsys):
     out = capsys.readouterr().out
     assert "dominates start" not in out and "hypervolume" in out
     assert out.count("dominates the start") == 1  # the set's verdict once, for λ = 0
-    assert "agent set (1, 2; mean MAE and updates over it): λ = 0 dominates the start" in out
+    assert (
+        "the objective's set (agents 1, 2; means over them): dominates the start at λ = 0 (" in out
+    )
     assert "against its start: diverged" in out  # λ = 1's point diverges
     assert loads((tmp_path / "out" / "tuned.json").read_text())["agents"] == [1, 2]
     bad = tmp_path / "bad.toml"

@@ -138,18 +138,28 @@ def agent_versus(start: dict, tuned: dict, agent: int) -> str:
 
 def set_verdict(spec, start: dict, entries: list[dict]) -> str:
     """The verdict of the whole agent set, once: ``dominates_start`` compares the means over
-    the set, so individual agents may still be worse; the count of agents better in both says
-    how many are not."""
+    the set, so individual agents may still be worse; with several agents, the count of those
+    better in both says how many are not."""
     agents = list(spec.agents)
-    named = ", ".join(str(a + 1) for a in agents) if len(agents) <= 12 else f"{len(agents)} agents"
-    parts = []
-    for entry in entries:
-        better = sum(agent_versus(start, entry["metrics"], a) == "better in both" for a in agents)
-        verdict = "dominates the start" if entry["dominates_start"] else "does not dominate it"
-        parts.append(
-            f"λ = {entry['lambda']:g} {verdict} ({better} of {len(agents)} agents better in both)"
-        )
-    return f"  the agent set ({named}; mean MAE and updates over it): " + "; ".join(parts)
+    several = len(agents) > 1
+    named = ", ".join(str(a + 1) for a in agents) if len(agents) <= 12 else f"{len(agents)}"
+    who = f"agents {named}; means over them" if several else f"agent {named}"
+
+    def at(entry: dict) -> str:
+        text = f"λ = {entry['lambda']:g}"
+        if several:
+            better = sum(
+                agent_versus(start, entry["metrics"], a) == "better in both" for a in agents
+            )
+            text += f" ({better} of {len(agents)} agents better in both)"
+        return text
+
+    yes = [at(e) for e in entries if e["dominates_start"]]
+    no = [at(e) for e in entries if not e["dominates_start"]]
+    parts = ([f"dominates the start at {', '.join(yes)}"] if yes else []) + (
+        [f"does not at {', '.join(no)}"] if no else []
+    )
+    return f"  the objective's set ({who}): " + "; ".join(parts)
 
 
 def print_summary(spec, doc: dict, out, figure_name: str = "tuning.png") -> None:
