@@ -62,6 +62,9 @@ _EXPORTS = {
     "random_signed_topology": "masctl.networks",
     "switching_tables": "masctl.topology",
     "load_results": "masctl.frames",
+    "load_scenario": "masctl.scenario_file",
+    "from_networkx": "masctl.netx",
+    "to_networkx": "masctl.netx",
 }
 
 __all__ = [*_EXPORTS, "__version__"]
@@ -86,6 +89,7 @@ if TYPE_CHECKING:  # the names as mypy and editors see them
     from masctl.errors import MasctlError
     from masctl.frames import load_results
     from masctl.networks import random_signed_topology
+    from masctl.netx import from_networkx, to_networkx
     from masctl.paper import mechanism_H
     from masctl.params import (
         PARAMETERS,
@@ -96,5 +100,6 @@ if TYPE_CHECKING:  # the names as mypy and editors see them
     )
     from masctl.runner import BatchResult, RunResult, run, simulate, simulate_batch
     from masctl.scenario import Faults, Scenario, ScenarioError, paper_scenario, preset
+    from masctl.scenario_file import load_scenario
     from masctl.simulation import RECORDABLE
     from masctl.topology import TopologyError, TopologyMode, hierarchy, switching_tables

@@ -294,6 +294,14 @@ def run_pareto(
     if plot and color_by is not None:
         colors = (color_by, group_labels(points, color_by, spec, "--color-by"))
     _write_front(front_csv, points, written, x, y, front_view(agent, worst_case))
+    if plot and out is not None and Path(out).suffix.lower() == ".html":  # masctl[html]
+        from masctl.plots.html import front_page, write_front_html
+
+        xy = (reference[0], reference[1])
+        report = ParetoReport(points, front, xy, hv, front_csv, None, notes, by, groups)
+        page = front_page(report, table, x, y, agent, worst_case, colors)
+        report.figure = write_front_html(Path(out), page)
+        return report
     figure = None
     if plot:
         from masctl import plots  # matplotlib: only for the figure
@@ -333,15 +341,21 @@ def output_files(
     ``DIR/front.png``, or ``out`` and ``out`` with ``.csv``), each claimed with
     `masctl.outputs.claim_file`: an existing one is replaced only if masctl pareto wrote it
     (a table `read_front` reads, a figure stamped `FRONT_TITLE`), or with ``force``."""
-    from masctl.outputs import claim_file, figure_file, figure_of
+    from masctl.outputs import OutputError, claim_file, figure_file, figure_of
 
     flag = "--out" if out else "DIR"
     table = Path(out).with_suffix(".csv") if out else out_dir / names.FRONT_TABLE
     figure = None
-    if plot:
+    if plot and out is not None and Path(out).suffix.lower() == ".html":  # masctl[html]
+        from masctl.plots.html import html_problem
+
+        figure = Path(out)
+        if (problem := html_problem(figure, force)) is not None:
+            raise OutputError(problem)
+    elif plot:
         from masctl.plots.front import FRONT_TITLE
 
-        figure = figure_file(Path(out) if out else out_dir / names.FRONT_FIGURE, flag)
+        figure = figure_file(Path(out) if out else out_dir / names.FRONT_FIGURE, flag, (".html",))
         claim_file(figure, figure_of(FRONT_TITLE), "a front figure of masctl pareto", force, flag)
     claim_file(table, read_front, "a front table of masctl pareto", force, flag)
     return table, figure

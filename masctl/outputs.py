@@ -116,13 +116,15 @@ def figure_of(title: str) -> Callable[[Path], bool]:
     return ours
 
 
-def figure_file(path: str | Path, flag: str) -> Path:
+def figure_file(path: str | Path, flag: str, others: tuple[str, ...] = ()) -> Path:
     """Where a figure meant for ``path`` is written (`masctl.plots.canvas.figure_path`: the
-    ``--format`` replaces the extension), refusing an extension that names no figure format."""
+    ``--format`` replaces the extension), refusing an extension that names no figure format;
+    ``others``: what else the option accepts, for the message (``(".html",)``)."""
     from masctl.plots.canvas import FORMATS, figure_path
 
     out = figure_path(path)
     if out.suffix.lower().lstrip(".") not in FORMATS:
-        allowed = ", ".join(f".{f}" for f in FORMATS[:-1]) + f" or .{FORMATS[-1]}"
+        kinds = [f".{f}" for f in FORMATS] + list(others)
+        allowed = ", ".join(kinds[:-1]) + f" or {kinds[-1]}"
         raise OutputError(f"{flag} {path}: allowed: a {allowed} file")
     return out

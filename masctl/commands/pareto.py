@@ -67,10 +67,10 @@ def register(sub) -> None:
         "--out",
         metavar="FILE",
         default=None,
-        help="figure path, .png, .pdf or .svg (default DIR/front.png, or front.FORMAT with "
-        "--format); the front table is written beside it (FILE with .csv; default "
-        "DIR/front.csv), so DIR is only read; an existing table or figure is replaced only if "
-        "masctl pareto wrote it",
+        help="figure path, .png, .pdf or .svg, or .html for an interactive page (default "
+        "DIR/front.png, or front.FORMAT with --format); the front table is written beside it "
+        "(FILE with .csv; default DIR/front.csv), so DIR is only read; an existing table or "
+        "figure is replaced only if masctl pareto wrote it",
     )
     parser.add_argument(
         "--by",

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-#: Up to this many agents the text output lists every agent, and --plot draws the graph.
+#: Up to this many agents the text output lists every agent.
 LISTED_AGENTS = 64
 #: Edges off the spanning tree named in the text output (--json lists every one).
 UNUSED_LISTED = 10
@@ -26,11 +26,22 @@ def register(sub) -> None:
         "--plot",
         metavar="PNG",
         default=None,
-        help=f"draw the topology figure (one panel per mode; up to {LISTED_AGENTS} agents), "
-        ".png, .pdf or .svg; an existing file is replaced only if it is a topology figure of "
-        "masctl",
+        help="draw the topology figure (one panel per mode; by layers beyond 16 agents, up to "
+        "1000), .png, .pdf or .svg; an existing file is replaced only if it is a topology "
+        "figure of masctl",
     )
-    parser.add_argument("--force", action="store_true", help="let --plot replace any existing file")
+    parser.add_argument(
+        "--export",
+        metavar="PATH",
+        default=None,
+        help="write the network: edges.csv (the edges_csv format), graph.graphml or graph.json "
+        "(networkx node-link); one file per mode, STEM.modeK.SUFFIX, for several modes",
+    )
+    parser.add_argument(
+        "--force",
+        action="store_true",
+        help="let --plot and --export replace an existing file that masctl did not write",
+    )
     parser.set_defaults(func=main)
 
 
@@ -45,16 +56,20 @@ def main(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.file, **changes)
     target_gains(scenario, force=True)  # a warning on stderr outside the band; nothing runs
     modes = summary(scenario.topology)
-    if args.plot and scenario.n_agents > LISTED_AGENTS:
+    if args.plot and scenario.n_agents > (drawn := _drawn_agents()):
         raise ScenarioError(
-            f"--plot: {scenario.n_agents} agents; the figure draws every node, allowed: up to "
-            f"{LISTED_AGENTS} agents (use --json for the whole network)"
+            f"--plot: {scenario.n_agents} agents; the figure draws up to {drawn} agents "
+            f"by layers; export the network instead (--export graph.graphml) for a graph tool"
         )
     figure = _figure(args.plot, args.force) if args.plot else None
     if args.json:
         print(dumps({"scenario": scenario.describe(), "modes": modes}))
     else:
         print_network(scenario, modes)
+    if args.export is not None:
+        from masctl.export import export_and_report
+
+        export_and_report(scenario, args.export, args.force, quiet=args.json)
     if figure is not None:
         from masctl.plots import plot_topologies, topology_panels
 
@@ -73,6 +88,12 @@ def _figure(path: str, force: bool):
     out = figure_file(path, "--plot")
     ours = figure_of(TOPOLOGY_TITLE)
     return claim_file(out, ours, "a topology figure of masctl", force, "--plot")
+
+
+def _drawn_agents() -> int:
+    from masctl.plots.topology import DRAWN_AGENTS
+
+    return DRAWN_AGENTS
 
 
 def _agents(numbers: list[int]) -> str:

@@ -119,6 +119,49 @@ def _fmt(summary: dict, agent: int) -> str:
     return f"MAE {m:.6f} ± {s:.1e}, triggers {t:8.1f} ± {ts:.1f}"
 
 
+def agent_versus(start: dict, tuned: dict, agent: int) -> str:
+    """What holds for one agent: its tuned mean MAE and updates against its own start."""
+    m0, t0 = start["mae"]["mean"][agent], start["triggers"]["mean"][agent]
+    m, t = tuned["mae"]["mean"][agent], tuned["triggers"]["mean"][agent]
+    if m is None or t is None:
+        return "diverged"
+    if m0 is None or t0 is None:
+        return "the start diverged"
+    if m < m0 and t < t0:
+        return "better in both"
+    if m < m0:
+        return "lower MAE only"
+    if t < t0:
+        return "fewer updates only"
+    return "better in neither"
+
+
+def set_verdict(spec, start: dict, entries: list[dict]) -> str:
+    """The verdict of the whole agent set, once: ``dominates_start`` compares the means over
+    the set, so individual agents may still be worse; with several agents, the count of those
+    better in both says how many are not."""
+    agents = list(spec.agents)
+    several = len(agents) > 1
+    named = ", ".join(str(a + 1) for a in agents) if len(agents) <= 12 else f"{len(agents)}"
+    who = f"agents {named}; means over them" if several else f"agent {named}"
+
+    def at(entry: dict) -> str:
+        text = f"λ = {entry['lambda']:g}"
+        if several:
+            better = sum(
+                agent_versus(start, entry["metrics"], a) == "better in both" for a in agents
+            )
+            text += f" ({better} of {len(agents)} agents better in both)"
+        return text
+
+    yes = [at(e) for e in entries if e["dominates_start"]]
+    no = [at(e) for e in entries if not e["dominates_start"]]
+    parts = ([f"dominates the start at {', '.join(yes)}"] if yes else []) + (
+        [f"does not at {', '.join(no)}"] if no else []
+    )
+    return f"  the objective's set ({who}): " + "; ".join(parts)
+
+
 def print_summary(spec, doc: dict, out, figure_name: str = "tuning.png") -> None:
     grad = doc["gradient"]
     rss = f"peak RSS {grad['peak_rss_bytes'] / 2**20:.0f} MiB"
@@ -141,14 +184,17 @@ def print_summary(spec, doc: dict, out, figure_name: str = "tuning.png") -> None
     ev = doc["evaluation"]
     print(f"hard re-simulation, {len(ev['seeds'])} held-out seeds, {ev['horizon']:g} s:")
     entries = doc["tuned"] if isinstance(doc["tuned"], list) else [doc["tuned"]]
+    start = doc["start"]["metrics"]
     for agent in spec.agents:
-        print(f"  agent {agent + 1} start            : {_fmt(doc['start']['metrics'], agent)}")
+        print(f"  agent {agent + 1} start            : {_fmt(start, agent)}")
         for entry in entries:
-            flag = "  dominates start" if entry["dominates_start"] else ""
+            versus = agent_versus(start, entry["metrics"], agent)
             print(
                 f"  agent {agent + 1} λ = {entry['lambda']:<9g}: "
-                f"{_fmt(entry['metrics'], agent)}  (step {entry['selection']['step']}){flag}"
+                f"{_fmt(entry['metrics'], agent)}  (step {entry['selection']['step']}; "
+                f"against its start: {versus})"
             )
+    print(set_verdict(spec, start, entries))
     hv = doc["hypervolume"]
     extra = f", sweep front {hv['front']:.4g}" if "front" in hv else ""
     print(f"hypervolume beyond the start point: tuned {hv['tuned']:.4g}{extra}")
