@@ -216,14 +216,25 @@ def _key(key: str) -> str:
 
 def _string(text: str) -> str:
     """A TOML basic string: any Unicode text as itself (the file is UTF-8), with only the
-    quote, the backslash and the control characters escaped (TOML's escapes are scalar values,
-    so JSON's surrogate pairs for characters beyond U+FFFF are not TOML)."""
-    escaped = text.replace("\\", "\\\\").replace('"', '\\"')
-    return (
-        '"'
-        + "".join(f"\\u{ord(c):04x}" if ord(c) < 0x20 or ord(c) == 0x7F else c for c in escaped)
-        + '"'
-    )
+    quote, the backslash and the control characters escaped, as JSON escapes them (TOML's
+    ``\\uXXXX`` are scalar values, so JSON's surrogate pairs beyond U+FFFF are not TOML)."""
+    return '"' + "".join(_TOML_ESCAPES.get(c) or _escaped(c) for c in text) + '"'
+
+
+#: The short escapes TOML and JSON share.
+_TOML_ESCAPES = {
+    '"': '\\"',
+    "\\": "\\\\",
+    "\b": "\\b",
+    "\t": "\\t",
+    "\n": "\\n",
+    "\f": "\\f",
+    "\r": "\\r",
+}
+
+
+def _escaped(c: str) -> str:
+    return f"\\u{ord(c):04x}" if ord(c) < 0x20 or ord(c) == 0x7F else c
 
 
 def _value(value: Any) -> str:
