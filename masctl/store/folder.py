@@ -359,7 +359,8 @@ def check_table(root: str | Path) -> str | None:
         if (root / names.RUN_FILE).is_file():
             return (
                 f"note: {path} is not verified: its folder holds neither {names.MANIFEST} nor "
-                f"{names.PARTS}/, which record what a run merged (read as a table made by hand)"
+                f"a run's record in {names.PARTS}/, which say what a run merged (read as a "
+                f"table made by hand)"
             )
         return None
     actual = file_digest(path)
