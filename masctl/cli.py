@@ -166,6 +166,10 @@ def main(argv: list[str] | None = None) -> int:
     if files or _entry_points():  # the registries: only when a plug-in is asked for
         from masctl import plugins
 
+        if "-h" in argv or "--help" in argv:  # names only: help starts no JAX
+            from masctl.mechanisms.shapes import defer_to_run
+
+            defer_to_run()
         try:  # before the parser: --trigger's names and help include the plug-ins'
             plugins.load_entry_points()
             for path in files:

@@ -5,8 +5,9 @@ where a wrong shape or dtype broadcasts or casts silently (an ``(M, 1)`` mask fi
 decision in every run, a float mask counts its values as triggers). Each is evaluated here with
 `jax.eval_shape` on arrays of a representative size (`SHAPE`: the paper's M = 4 agents and
 n = 2 states, B = 2 runs, so that M, B and their transposes differ), on the host and in a trace
-of its own, when the plug-in loads, and again with a run's real M, n and batch before that run
-compiles (`check_shapes`, once per shape; the shipped mechanisms and plants are never evaluated).
+of its own, when the plug-in loads (but under ``--help``: `defer_to_run`), and again with a
+run's real M, n and batch before that run compiles (`check_shapes`, once per shape; the shipped
+mechanisms and plants are never evaluated).
 Nothing is computed and nothing is compiled. The verdict is a `ProtocolError` naming the
 object, what it returned and what was expected.
 """
@@ -22,6 +23,16 @@ from masctl.config import ConfigError
 
 #: The shape the checks use: M agents, n states, B runs.
 SHAPE = {"M": 4, "n": 2, "B": 2}
+
+#: Whether loading a plug-in evaluates its arrays (`defer_to_run` turns it off).
+_AT_LOAD = [True]
+
+
+def defer_to_run() -> None:
+    """Leave the array checks of plug-ins loaded from now on to the start of their first run
+    (`check_shapes`): the command line's ``--help``, which lists a plug-in's names and starts
+    no JAX, runs nothing that the check would guard."""
+    _AT_LOAD[0] = False
 
 
 def _abstract_params(extra: Sequence[Any], M: int, n: int, B: int, dtype) -> Any:
@@ -56,6 +67,8 @@ def check_mechanism(m: Any, fail, shape: dict[str, int] | None = None) -> None:
 
     `fires` must return ``(mask, state)`` with a bool mask of shape ``(M, B)``; `advance` must
     return a state of the structure, shapes and dtypes `initial` gave (the scan carry)."""
+    if shape is None and not _AT_LOAD[0]:
+        return
     import jax
     import jax.numpy as jnp
 
@@ -101,6 +114,8 @@ def check_mechanism(m: Any, fail, shape: dict[str, int] | None = None) -> None:
 def check_plant(plant: Any, fail, shape: dict[str, int] | None = None) -> None:
     """Evaluate ``plant.nonlinearity`` abstractly: ``n`` terms, each ``(M, B)`` of the state's
     dtype (or a scalar or array that broadcasts to it without growing it)."""
+    if shape is None and not _AT_LOAD[0]:
+        return
     import jax
     import jax.numpy as jnp
 
