@@ -756,6 +756,9 @@ def test_a_run_folder_without_its_records_is_read_with_a_note(copy, capsys):
     (out / "manifest.json").unlink()
     shutil.rmtree(out / "parts")
     assert main(["pareto", str(out), "--no-plot"]) == 0
-    assert "results.csv is not verified: its folder holds neither manifest.json nor a run" in capsys.readouterr().out
+    out_text = capsys.readouterr().out
+    assert (
+        "results.csv is not verified: its folder holds neither manifest.json nor a run" in out_text
+    )
     with pytest.warns(UserWarning, match="not verified"):
         masctl.load_results(out)
