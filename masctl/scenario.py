@@ -275,7 +275,16 @@ class Scenario:
                 and all(tuple_of(row, real) for row in self.initial_state),
                 "a tuple of one tuple of numbers per agent",
             ),
-            ("faults", isinstance(self.faults, Faults), "a masctl.Faults"),
+            (
+                "faults",
+                isinstance(self.faults, Faults)
+                and all(
+                    tuple_of(getattr(self.faults, f.name), real)
+                    for f in dataclasses.fields(Faults)
+                    if f.name != "bias_frequency"
+                ),
+                "a masctl.Faults of tuples of numbers (Faults.none(M), Faults.paper(M))",
+            ),
             ("leader", tuple_of(self.leader, Sinusoid), "a tuple of Sinusoid"),
             (
                 "disturbance",

@@ -102,6 +102,7 @@ def test_a_weight_beyond_1e6_is_refused_in_a_file_and_in_python(tmp_path, weight
         ("initial_state", 5, "initial_state = 5: allowed: a tuple"),
         ("initial_state", [[0.1, 0.2]] * 4, "allowed: a tuple of one tuple"),
         ("topology", [], "topology = []: allowed: a non-empty tuple"),
+        ("faults", masctl.Faults(*([[1.0] * 4] * 6)), "allowed: a masctl.Faults of tuples"),
         ("theta0", "0.1", "theta0 = '0.1': allowed: a number"),
     ],
 )
