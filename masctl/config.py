@@ -42,21 +42,7 @@ def read_text(path: str | Path, error: type[ConfigError] = ConfigError, what: st
     parser), or ``error`` naming the file: missing, not a regular file, over `MAX_TEXT_BYTES`,
     unreadable, or not UTF-8 (UTF-16 and Latin-1 named as such)."""
     path = Path(path)
-    try:
-        info = os.stat(path)
-        if not stat.S_ISREG(info.st_mode):
-            kind = "a folder" if stat.S_ISDIR(info.st_mode) else "not a regular file"
-            raise error(f"{path}: {kind}; allowed: a {what} (a regular file)")
-        if info.st_size > MAX_TEXT_BYTES:
-            raise error(f"{path}: {_size(info.st_size)}; allowed: a {what} of at most {_size()}")
-        with open(path, "rb") as fh:
-            raw = fh.read(MAX_TEXT_BYTES + 1)
-    except FileNotFoundError:
-        raise error(f"{path}: the {what} does not exist") from None
-    except OSError as err:
-        raise error(f"{path}: cannot read the {what} ({err.strerror})") from None
-    if len(raw) > MAX_TEXT_BYTES:
-        raise error(f"{path}: over {_size()}; allowed: a {what} of at most {_size()}")
+    raw = _read_bytes(path, error, what)
     for bom, encoding in _BOMS.items():
         if raw.startswith(bom):
             raise error(f"{path}: {encoding} text; save the {what} as UTF-8")
@@ -71,6 +57,36 @@ def read_text(path: str | Path, error: type[ConfigError] = ConfigError, what: st
         raise error(
             f"{path}: not UTF-8 text (invalid byte at offset {err.start}); save the {what} as UTF-8"
         ) from None
+
+
+def _read_bytes(path: Path, error: type[ConfigError], what: str) -> bytes:
+    """At most `MAX_TEXT_BYTES` of a regular file. Opened without blocking and checked on the
+    open descriptor, so that a pipe, a device or a file swapped for one after a look never
+    blocks or streams forever."""
+    try:
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK)
+    except FileNotFoundError:
+        raise error(f"{path}: the {what} does not exist") from None
+    except OSError as err:
+        raise error(f"{path}: cannot read the {what} ({err.strerror})") from None
+    try:
+        info = os.fstat(fd)
+        if not stat.S_ISREG(info.st_mode):
+            kind = "a folder" if stat.S_ISDIR(info.st_mode) else "not a regular file"
+            raise error(f"{path}: {kind}; allowed: a {what} (a regular file)")
+        if info.st_size > MAX_TEXT_BYTES:
+            raise error(f"{path}: {_size(info.st_size)}; allowed: a {what} of at most {_size()}")
+    except BaseException:
+        os.close(fd)
+        raise
+    with os.fdopen(fd, "rb") as fh:
+        try:
+            raw = fh.read(MAX_TEXT_BYTES + 1)
+        except OSError as err:
+            raise error(f"{path}: cannot read the {what} ({err.strerror})") from None
+    if len(raw) > MAX_TEXT_BYTES:
+        raise error(f"{path}: over {_size()}; allowed: a {what} of at most {_size()}")
+    return raw
 
 
 def _size(n: int | None = None) -> str:

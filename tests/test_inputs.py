@@ -217,7 +217,12 @@ def test_toml_files_with_a_bom_read_and_utf16_ones_are_refused(tmp_path):
 
 
 def test_devices_folders_and_large_files_are_refused_before_reading(tmp_path, monkeypatch):
-    for target, fragment in (("/dev/zero", "not a regular file"), (str(tmp_path), "a folder")):
+    os.mkfifo(tmp_path / "pipe.csv")  # opening it for reading would wait for a writer
+    for target, fragment in (
+        ("/dev/zero", "not a regular file"),
+        ("pipe.csv", "pipe.csv: not a regular file"),
+        (str(tmp_path), "a folder"),
+    ):
         start = time.monotonic()
         message = refused(write_doc(tmp_path, with_mode(edges_csv=target)))
         assert fragment in message and time.monotonic() - start < 5
