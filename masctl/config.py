@@ -1,6 +1,7 @@
-"""Reading and checking masctl's TOML files (sweep, tuning and search files): one reader and one
-set of checks, so that every file refuses bad input the same way, with a message that names the
-file, the key, the value and what is allowed, before anything runs."""
+"""Reading and checking masctl's text files (scenario, sweep, tuning and search files, CSV edge
+lists): one bounded UTF-8 reader (`read_text`) and one set of checks, so that every file refuses
+bad input the same way, with a one-line message that names the file, the key, the value and what
+is allowed (long values cut, long lists counted), before anything runs."""
 
 from __future__ import annotations
 
