@@ -70,6 +70,8 @@ def digraph(n_agents: int, seed: int, extra_edges: int, start: float = 0.0) -> T
     """`tree` plus ``extra_edges`` random agent-to-agent edges (weights ``±{1, 2, 3}``); extra
     edges never remove a path, so Assumption 1 holds. Deterministic per ``seed``."""
     m = _count(n_agents)
+    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
+        raise TopologyError(f"seed = {shown_value(seed)}: allowed: an integer >= 0")
     rng = np.random.default_rng(seed)
     order = rng.permutation(m)
     tree_w = _random_weights(rng, m)

@@ -167,6 +167,7 @@ def domain_text(domain: str) -> str:
 
 def parameter_names(n_states: int) -> tuple[str, ...]:
     """Canonical flat names for a scenario with ``n_states`` states (``c1 .. cn`` etc.)."""
+    _check_count("n_states", n_states)
     names: list[str] = []
     for spec in PARAMETERS:
         if spec.per_state:
@@ -203,8 +204,14 @@ def _default_value(spec: ParamSpec, name: str, n_agents: int) -> np.ndarray:
     return np.asarray(values, dtype=np.float64)
 
 
+def _check_count(label: str, value: Any) -> None:
+    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 1:
+        raise ParameterError(f"{label} = {shown_value(value)}: allowed: an integer >= 1")
+
+
 def default_params(n_agents: int, n_states: int) -> dict[str, np.ndarray]:
     """The paper's gains (docs/model.md §5) for every canonical name; fault magnitudes neutral."""
+    _check_count("n_agents", n_agents)
     return {
         name: _default_value(spec_of(name, n_states), name, n_agents)
         for name in parameter_names(n_states)

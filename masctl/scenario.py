@@ -68,6 +68,17 @@ PAPER_DISTURBANCE = (
 )
 
 
+def _check_agents(n_agents: Any) -> None:
+    if (
+        isinstance(n_agents, bool)
+        or not isinstance(n_agents, int | np.integer)
+        or not 1 <= n_agents <= MAX_AGENTS
+    ):
+        raise ScenarioError(
+            f"n_agents = {shown_value(n_agents)}: allowed: an integer 1 .. {MAX_AGENTS:,}"
+        )
+
+
 @dataclass(frozen=True)
 class Faults:
     """Fault schedule (docs/model.md §1): onsets per agent (s, ``inf`` = never) and default
@@ -90,6 +101,7 @@ class Faults:
     @classmethod
     def none(cls, n_agents: int) -> Faults:
         """No faults at all."""
+        _check_agents(n_agents)
         inf = (math.inf,) * n_agents
         return cls(
             inf, inf, (1.0,) * n_agents, (0.0,) * n_agents, (1.0,) * n_agents, (0.0,) * n_agents
@@ -98,6 +110,7 @@ class Faults:
     @classmethod
     def paper(cls, n_agents: int = 4) -> Faults:
         """Agent 1: Γ = 0.34, ϕ = 0.28 sin t after 15 s; all: η = 0.5, ϖ = 0.5 sin t after 10 s."""
+        _check_agents(n_agents)
         rest = n_agents - 1
         return cls(
             sensor_onset=(15.0,) + (math.inf,) * rest,
@@ -155,7 +168,13 @@ class Scenario:
         return int(round(self.horizon / self.dt))
 
     def replace(self, **changes: Any) -> Scenario:
-        """A validated copy with some fields changed."""
+        """A validated copy with some fields changed (an unknown field is a `ScenarioError`)."""
+        fields = [f.name for f in dataclasses.fields(Scenario)]
+        unknown = [key for key in changes if key not in fields]
+        if unknown:
+            raise ScenarioError(
+                f"{shown_value(unknown[0])}: not a field of Scenario; allowed: {', '.join(fields)}"
+            )
         return dataclasses.replace(self, **changes).validated()
 
     def validated(self) -> Scenario:

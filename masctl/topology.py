@@ -307,6 +307,10 @@ def switching_tables(modes: Sequence[TopologyMode]) -> SwitchingTables:
     """Run :func:`hierarchy` on every mode and stack the results; raises :class:`TopologyError`.
 
     Cached per tuple of modes (the compiled step reads the tables many times while tracing)."""
+    if isinstance(modes, TopologyMode) or not isinstance(modes, Sequence):
+        raise TopologyError(f"modes: {shown_value(modes)}; allowed: a sequence of TopologyMode")
+    if not all(isinstance(mode, TopologyMode) for mode in modes):
+        raise TopologyError(f"modes: {shown_value(modes)}; allowed: a sequence of TopologyMode")
     return _switching_tables(tuple(modes))
 
 

@@ -444,3 +444,23 @@ def test_masctl_scenario_refuses_hostile_files_with_one_line_and_exit_2(tmp_path
         )  # fmt: skip
         assert done.returncode == 2 and fragment in done.stderr
         assert len(done.stderr.strip().splitlines()) == 1 and "Traceback" not in done.stderr
+
+
+@pytest.mark.parametrize(
+    "call,error,fragment",
+    [
+        (lambda: masctl.default_params("4", 2), ParameterError, "n_agents = '4'"),
+        (lambda: masctl.parameter_names(-1), ParameterError, "n_states = -1"),
+        (lambda: masctl.paper_scenario(foo=1), ScenarioError, "'foo': not a field of Scenario"),
+        (lambda: masctl.preset("paper", foo=1), ScenarioError, "'foo': not a field"),
+        (lambda: masctl.switching_tables(5), TopologyError, "modes: 5; allowed: a sequence"),
+        (lambda: masctl.switching_tables([5]), TopologyError, "modes: [5]; allowed"),
+        (lambda: masctl.random_signed_topology(4, "a"), TopologyError, "seed = 'a'"),
+        (lambda: masctl.random_signed_topology(4, -1), TopologyError, "seed = -1"),
+        (lambda: masctl.Faults.none("3"), ScenarioError, "n_agents = '3'"),
+    ],
+)
+def test_the_public_functions_raise_masctls_errors_for_wrong_types(call, error, fragment):
+    with pytest.raises(error) as info:
+        call()
+    assert fragment in str(info.value)
