@@ -76,6 +76,8 @@ def digraph(
     edges never remove a path, so Assumption 1 holds. Deterministic per ``seed``; the signs of a
     seed are the same with and without ``mixed``."""
     m = _count(n_agents)
+    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
+        raise TopologyError(f"seed = {shown_value(seed)}: allowed: an integer >= 0")
     rng = np.random.default_rng(seed)
     order = rng.permutation(m)
     tree_w = _random_weights(rng, m, mixed)

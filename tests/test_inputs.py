@@ -102,6 +102,7 @@ def test_a_weight_beyond_1e6_is_refused_in_a_file_and_in_python(tmp_path, weight
         ("initial_state", 5, "initial_state = 5: allowed: a tuple"),
         ("initial_state", [[0.1, 0.2]] * 4, "allowed: a tuple of one tuple"),
         ("topology", [], "topology = []: allowed: a non-empty tuple"),
+        ("faults", masctl.Faults(*([[1.0] * 4] * 6)), "allowed: a masctl.Faults of tuples"),
         ("theta0", "0.1", "theta0 = '0.1': allowed: a number"),
     ],
 )
@@ -216,7 +217,12 @@ def test_toml_files_with_a_bom_read_and_utf16_ones_are_refused(tmp_path):
 
 
 def test_devices_folders_and_large_files_are_refused_before_reading(tmp_path, monkeypatch):
-    for target, fragment in (("/dev/zero", "not a regular file"), (str(tmp_path), "a folder")):
+    os.mkfifo(tmp_path / "pipe.csv")  # opening it for reading would wait for a writer
+    for target, fragment in (
+        ("/dev/zero", "not a regular file"),
+        ("pipe.csv", "pipe.csv: not a regular file"),
+        (str(tmp_path), "a folder"),
+    ):
         start = time.monotonic()
         message = refused(write_doc(tmp_path, with_mode(edges_csv=target)))
         assert fragment in message and time.monotonic() - start < 5
@@ -438,3 +444,23 @@ def test_masctl_scenario_refuses_hostile_files_with_one_line_and_exit_2(tmp_path
         )  # fmt: skip
         assert done.returncode == 2 and fragment in done.stderr
         assert len(done.stderr.strip().splitlines()) == 1 and "Traceback" not in done.stderr
+
+
+@pytest.mark.parametrize(
+    "call,error,fragment",
+    [
+        (lambda: masctl.default_params("4", 2), ParameterError, "n_agents = '4'"),
+        (lambda: masctl.parameter_names(-1), ParameterError, "n_states = -1"),
+        (lambda: masctl.paper_scenario(foo=1), ScenarioError, "'foo': not a field of Scenario"),
+        (lambda: masctl.preset("paper", foo=1), ScenarioError, "'foo': not a field"),
+        (lambda: masctl.switching_tables(5), TopologyError, "modes: 5; allowed: a sequence"),
+        (lambda: masctl.switching_tables([5]), TopologyError, "modes: [5]; allowed"),
+        (lambda: masctl.random_signed_topology(4, "a"), TopologyError, "seed = 'a'"),
+        (lambda: masctl.random_signed_topology(4, -1), TopologyError, "seed = -1"),
+        (lambda: masctl.Faults.none("3"), ScenarioError, "n_agents = '3'"),
+    ],
+)
+def test_the_public_functions_raise_masctls_errors_for_wrong_types(call, error, fragment):
+    with pytest.raises(error) as info:
+        call()
+    assert fragment in str(info.value)
