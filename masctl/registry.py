@@ -4,17 +4,55 @@ integrators, scenario presets, network generators).
 A `Registry` keeps its entries in registration order (an entry's code is its position, so the
 built-ins keep theirs and plug-ins append), looks a name up with a "did you mean" refusal,
 runs the kind's protocol check before an entry is added, removes only plug-in entries, and
-hands out `Live` views that follow later registrations. It imports only `masctl.config` (for
-a refused value's text), so every layer may use it.
+hands out `Live` views that follow later registrations; `check_entry` is the skeleton of every
+kind's protocol check. It imports only `masctl.config`, so every layer may use it.
 """
 
 from __future__ import annotations
 
 import difflib
 from collections.abc import Callable, Iterator, Sequence
-from typing import Any, Generic, TypeVar, cast
+from typing import Any, Generic, NoReturn, TypeVar, cast
+
+from masctl.config import ConfigError
 
 T = TypeVar("T")
+
+
+class ProtocolError(ConfigError):
+    """A mechanism or plant that does not follow its protocol (exit status 2 from the CLI)."""
+
+
+def shown_name(entry: Any) -> str:
+    """A would-be entry's ``name`` for a message (the object itself where it has no text name
+    or reading it raises), at most 60 characters."""
+    try:
+        name = getattr(entry, "name", entry)
+        return str(name if isinstance(name, str) else entry)[:60]
+    except Exception:
+        return type(entry).__name__
+
+
+def check_entry(
+    kind: str, entry: Any, source: str, *checks: Callable[[Any, Callable[[str], NoReturn]], None]
+) -> None:
+    """The protocol check of a would-be entry: each of ``checks`` runs as
+    ``check(entry, fail)``, where ``fail(what)`` raises `ProtocolError` naming ``source``, the
+    ``kind`` and the entry. Any exception the entry raises while being checked is refused the
+    same way: a plug-in's code may raise anything, ``SystemExit`` and ``KeyboardInterrupt``
+    included."""
+    where = f"{source}: " if source else ""
+
+    def fail(what: str) -> NoReturn:
+        raise ProtocolError(f"{where}{kind} {shown_name(entry)!r}: {what}")
+
+    try:
+        for check in checks:
+            check(entry, fail)
+    except ProtocolError:
+        raise
+    except (Exception, SystemExit, KeyboardInterrupt) as err:
+        fail(f"checking it raised {type(err).__name__}: {str(err)[:200]}")
 
 
 class Registry(Generic[T]):

@@ -17,19 +17,13 @@ from typing import Any
 
 import numpy as np
 
-from masctl.config import ConfigError
 from masctl.mechanisms.base import Alias, Mechanism, Relaxed, Step, threshold
 from masctl.mechanisms.continuous import CONTINUOUS
 from masctl.mechanisms.dynamic import DYNAMIC
 from masctl.mechanisms.event import EVENT
 from masctl.mechanisms.periodic import PERIODIC
 from masctl.params import ParameterError, ParamSpec
-from masctl.plants.base import Plant
-from masctl.registry import Registry
-
-
-class ProtocolError(ConfigError):
-    """A mechanism or plant that does not follow its protocol (exit status 2 from the CLI)."""
+from masctl.registry import ProtocolError, Registry, check_entry
 
 
 def _changed() -> None:
@@ -278,36 +272,15 @@ def _overrides(m: Mechanism, method: str) -> bool:
 def check_protocol(m: Any, source: str = "") -> None:
     """Refuse, naming what is missing, an object that is not a usable mechanism: its metadata
     (name, label, aliases, parameters: `masctl.params.check_new_spec`), then its arrays by
-    abstract evaluation (`masctl.mechanisms.shapes.check_mechanism`). Any exception the
-    object raises while being checked is refused the same way."""
-    where = f"{source}: " if source else ""
+    abstract evaluation (`masctl.mechanisms.shapes.check_mechanism`), in the registry's one
+    check (`masctl.registry.check_entry`)."""
+    from masctl.mechanisms.shapes import check_mechanism
 
-    def fail(what: str) -> None:
-        raise ProtocolError(f"{where}mechanism {shown_name(m)!r}: {what}")
-
-    try:
-        _check_metadata(m, fail)
-        from masctl.mechanisms.shapes import check_mechanism
-
-        check_mechanism(m, fail)
-    except ProtocolError:
-        raise
-    except (Exception, SystemExit, KeyboardInterrupt) as err:
-        fail(f"checking it raised {type(err).__name__}: {str(err)[:200]}")
+    check_entry("mechanism", m, source, _check_metadata, check_mechanism)
 
 
 #: The longest name a mechanism, plant, trigger name or parameter may have.
 MAX_NAME = 64
-
-
-def shown_name(obj: Any) -> str:
-    """A plug-in object's ``name`` for a message (the object itself where it has none or
-    reading it raises), at most 60 characters."""
-    try:
-        name = obj.name if isinstance(obj, Mechanism | Plant) else obj
-        return str(name)[:60]
-    except Exception:
-        return type(obj).__name__
 
 
 def _check_metadata(m: Any, fail: Callable[[str], None]) -> None:

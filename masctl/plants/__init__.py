@@ -10,7 +10,7 @@ from masctl.config import ConfigError
 from masctl.plants.base import Plant
 from masctl.plants.manipulator import MANIPULATOR
 from masctl.plants.paper import PAPER
-from masctl.registry import Registry
+from masctl.registry import Registry, check_entry
 
 #: The plants by name, the default first.
 REGISTRY: Registry[Plant] = Registry(
@@ -43,24 +43,11 @@ def check(name: object, n_states: int) -> str | None:
 
 def check_protocol(plant: object, source: str = "") -> None:
     """Refuse, naming what is missing, an object that is not a usable plant: its metadata, then
-    its nonlinearity by abstract evaluation (`masctl.mechanisms.shapes.check_plant`). Any
-    exception the object raises while being checked is refused the same way."""
-    from masctl.mechanisms import ProtocolError, shown_name
+    its nonlinearity by abstract evaluation (`masctl.mechanisms.shapes.check_plant`), in the
+    registry's one check (`masctl.registry.check_entry`)."""
+    from masctl.mechanisms.shapes import check_plant
 
-    where = f"{source}: " if source else ""
-
-    def fail(what: str) -> None:
-        raise ProtocolError(f"{where}plant {shown_name(plant)!r}: {what}")
-
-    try:
-        _check_metadata(plant, fail)
-        from masctl.mechanisms.shapes import check_plant
-
-        check_plant(plant, fail)
-    except ProtocolError:
-        raise
-    except (Exception, SystemExit, KeyboardInterrupt) as err:
-        fail(f"checking it raised {type(err).__name__}: {str(err)[:200]}")
+    check_entry("plant", plant, source, _check_metadata, check_plant)
 
 
 def _check_metadata(plant: object, fail) -> None:
