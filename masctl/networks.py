@@ -15,22 +15,14 @@ import numpy as np
 
 from masctl.config import listed, shown_value
 from masctl.registry import Registry
-from masctl.topology import MAX_AGENTS, TopologyError, TopologyMode, off_tree_edges
+from masctl.topology import TopologyError, TopologyMode, agent_count, off_tree_edges
 
 #: The most random edges `digraph` adds (``extra_edges``): about 7 s of rejection sampling.
 MAX_EXTRA_EDGES = 1_000_000
 
 
 def _count(n_agents: object) -> int:
-    if (
-        isinstance(n_agents, bool)
-        or not isinstance(n_agents, int | np.integer)
-        or not 1 <= n_agents <= MAX_AGENTS
-    ):
-        raise TopologyError(
-            f"agents = {n_agents!r}: allowed: an integer >= 1 (at most {MAX_AGENTS:,})"
-        )
-    return int(n_agents)
+    return agent_count(n_agents, "agents", TopologyError)
 
 
 def chain(n_agents: int, weight: float = 1.0, start: float = 0.0) -> TopologyMode:

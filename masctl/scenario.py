@@ -25,6 +25,7 @@ from masctl.topology import (
     MAGNITUDE_LIMIT,
     MAX_AGENTS,
     TopologyMode,
+    agent_count,
     paper_modes,
     switching_tables,
 )
@@ -71,14 +72,7 @@ PAPER_DISTURBANCE = (
 
 
 def _check_agents(n_agents: Any) -> None:
-    if (
-        isinstance(n_agents, bool)
-        or not isinstance(n_agents, int | np.integer)
-        or not 1 <= n_agents <= MAX_AGENTS
-    ):
-        raise ScenarioError(
-            f"n_agents = {shown_value(n_agents)}: allowed: an integer 1 .. {MAX_AGENTS:,}"
-        )
+    agent_count(n_agents, "n_agents", ScenarioError)
 
 
 @dataclass(frozen=True)

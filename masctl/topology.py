@@ -32,6 +32,19 @@ class TopologyError(MasctlError, ValueError):
 #: minutes and gigabytes before any run.
 MAX_AGENTS = 100_000
 
+
+def agent_count(value: object, label: str, error: type[Exception]) -> int:
+    """``value`` as a number of agents M, an integer 1 .. `MAX_AGENTS`, or ``error`` naming
+    ``label`` and the value."""
+    if (
+        isinstance(value, bool)
+        or not isinstance(value, int | np.integer)
+        or not 1 <= value <= MAX_AGENTS
+    ):
+        raise error(f"{label} = {shown_value(value)}: allowed: an integer 1 .. {MAX_AGENTS:,}")
+    return int(value)
+
+
 #: The largest magnitude of a weight a_ij or l_i (and of every other number of a scenario,
 #: `masctl.scenario.Scenario.validated`): float32 holds its square with room to spare, so a
 #: run that diverges does so because of the dynamics, not because the input overflowed.

@@ -242,7 +242,9 @@ def test_huge_sizes_are_refused_within_seconds(tmp_path):
     doc = {**SMALL, "agents": 10_000_000, "modes": [{"generate": "chain"}]}
     assert "agents: 10000000; allowed: an integer <= 100000" in refused(write_doc(tmp_path, doc))
     assert "states: 1000" in refused(write_doc(tmp_path, {**SMALL, "states": 1000}))
-    with pytest.raises(TopologyError, match="at most 100,000"):
+    with pytest.raises(
+        TopologyError, match=r"agents = 10000000: allowed: an integer 1 \.\. 100,000"
+    ):
         networks.chain(10_000_000)
     with pytest.raises(TopologyError, match=r"extra_edges = 10000000000: allowed: .* 1,000,000"):
         networks.digraph(100_000, 0, 10**10)

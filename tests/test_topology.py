@@ -223,7 +223,7 @@ def test_random_signed_topology_deterministic():
     assert random_signed_topology(16, 3) != random_signed_topology(16, 4)
     with pytest.raises(TopologyError, match="extra_edges"):
         random_signed_topology(3, 0, extra_edges=100)
-    with pytest.raises(TopologyError, match=r"agents = 0: allowed: an integer >= 1"):
+    with pytest.raises(TopologyError, match=r"agents = 0: allowed: an integer 1 \.\. 100,000"):
         random_signed_topology(0, 0)
 
 
