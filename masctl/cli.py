@@ -24,8 +24,16 @@ UNCACHED = ("bench",)
 NO_JAX = ("pareto",)
 
 
+class Parser(argparse.ArgumentParser):
+    """argparse's parser with a refusal of one line (exit status 2), as every other refusal of
+    masctl: what is wrong and where the help is, not the usage block."""
+
+    def error(self, message: str):  # type: ignore[override]
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = Parser(
         prog="masctl",
         description="Batched simulator of event-triggered, fault-tolerant bipartite consensus "
         "(see README.md and docs/). Run 'masctl COMMAND --help' for each command.",

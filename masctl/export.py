@@ -64,9 +64,14 @@ def check_target(path: Path, force: bool) -> bool:
         raise OutputError(f"--export {path}: the folder {path.parent} does not exist")
     if path.exists() or path.is_symlink():
         if not (force or _written_by_masctl(path)):
+            why = (
+                "a CSV file carries no mark of who wrote it"
+                if path.suffix.lower() == ".csv"
+                else f"it was not written by {WRITER}"
+            )
             raise OutputError(
-                f"--export {path}: the file exists and was not written by {WRITER}; refusing "
-                f"to replace it: choose another name, or pass --force"
+                f"--export {path}: the file exists and {why}; refusing to replace it: choose "
+                f"another name, or pass --force"
             )
         return True
     return False

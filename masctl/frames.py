@@ -21,7 +21,8 @@ from typing import Any
 import numpy as np
 
 from masctl.atomic import ENCODING
-from masctl.results import current_name
+from masctl.config import listed, shown_value
+from masctl.results import TableError, check_numbers, current_name
 from masctl.store import names
 from masctl.store.folder import check_table
 
@@ -58,6 +59,10 @@ def load_results(path: str | os.PathLike, long: bool = False) -> Any:
     without one, the table its verified parts merge to); otherwise the `StoreError` says how to
     write it again."""
     pd = pandas()
+    if not isinstance(path, str | os.PathLike):
+        raise TableError(
+            f"load_results: path = {shown_value(path)}: allowed: a folder or a CSV file's path"
+        )
     path = Path(path)
     folder = path if path.is_dir() else path.parent
     file = path
@@ -69,24 +74,36 @@ def load_results(path: str | os.PathLike, long: bool = False) -> Any:
         if note:
             warnings.warn(note.removeprefix("note: "), stacklevel=2)
     if not file.is_file():
-        raise FileNotFoundError(
+        raise TableError(
             f"{path}: no {names.RESULTS} (a sweep or search folder) or {names.HISTORY} (a tune "
             f"folder)"
         )
-    frame = pd.read_csv(file, comment="#", keep_default_na=True, encoding=ENCODING)
+    try:
+        frame = pd.read_csv(file, comment="#", keep_default_na=True, encoding=ENCODING)
+    except (ValueError, pd.errors.ParserError, pd.errors.EmptyDataError) as err:
+        raise TableError(f"{file}: not a table masctl can read ({str(err)[:200]})") from None
     frame = frame.rename(columns={c: current_name(c) for c in frame.columns})
     if file.name == names.HISTORY:
         return _tune_long(frame, folder) if long else frame
-    return wide_to_long(frame) if long else frame
+    check_numbers(file, {c: frame[c].to_numpy() for c in frame.columns})
+    return wide_to_long(frame, file) if long else frame
 
 
-def wide_to_long(frame: Any) -> Any:
+def wide_to_long(frame: Any, source: str | os.PathLike = "the frame") -> Any:
     """A wide results frame (``{metric}_{agent}`` columns) as one row per run and agent: the
-    run's columns, ``agent``, the metrics, ``diverged``; rows run-major, agents in order."""
+    run's columns, ``agent``, the metrics, ``diverged``; rows run-major, agents in order. A
+    frame without every metric of every agent is refused, naming ``source``."""
     pd = pandas()
     metrics = _metric_names()
     agents = sorted(int(h[1]) for c in frame.columns if (h := re.fullmatch(r"mae_(\d+)", c)))
     per_agent = {f"{m}_{i}" for m in metrics for i in agents}
+    missing = sorted(per_agent - set(frame.columns))
+    if missing or not agents:
+        raise TableError(
+            f"{source}: not a results table: {'no mae_1' if not agents else 'no column '}"
+            f"{listed(missing)} (a results table has a column {{metric}}_{{agent}} for every "
+            f"metric {', '.join(metrics)} and agent)"
+        )
     ids = [c for c in frame.columns if c not in per_agent and c != "diverged"]
     parts = []
     for i in agents:

@@ -24,6 +24,7 @@ from masctl.pareto import default_reference, hypervolume, pareto_front
 from masctl.plugins import folder_hint
 from masctl.results import (
     FrontTable,
+    check_numbers,
     front_view,
     load_results,
     metric_column,
@@ -261,7 +262,7 @@ def run_pareto(
     front_csv, figure_file = output_files(out_dir, out, plot, force)
     unverified = check_table(out_dir)
     table = load_results(out_dir / names.RESULTS)
-    _check_numbers(out_dir / names.RESULTS, table)
+    check_numbers(out_dir / names.RESULTS, table)
     points = aggregate(table, agent, x, y, worst_case)
     notes = [
         f"{points.dropped_runs} diverged run(s) dropped"
@@ -359,28 +360,6 @@ def output_files(
         claim_file(figure, figure_of(FRONT_TITLE), "a front figure of masctl pareto", force, flag)
     claim_file(table, read_front, "a front table of masctl pareto", force, flag)
     return table, figure
-
-
-def _check_numbers(path: Path, table: dict) -> None:
-    """Refuse a results table whose ids, metrics or divergence flags are not all numbers,
-    naming the first bad cell (line and column)."""
-    from masctl.metrics import METRIC_NAMES
-
-    numeric = {"run", "point", "seed", "diverged"}
-    for name, column in table.items():
-        if column.dtype != object:
-            continue
-        if name not in numeric and name.rpartition("_")[0] not in METRIC_NAMES:
-            continue
-        for i, cell in enumerate(column):
-            try:
-                float(cell)
-            except (TypeError, ValueError):
-                raise ValueError(
-                    f"{path}: line {i + 2}, column {name}: {cell!r} is not a number: the table "
-                    f"is damaged; write it again from its parts (masctl sweep --merge DIR, or "
-                    f"masctl search FILE --out DIR --resume)"
-                ) from None
 
 
 def _write_front(path: Path, points: Points, front: np.ndarray, x: str, y: str, view: str) -> None:

@@ -21,7 +21,34 @@ from typing import Any
 import numpy as np
 
 from masctl.atomic import ENCODING, atomic_write
+from masctl.config import ConfigError
+from masctl.config import shown_value as shown
 from masctl.metrics import ACCURACY, COMMUNICATION, METRIC_NAMES
+
+
+class TableError(ConfigError):
+    """A results, front or history table that masctl cannot read as one (exit status 2)."""
+
+
+def check_numbers(path: Path, table: Mapping[str, Any]) -> None:
+    """Refuse a results table whose ids, metrics or divergence flags are not all numbers,
+    naming the first bad cell (line and column); ``table`` maps each column to its cells."""
+    numeric = {"run", "point", "seed", "diverged"}
+    for name, column in table.items():
+        column = np.asarray(column)
+        if column.dtype != object:
+            continue
+        if name not in numeric and name.rpartition("_")[0] not in METRIC_NAMES:
+            continue
+        for i, cell in enumerate(column):
+            try:
+                float(cell)
+            except (TypeError, ValueError):
+                raise TableError(
+                    f"{path}: line {i + 2}, column {name}: {shown(cell)} is not a number: the "
+                    f"table is damaged; write it again from its parts (masctl sweep --merge DIR, "
+                    f"or masctl search FILE --out DIR --resume)"
+                ) from None
 
 
 def csv_text(head: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
@@ -67,13 +94,13 @@ def write_records(
 
 def read_csv(path: str | os.PathLike, comments: bool = False) -> tuple[list[str], list[list[str]]]:
     """Header and rows (strings) of a CSV file; with ``comments``, lines starting with ``#``
-    are skipped. ValueError naming an empty file."""
+    are skipped. `TableError` naming an empty file."""
     with open(path, newline="", encoding=ENCODING) as f:
         lines = (line for line in f if not line.startswith("#")) if comments else f
         reader = csv.reader(lines)
         head = next(reader, None)
         if head is None:
-            raise ValueError(f"{path}: empty file (no header line)")
+            raise TableError(f"{path}: empty file (no header line)")
         return head, list(reader)
 
 
@@ -144,7 +171,7 @@ def load_results(path: str | os.PathLike) -> dict[str, np.ndarray]:
     head, rows = read_csv(path)
     bad = next((i for i, row in enumerate(rows) if len(row) != len(head)), None)
     if bad is not None:
-        raise ValueError(
+        raise TableError(
             f"{path}: line {bad + 2} has {len(rows[bad])} cells, the header {len(head)}: the "
             f"table is damaged (merge the sweep again: masctl sweep --merge DIR)"
         )
@@ -216,7 +243,7 @@ def front_view(agent: int | str = 1, worst_case: bool = False) -> str:
 
 
 def read_front(path: str | os.PathLike) -> FrontTable:
-    """A ``front.csv`` written by `write_front`; raises ValueError naming the file when it is
+    """A ``front.csv`` written by `write_front`; raises `TableError` naming the file when it is
     not one (no objective columns, or numbers that do not parse)."""
     view = DEFAULT_VIEW
     with open(path, newline="", encoding=ENCODING) as f:
@@ -228,7 +255,7 @@ def read_front(path: str | os.PathLike) -> FrontTable:
     x_name = next((c for c in head if c in COMMUNICATION), None)
     y_name = next((c for c in head if c in ACCURACY), None)
     if head[:1] != ["point"] or head[-1:] != ["runs"] or x_name is None or y_name is None:
-        raise ValueError(
+        raise TableError(
             f"{path}: not a front.csv of masctl pareto (columns {head}; expected point, the "
             f"swept columns, one of {COMMUNICATION}, one of {ACCURACY}, runs)"
         )
@@ -236,7 +263,7 @@ def read_front(path: str | os.PathLike) -> FrontTable:
     try:
         numbers = {k: np.asarray(cols[k], np.float64) for k in ("point", x_name, y_name, "runs")}
     except ValueError as err:
-        raise ValueError(f"{path}: {err}") from None
+        raise TableError(f"{path}: {err}") from None
     swept = {k: np.asarray(v, dtype=object) for k, v in cols.items() if k in head[1:-3]}
     return FrontTable(
         numbers["point"].astype(np.int64),

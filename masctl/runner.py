@@ -90,6 +90,12 @@ def run(
     dtype = dtype if jnp.issubdtype(dtype, jnp.floating) else jnp.float32
     leaves = expand_params(scenario, params, 1, dtype)
     options = LoopOptions(record=tuple(record), every=every)
+    is_key = isinstance(key, jax.Array) and jnp.issubdtype(key.dtype, jax.dtypes.prng_key)
+    if not is_key or key.shape != ():
+        raise ParameterError(
+            f"key = {shown_value(key)}: allowed: one typed PRNG key, jax.random.key(seed) "
+            f"(inside vmap: one key per run)"
+        )
     result, trajectory = simulate_core(scenario, leaves, jax.random.key_data(key)[None], options)
     return ({k: v[0] for k, v in result.items()}, {k: v[:, 0] for k, v in trajectory.items()})
 

@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from masctl import params as params_mod
-from masctl.config import shown_value
+from masctl.config import listed, shown_value
 from masctl.errors import MasctlError
 from masctl.jsonutil import json_list
 from masctl.registry import Registry
@@ -32,6 +32,10 @@ from masctl.topology import (
 
 #: The most states per agent (n): the plant's order; M x n initial values are held on the host.
 MAX_STATES = 100
+
+#: The most steps ``horizon / dt`` a scenario may describe: far beyond any run's limit
+#: (`masctl.limits`, ``--max-steps``), below where the step count stops being an exact integer.
+MAX_STEPS_HELD = 1e12
 
 #: The most RBF centres ς_j (each one a weight per agent and state in the compiled loop).
 MAX_CENTERS = 1_000
@@ -198,6 +202,12 @@ class Scenario:
                 raise ScenarioError(f"{label} = {value}: allowed values are finite numbers > 0")
         if self.dt > self.horizon:
             raise ScenarioError(f"dt = {self.dt} is larger than the horizon {self.horizon}")
+        if not self.horizon / self.dt <= MAX_STEPS_HELD:
+            raise ScenarioError(
+                f"dt = {self.dt:g}: {self.horizon / self.dt:.3g} steps of a {self.horizon:g} s "
+                f"horizon; allowed: at most {MAX_STEPS_HELD:.0e} steps (a run's own limit, "
+                f"--max-steps, is lower)"
+            )
         if abs(self.n_steps * self.dt - self.horizon) > 1e-9 * max(1.0, self.horizon):
             raise ScenarioError(
                 f"horizon = {self.horizon} is not a whole number of steps of dt = {self.dt}"
@@ -249,6 +259,14 @@ class Scenario:
                 f"{MAX_DIVERGENCE_BOUND:g} (states are compared with it in float32)"
             )
         self._check_magnitudes()
+        try:
+            tables = switching_tables(self.topology)
+        except ValueError as err:
+            raise ScenarioError(f"topology: {err}") from None
+        if tables.parents.shape[1] != M:
+            raise ScenarioError(
+                f"topology has {tables.parents.shape[1]} agents but initial_state has {M}"
+            )
         for label in (
             "sensor_onset",
             "actuator_onset",
@@ -259,15 +277,34 @@ class Scenario:
         ):
             if len(getattr(self.faults, label)) != M:
                 raise ScenarioError(f"faults.{label}: needs {M} values (one per agent)")
-        try:
-            tables = switching_tables(self.topology)
-        except ValueError as err:
-            raise ScenarioError(f"topology: {err}") from None
-        if tables.parents.shape[1] != M:
-            raise ScenarioError(
-                f"topology has {tables.parents.shape[1]} agents but initial_state has {M}"
-            )
+        self._check_fault_bounds()
         return self
+
+    def _check_fault_bounds(self) -> None:
+        """A faulty agent's magnitudes give the controller's known bounds (`known_bounds`),
+        which the control law divides by: a sensor fault's gain must be nonzero (Γ̄), an
+        actuator fault's efficiency > 0 (η̄)."""
+        f = self.faults
+        for label, onsets, values, ok, allowed in (
+            ("sensor_gain", f.sensor_onset, f.sensor_gain, lambda v: v != 0, "nonzero"),
+            (
+                "actuator_efficiency",
+                f.actuator_onset,
+                f.actuator_efficiency,
+                lambda v: v > 0,
+                "> 0",
+            ),
+        ):
+            bad = [
+                i for i, (t, v) in enumerate(zip(onsets, values)) if math.isfinite(t) and not ok(v)
+            ]
+            if bad:
+                bound = "Gamma_bar" if label == "sensor_gain" else "eta_bar"
+                raise ScenarioError(
+                    f"faults.{label} = {values[bad[0]]:g} (agent {listed([i + 1 for i in bad])})"
+                    f": allowed: {allowed} (a faulty agent's {label.replace('_', ' ')} is the "
+                    f"default of the controller's known bound {bound}, docs/scenarios.md)"
+                )
 
     def _check_types(self) -> None:
         """Each structured field has its type (tuples, so that the scenario is hashable, a
@@ -335,7 +372,16 @@ class Scenario:
         """Every number finite and within `MAGNITUDE_LIMIT`; the initial state below
         ``divergence_bound`` (beyond it the run is flagged diverged at step 0)."""
         f = self.faults
-        terms = [t for t in self.leader] + [t for k in self.disturbance for t in k]
+        terms = [
+            (f"leader[{j}].{key}", v)
+            for j, t in enumerate(self.leader)
+            for key, v in dataclasses.asdict(t).items()
+        ] + [
+            (f"disturbance[{k}][{j}].{key}", v)
+            for k, state in enumerate(self.disturbance)
+            for j, t in enumerate(state)
+            for key, v in dataclasses.asdict(t).items()
+        ]
         groups: tuple[tuple[str, Any], ...] = (
             ("initial_state", [x for row in self.initial_state for x in row]),
             ("theta0", [self.theta0]),
@@ -343,21 +389,20 @@ class Scenario:
             ("r_hat0", [self.r_hat0]),
             ("noise_amplitude", [self.noise_amplitude]),
             ("rbf_centers", self.rbf_centers),
-            ("leader, disturbance", [v for t in terms for v in dataclasses.astuple(t)]),
             ("faults.sensor_gain", f.sensor_gain),
             ("faults.sensor_bias", f.sensor_bias),
             ("faults.actuator_efficiency", f.actuator_efficiency),
             ("faults.actuator_bias", f.actuator_bias),
             ("faults.bias_frequency", [f.bias_frequency]),
         )
-        for label, values in groups:
-            for v in values:
-                number = isinstance(v, int | float | np.integer | np.floating)
-                if not (number and abs(v) <= MAGNITUDE_LIMIT):
-                    raise ScenarioError(
-                        f"{label}: {shown_value(v)}; allowed: finite numbers of magnitude <= "
-                        f"{MAGNITUDE_LIMIT:g}"
-                    )
+        named = [(label, v) for label, values in groups for v in values] + terms
+        for label, v in named:
+            number = isinstance(v, int | float | np.integer | np.floating)
+            if not (number and abs(v) <= MAGNITUDE_LIMIT):
+                raise ScenarioError(
+                    f"{label}: {shown_value(v)}; allowed: finite numbers of magnitude <= "
+                    f"{MAGNITUDE_LIMIT:g}"
+                )
         for label in ("sensor_onset", "actuator_onset"):
             if any(
                 not isinstance(t, int | float | np.number) or math.isnan(t)

@@ -91,18 +91,23 @@ def test_simulate_bad_input_exits_2(capsys, argv, fragment):
     assert code == 2 and out == "" and fragment in err, err
 
 
-def test_argparse_errors_exit_2(capsys):
+def test_argparse_errors_exit_2_in_one_line(capsys):
     for argv in (
         ["simulate", "--integrator", "rk5"],
         ["pareto", "x", "--agent", "first"],
         ["sweep", "--chunk-size", "many"],
+        ["sweep", "x.toml", "--check", "--chunk-size", "0"],
+        ["simulate", "--seed", "-1"],
+        ["simulate", "--trigger", "XX"],
+        ["simulate", "--memory-limit", "lots"],
         ["reproduce"],
         ["nosuchcommand"],
     ):
         with pytest.raises(SystemExit) as info:
             main(argv)
         assert info.value.code == 2, argv
-        assert "usage:" in capsys.readouterr().err
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and ": error: " in err and "--help)" in err, err
 
 
 @pytest.fixture

@@ -26,10 +26,13 @@ def run(capsys, *argv):
 
 
 def argparse_error(capsys, *argv) -> str:
+    """The one line of an option argparse refuses, without its pointer to the help."""
     with pytest.raises(SystemExit) as info:
         main([str(a) for a in argv])
     assert info.value.code == 2
-    return capsys.readouterr().err.strip().splitlines()[-1]
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1, lines
+    return lines[0].removesuffix(f" (see masctl {argv[0]} --help)")
 
 
 # --- simulate: a diverged run, a failing figure, an unwritable folder -------------------------

@@ -95,7 +95,7 @@ def test_tune_folder(tmp_path):
 
 
 def test_missing_results_and_missing_pandas(tmp_path, monkeypatch):
-    with pytest.raises(FileNotFoundError, match="no results.csv"):
+    with pytest.raises(masctl.MasctlError, match="no results.csv"):
         masctl.load_results(tmp_path)
     import builtins
 

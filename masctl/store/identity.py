@@ -153,9 +153,17 @@ def differences(old: Any, new: Any, path: str = "") -> list[tuple[str, Any, Any]
     if isinstance(old, list) and isinstance(new, list) and len(old) == len(new):
         out = []
         for i, (a, b) in enumerate(zip(old, new)):
-            out += differences(a, b, f"{path}[{i}]")
+            out += differences(a, b, f"{path}[{_item_name(a, b, i)}]")
         return out
     return [] if old == new else [(path, old, new)]
+
+
+def _item_name(a: Any, b: Any, i: int) -> str:
+    """A list item's name in a path: its ``name`` where both sides have the same one (a
+    plug-in: ``environment.plugins[dwell].sha256``), else its position."""
+    name = a.get("name") if isinstance(a, dict) else None
+    same = isinstance(name, str) and isinstance(b, dict) and b.get("name") == name
+    return json.dumps(name, ensure_ascii=False) if same else str(i)
 
 
 def describe(diffs: list[tuple[str, Any, Any]], limit: int = 4) -> str:
