@@ -81,7 +81,8 @@ def load_results(path: str | os.PathLike, long: bool = False) -> Any:
     try:
         frame = pd.read_csv(file, comment="#", keep_default_na=True, encoding=ENCODING)
     except (ValueError, pd.errors.ParserError, pd.errors.EmptyDataError) as err:
-        raise TableError(f"{file}: not a table masctl can read ({str(err)[:200]})") from None
+        reason = " ".join(str(err).split())[:200]  # pandas' text may span lines
+        raise TableError(f"{file}: not a table masctl can read ({reason})") from None
     frame = frame.rename(columns={c: current_name(c) for c in frame.columns})
     if file.name == names.HISTORY:
         return _tune_long(frame, folder) if long else frame

@@ -373,11 +373,11 @@ class Scenario:
         ``divergence_bound`` (beyond it the run is flagged diverged at step 0)."""
         f = self.faults
         terms = [
-            (f"leader[{j}].{key}", v)
+            (f"leader terms[{j + 1}].{key}", v)
             for j, t in enumerate(self.leader)
             for key, v in dataclasses.asdict(t).items()
         ] + [
-            (f"disturbance[{k}][{j}].{key}", v)
+            (f"disturbance terms[{k + 1}][{j + 1}].{key}", v)
             for k, state in enumerate(self.disturbance)
             for j, t in enumerate(state)
             for key, v in dataclasses.asdict(t).items()

@@ -393,7 +393,10 @@ class _Reader(Checker):
                     where,
                     f"{shown_value(term)}; allowed: {{amplitude, frequency, phase}} or [A, w, phi]",
                 )
-            a, w, phi = (self.number(where, v) for v in values)
+            a, w, phi = (
+                self.number(f"{where}.{name}", v)
+                for name, v in zip(("amplitude", "frequency", "phase"), values)
+            )
             out.append(Sinusoid(a, w, phi))
         return tuple(out)
 

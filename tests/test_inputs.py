@@ -71,7 +71,7 @@ def with_mode(**mode) -> dict:
         ({"initial": {"default": [5.0, 0.2]}, "divergence_bound": 1.0}, "below divergence_bound"),
         ({"rbf_width": 1e-9}, "rbf_width = 1e-09: allowed: 0.001 .. 1e+06"),
         ({"divergence_bound": 1e300}, "divergence_bound = 1e+300: allowed: at most 1e+30"),
-        ({"leader": {"terms": [[1e30, 1.0]]}}, "leader, disturbance: 1e+30"),
+        ({"leader": {"terms": [[1e30, 1.0]]}}, "leader terms[1].amplitude: 1e+30"),
         ({"faults": {"bias_frequency": 1e39}}, "faults.bias_frequency: 1e+39; allowed"),
         ({"rbf_centers": [0.0, math.nan]}, "rbf_centers[2]: nan; allowed: a finite number"),
     ],

@@ -83,7 +83,15 @@ def test_a_fault_the_known_bounds_cannot_follow_is_refused_by_the_file_check(
 def test_a_leader_term_out_of_range_is_named_by_its_key(tmp_path, capsys):
     path = scenario_file(tmp_path, tables="[leader]\nterms = [[0.8, 1.0], [1.0, 1e7]]")
     err = one_line_refusal(capsys, ["scenario", str(path)])
-    assert "leader[1].frequency: 10000000.0" in err
+    assert "leader terms[2].frequency: 10000000.0" in err
+
+
+def test_a_leader_term_that_is_not_a_number_is_named_by_its_key(tmp_path, capsys):
+    path = scenario_file(
+        tmp_path, tables="[leader]\nterms = [{ amplitude = nan, frequency = 1.0 }]"
+    )
+    err = one_line_refusal(capsys, ["scenario", str(path)])
+    assert "[leader] terms[1].amplitude: nan" in err
 
 
 def test_initial_rows_against_the_topology_are_named_before_the_faults():
@@ -103,8 +111,9 @@ def write_table(folder: Path, text: str) -> Path:
 
 def test_load_results_refuses_what_it_cannot_read_as_masctl_errors(tmp_path):
     for path in (tmp_path / "nope", 5, Path(__file__).parent.parent / "README.md"):
-        with pytest.raises(MasctlError):
+        with pytest.raises(MasctlError) as info:
             masctl.load_results(path)
+        assert "\n" not in str(info.value)
     handmade = write_table(
         tmp_path / "hand",
         "run,point,seed,mae_1,triggers_1,diverged\n0,0,0,0.1,10,0\n1,1,0,abc,12,0\n",
