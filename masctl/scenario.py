@@ -33,10 +33,6 @@ from masctl.topology import (
 #: The most states per agent (n): the plant's order; M x n initial values are held on the host.
 MAX_STATES = 100
 
-#: The most steps ``horizon / dt`` a scenario may describe: far beyond any run's limit
-#: (`masctl.limits`, ``--max-steps``), below where the step count stops being an exact integer.
-MAX_STEPS_HELD = 1e12
-
 #: The most RBF centres ς_j (each one a weight per agent and state in the compiled loop).
 MAX_CENTERS = 1_000
 
@@ -202,11 +198,10 @@ class Scenario:
                 raise ScenarioError(f"{label} = {value}: allowed values are finite numbers > 0")
         if self.dt > self.horizon:
             raise ScenarioError(f"dt = {self.dt} is larger than the horizon {self.horizon}")
-        if not self.horizon / self.dt <= MAX_STEPS_HELD:
+        if not math.isfinite(self.horizon / self.dt):  # a denormal dt: steps past any count
             raise ScenarioError(
-                f"dt = {self.dt:g}: {self.horizon / self.dt:.3g} steps of a {self.horizon:g} s "
-                f"horizon; allowed: at most {MAX_STEPS_HELD:.0e} steps (a run's own limit, "
-                f"--max-steps, is lower)"
+                f"dt = {self.dt:g}: the {self.horizon:g} s horizon has more steps than a number "
+                f"holds; allowed: a step whose count fits the run's limit (--max-steps)"
             )
         if abs(self.n_steps * self.dt - self.horizon) > 1e-9 * max(1.0, self.horizon):
             raise ScenarioError(

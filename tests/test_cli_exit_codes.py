@@ -166,7 +166,7 @@ def test_sweep_bad_input_exits_2(sweep_file, tmp_path, capsys):
     code, _, err = run(capsys, "sweep", "--merge", out)
     assert code == 2 and "chunks missing" in err
     code, _, err = run(capsys, "sweep", other, "--out", out, "--resume", "--quiet")
-    assert code == 2 and "another sweep" in err and "spec.grid[1].values[2]" in err
+    assert code == 2 and "another sweep" in err and 'spec.grid["filter_a1"].values[2]' in err
 
 
 def test_reproduce_and_bench_bad_input_exits_2(tmp_path, capsys):

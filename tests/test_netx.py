@@ -186,7 +186,7 @@ def test_export_replaces_no_user_file(capsys, tmp_path):
     assert code == 0  # two modes: edges.mode1.csv, edges.mode2.csv
     assert mine.read_text() == "my notes\n"
     code, _, err = run(capsys, "scenario", RING, "--export", tmp_path / "edges.csv")
-    assert code == 2 and "was not written by masctl scenario --export" in err
+    assert code == 2 and "a CSV file carries no mark of who wrote it" in err
     assert run(capsys, "scenario", RING, "--export", tmp_path / "edges.csv", "--force")[0] == 0
     user = tmp_path / "user.mode1.json"
     user.write_text('{"graph": {}}')

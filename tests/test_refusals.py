@@ -46,9 +46,9 @@ def one_line_refusal(capsys, argv: list[str]) -> str:
 @pytest.mark.parametrize("dt", ["1e-320", "5e-324"])
 def test_a_denormal_dt_is_refused_not_overflowed(tmp_path, capsys, dt):
     err = one_line_refusal(capsys, ["scenario", str(scenario_file(tmp_path, f"dt = {dt}"))])
-    assert "dt = " in err and "steps" in err
+    assert "dt = " in err and "more steps than a number holds" in err
     err = one_line_refusal(capsys, ["simulate", "--dt", dt, "--horizon", "1"])
-    assert "allowed: at most 1e+12 steps" in err
+    assert "allowed: a step whose count fits the run's limit (--max-steps)" in err
     with pytest.raises(ScenarioError, match="steps"):
         masctl.paper_scenario(horizon=0.2, dt=float(dt))
 
