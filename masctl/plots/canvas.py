@@ -77,6 +77,13 @@ def agent_color(i: int) -> str:
     return AGENT_COLORS[i % len(AGENT_COLORS)]
 
 
+def corner_note(ax: Any, text: str) -> None:
+    """A small grey note in the axes' lower right corner (what the view leaves out)."""
+    ax.text(
+        0.99, 0.02, text, transform=ax.transAxes, ha="right", va="bottom", fontsize=7, color="0.3"
+    )
+
+
 def new_figure(**kwargs: Any) -> Figure:
     """A figure on its own Agg canvas (``kwargs`` as for `matplotlib.figure.Figure`)."""
     fig = Figure(**kwargs)

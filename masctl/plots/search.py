@@ -11,7 +11,7 @@ import matplotlib
 import numpy as np
 from matplotlib.ticker import MaxNLocator
 
-from masctl.plots.canvas import save, subplots
+from masctl.plots.canvas import corner_note, save, subplots
 from masctl.plots.front import _x_label, _y_label
 
 
@@ -95,16 +95,7 @@ def plot_search(
             ax.set_xlim(*xlim)
             ax.set_ylim(*ylim)
             if not (xlim[0] <= rx <= xlim[1] and ylim[0] <= ry <= ylim[1]):
-                ax.text(
-                    0.99,
-                    0.02,
-                    f"reference point ({rx:.4g}, {ry:.4g}) beyond the view",
-                    transform=ax.transAxes,
-                    ha="right",
-                    va="bottom",
-                    fontsize=7,
-                    color="0.3",
-                )
+                corner_note(ax, f"reference point ({rx:.4g}, {ry:.4g}) beyond the view")
         ax.set_xlabel(_x_label(agent, horizon))
         ax.set_ylabel(_y_label(y, agent))
         ax.grid(True, alpha=0.3)

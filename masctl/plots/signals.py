@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from masctl.plots.canvas import AGENT_COLORS, agent_color, save, subplots
+from masctl.plots.canvas import AGENT_COLORS, agent_color, corner_note, save, subplots
 from masctl.plots.drawn import SavedFigure
 from masctl.plots.groups import GROUPED_ABOVE
 
@@ -98,16 +98,7 @@ def _robust_ylim(ax, arrays, time, pad: float = 0.12, quantile: float = 0.0) -> 
 
 def _note_clip(ax, peak: float | None) -> None:
     if peak is not None:
-        ax.text(
-            0.99,
-            0.02,
-            f"y-range clipped (peak |value| = {peak:.3g})",
-            transform=ax.transAxes,
-            ha="right",
-            va="bottom",
-            fontsize=7,
-            color="0.3",
-        )
+        corner_note(ax, f"y-range clipped (peak |value| = {peak:.3g})")
 
 
 def _finish(fig, path: Path | str) -> SavedFigure:
