@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from masctl.scenario import Scenario, paper_scenario
+from masctl.scenario import PAPER_HORIZON, Scenario, paper_scenario
 
 
 def sweep_params(batch: int) -> dict[str, np.ndarray]:
@@ -58,7 +58,7 @@ def compile_timer() -> Iterator[list[float]]:
 
 def measure_throughput(
     batch: int,
-    horizon: float = 30.0,
+    horizon: float = PAPER_HORIZON,
     x64: bool = False,
     repeats: int = 3,
     *,

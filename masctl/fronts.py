@@ -33,6 +33,7 @@ from masctl.results import (
     read_front,
 )
 from masctl.results import write_front as _write_front_table
+from masctl.scenario import PAPER_HORIZON
 from masctl.store import names
 from masctl.store.folder import check_table
 
@@ -308,11 +309,11 @@ def run_pareto(
         from masctl import plots  # matplotlib: only for the figure
 
         horizon = spec.scenario.horizon if spec is not None else None
-        show_paper = agent in (1, "1") and y == "mae" and horizon == paper.HORIZON
+        show_paper = agent in (1, "1") and y == "mae" and horizon == PAPER_HORIZON
         if not show_paper:
             notes.append(
                 "paper's Table 2 values not drawn (they are agent 1's MAE over "
-                f"T = {paper.HORIZON:g} s)"
+                f"T = {PAPER_HORIZON:g} s)"
             )
         elif by is not None:  # far from every simulated point, they would flatten the fronts
             show_paper = False

@@ -15,9 +15,6 @@ from dataclasses import dataclass
 from masctl import mechanisms
 from masctl.params import ParameterError
 
-#: Horizon of the paper's simulation [s] [choice: the paper does not state it; docs/model.md §7].
-HORIZON = 30.0
-
 #: ``H`` of each mechanism of eq. (10): FT = fixed threshold (H = 0), RT = relative threshold
 #: (H = inf), ST = switching threshold at the paper's level (the registry's default of H); from
 #: the event mechanism's aliases (`masctl.mechanisms.event`).
@@ -115,7 +112,6 @@ RATIOS = (
 )
 
 __all__ = [
-    "HORIZON",
     "MECHANISM_H",
     "mechanism_H",
     "Design",

@@ -60,6 +60,10 @@ class Sinusoid:
 
 _COS = math.pi / 2  # cos(x) = sin(x + pi/2)
 
+#: The horizon of the paper's simulation (s), every scenario's default [choice: the paper does
+#: not state it; docs/model.md §7].
+PAPER_HORIZON = 30.0
+
 #: Leader y_d(t) = 0.8 sin t + 0.2 sin 3t (docs/model.md §1); its derivative is taken analytically.
 PAPER_LEADER = (Sinusoid(0.8, 1.0), Sinusoid(0.2, 3.0))
 
@@ -125,7 +129,7 @@ class Scenario:
     topology: tuple[TopologyMode, ...]
     initial_state: tuple[tuple[float, ...], ...]
     faults: Faults
-    horizon: float = 30.0
+    horizon: float = PAPER_HORIZON
     dt: float = 1e-3
     integrator: str = "rk4"
     leader: tuple[Sinusoid, ...] = PAPER_LEADER

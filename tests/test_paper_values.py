@@ -22,6 +22,7 @@ import masctl
 from masctl import paper, plants
 from masctl.clock import sinusoids
 from masctl.params import default_params, parameter_names, spec_of
+from masctl.scenario import PAPER_HORIZON
 from masctl.topology import LEADER, figure1_example, switching_tables
 
 INF = math.inf
@@ -179,7 +180,7 @@ def test_table2_mechanisms_and_ratios():
     assert 100 * (2339 - 1407) / 2339 == pytest.approx(39.8, abs=0.05)
     assert 100 * (0.012613 - 0.011986) / 0.012613 == pytest.approx(5.0, abs=0.05)
     assert 100 * (0.014141 - 0.011986) / 0.014141 == pytest.approx(15.2, abs=0.05)
-    assert paper.HORIZON == 30.0
+    assert PAPER_HORIZON == 30.0 == masctl.paper_scenario().horizon
 
 
 def test_reference_adapter_gets_the_papers_values():

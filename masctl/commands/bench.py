@@ -23,9 +23,9 @@ def register(sub) -> None:
     parser.add_argument(
         "--horizon",
         type=float,
-        default=30.0,
+        default=None,
         metavar="T",
-        help="simulated seconds per run (default 30)",
+        help="simulated seconds per run (default: the paper's horizon)",
     )
     parser.add_argument("--x64", action="store_true", help="simulate in float64")
     parser.add_argument(
@@ -54,6 +54,10 @@ def main(args: argparse.Namespace) -> int:
         raise ParameterError(f"--batch {args.batch}: allowed: an integer >= 1")
     if args.repeats < 1:
         raise ParameterError(f"--repeats {args.repeats}: allowed: an integer >= 1")
+    if args.horizon is None:
+        from masctl.scenario import PAPER_HORIZON
+
+        args.horizon = PAPER_HORIZON
     if not (math.isfinite(args.horizon) and args.horizon > 0):
         raise ParameterError(f"--horizon {args.horizon}: allowed: a finite number > 0")
     check_batch(paper_scenario(horizon=args.horizon), args.batch, x64=args.x64)
