@@ -16,14 +16,15 @@ import json
 import sys
 from pathlib import Path
 
+from masctl.atomic import atomic_write
 from masctl.edgelist import edges_csv_text, file_edges
-from masctl.outputs import OutputError
-from masctl.results import atomic_write
+from masctl.outputs import OutputError, claim_file
 from masctl.scenario import Scenario
 from masctl.topology import TopologyMode
 
 FORMATS = (".csv", ".graphml", ".json")
 _SUFFIXES = ", ".join(FORMATS)
+_ALLOWED = f"allowed: a file name ending in {_SUFFIXES}"
 #: The graph attribute that marks a GraphML or JSON file as masctl's export.
 WRITER = "masctl scenario --export"
 
@@ -52,29 +53,19 @@ def _written_by_masctl(path: Path) -> bool:
 
 def _refuse_folder(path: Path) -> None:
     if path.is_dir():
-        raise OutputError(
-            f"--export {path}: is a folder; allowed: a file name ending in {_SUFFIXES}"
-        )
+        raise OutputError(f"--export {path}: is a folder; {_ALLOWED}")
 
 
 def check_target(path: Path, force: bool) -> bool:
-    """Raise `OutputError` unless ``path`` may be written; True when it replaces a file."""
-    _refuse_folder(path)
-    if not path.parent.is_dir():
+    """Raise `OutputError` unless ``path`` may be written (`masctl.outputs.claim_file`, and its
+    folder must exist); True when it replaces a file."""
+    if not path.is_dir() and not path.parent.is_dir():
         raise OutputError(f"--export {path}: the folder {path.parent} does not exist")
-    if path.exists() or path.is_symlink():
-        if not (force or _written_by_masctl(path)):
-            why = (
-                "a CSV file carries no mark of who wrote it"
-                if path.suffix.lower() == ".csv"
-                else f"it was not written by {WRITER}"
-            )
-            raise OutputError(
-                f"--export {path}: the file exists and {why}; refusing to replace it: choose "
-                f"another name, or pass --force"
-            )
-        return True
-    return False
+    csv = path.suffix.lower() == ".csv"
+    reason = "a CSV file carries no mark of who wrote it" if csv else f"was not written by {WRITER}"
+    replaces = path.exists() or path.is_symlink()
+    claim_file(path, _written_by_masctl, WRITER, force, "--export", reason=reason, allowed=_ALLOWED)
+    return replaces
 
 
 def mode_text(mode: TopologyMode, suffix: str) -> str:

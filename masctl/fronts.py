@@ -343,17 +343,15 @@ def output_files(
     ``DIR/front.png``, or ``out`` and ``out`` with ``.csv``), each claimed with
     `masctl.outputs.claim_file`: an existing one is replaced only if masctl pareto wrote it
     (a table `read_front` reads, a figure stamped `FRONT_TITLE`), or with ``force``."""
-    from masctl.outputs import OutputError, claim_file, figure_file, figure_of
+    from masctl.outputs import claim_file, figure_file, figure_of
 
     flag = "--out" if out else "DIR"
     table = Path(out).with_suffix(".csv") if out else out_dir / names.FRONT_TABLE
     figure = None
     if plot and out is not None and Path(out).suffix.lower() == ".html":  # masctl[html]
-        from masctl.plots.html import html_problem
+        from masctl.plots.html import claim_page
 
-        figure = Path(out)
-        if (problem := html_problem(figure, force)) is not None:
-            raise OutputError(problem)
+        figure = claim_page(Path(out), force)
     elif plot:
         from masctl.plots.front import FRONT_TITLE
 

@@ -15,6 +15,7 @@ import math
 import numbers
 from typing import Any
 
+from masctl.config import listed
 from masctl.topology import TopologyError, TopologyMode
 
 LEADER_NODE = "leader"
@@ -126,8 +127,7 @@ def from_networkx(
         mode.hierarchy()
     except TopologyError as err:
         unreached = _unreached(mode)
-        names = ", ".join(repr(nodes[i]) for i in unreached[:10])
-        names += f" and {len(unreached) - 10} more" if len(unreached) > 10 else ""
+        names = listed((repr(nodes[i]) for i in unreached), 10)
         raise TopologyError(f"from_networkx: nodes {names}: {err}") from None
     return mode
 

@@ -81,18 +81,23 @@ def claim_file(
     what: str,
     force: bool = False,
     flag: str = "--out",
+    *,
+    reason: str | None = None,
+    allowed: str = "give the path of a file",
 ) -> Path:
     """Check, before any work, that ``path`` may be written: it is missing, or ``ours(path)``
     (true, or a reader's result without an error) says this command wrote it (``what`` names
     such a file: "a front figure of masctl pareto"), or ``force``. Raises `OutputError` for a
-    folder, or for any other existing file without ``force``. Creates nothing."""
+    folder (``allowed`` says what to give instead), or for any other existing file without
+    ``force`` (``reason`` replaces "is not WHAT" where the command knows better why, e.g. a
+    format that holds no mark of its writer). Creates nothing."""
     path = Path(path)
     if path.is_dir():
-        raise OutputError(f"{flag} {path}: is a folder; give the path of a file")
-    if path.exists() and not force and not _owned(ours, path):
+        raise OutputError(f"{flag} {path}: is a folder; {allowed}")
+    if (path.exists() or path.is_symlink()) and not force and not _owned(ours, path):
         raise OutputError(
-            f"{flag} {path}: exists and is not {what}; refusing to overwrite it: choose another "
-            f"file, or pass --force"
+            f"{flag} {path}: exists and {reason or f'is not {what}'}; refusing to overwrite it: "
+            f"choose another file, or pass --force"
         )
     return path
 

@@ -300,8 +300,9 @@ def _check_scenario(scenario: Any) -> None:
     """``scenario`` is a valid `Scenario` (`Scenario.validated`, host side, before any work)."""
     if not isinstance(scenario, Scenario):
         raise ScenarioError(
-            f"scenario: {type(scenario).__name__} {scenario!r:.60}; allowed: a masctl.Scenario "
-            f"(masctl.paper_scenario(), masctl.preset(NAME), masctl.scenario_file.load_scenario)"
+            f"scenario: {type(scenario).__name__} {shown_value(scenario)}; allowed: a "
+            f"masctl.Scenario (masctl.paper_scenario(), masctl.preset(NAME), "
+            f"masctl.load_scenario(FILE))"
         )
     scenario.validated()
 
@@ -332,16 +333,18 @@ def _check_arguments(
         isinstance(record, Sequence) and all(isinstance(r, str) for r in record)
     ):
         raise ParameterError(
-            f"record: {record!r:.60}; allowed: a list of names of {', '.join(RECORDABLE)}"
+            f"record: {shown_value(record)}; allowed: a list of names of {', '.join(RECORDABLE)}"
         )
     _check_every(every)
     if not isinstance(x64, bool | np.bool_):
-        raise ParameterError(f"x64 = {x64!r:.60}: allowed: True, False")
+        raise ParameterError(f"x64 = {shown_value(x64)}: allowed: True, False")
     for label, value in (("devices", devices), ("max_batch", max_batch)):
         if value is not None and (
             isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 1
         ):
-            raise ParameterError(f"{label} = {value!r:.60}: allowed: an integer >= 1 (or None)")
+            raise ParameterError(
+                f"{label} = {shown_value(value)}: allowed: an integer >= 1 (or None)"
+            )
 
 
 def _seed_array(seeds: Any) -> np.ndarray:
@@ -431,7 +434,9 @@ def simulate(
             f"params: {type(params).__name__}; allowed: a mapping of names to values"
         )
     if isinstance(seed, bool) or not isinstance(seed, int | np.integer):
-        raise ParameterError(f"seed = {seed!r:.60}: allowed: an integer 0 .. {SEED_LIMIT - 1}")
+        raise ParameterError(
+            f"seed = {shown_value(seed)}: allowed: an integer 0 .. {SEED_LIMIT - 1}"
+        )
     base = scenario.default_params() if params is None else dict(params)
     base = with_overrides(base, overrides or {}, scenario.n_agents, scenario.n_states)
     out = simulate_batch(

@@ -10,7 +10,7 @@ import argparse
 from collections.abc import Callable
 from typing import TYPE_CHECKING, TypeVar
 
-from masctl.config import SEED_LIMIT
+from masctl.config import SEED_LIMIT, listed
 from masctl.integrators import INTEGRATORS
 
 if TYPE_CHECKING:
@@ -299,14 +299,17 @@ def target_gains(scenario: Scenario, force: bool) -> str:
     outside = target_gains_outside(tables)
     if not outside:
         return text
-    shown = ", ".join(
-        f"agent {i + 1} kappa = {kappa:.3g}" + (f" (mode {k + 1})" if tables.n_modes > 1 else "")
-        for k, i, kappa in outside[:3]
+    shown = listed(
+        (
+            f"agent {i + 1} kappa = {kappa:.3g}"
+            + (f" (mode {k + 1})" if tables.n_modes > 1 else "")
+            for k, i, kappa in outside
+        ),
+        3,
     )
-    more = f" and {len(outside) - 3} more" if len(outside) > 3 else ""
     problem = (
         f"scenario {scenario.name}: target gains outside {TARGET_GAIN_BAND[0]:g} <= |kappa_i| "
-        f"<= {TARGET_GAIN_BAND[1]:g}: {shown}{more} (kappa_i is the product of the weights "
+        f"<= {TARGET_GAIN_BAND[1]:g}: {shown} (kappa_i is the product of the weights "
         f"down the tree, docs/scenarios.md#target-gains)"
     )
     if not force:

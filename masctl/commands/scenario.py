@@ -103,6 +103,8 @@ def _agents(numbers: list[int]) -> str:
 
 
 def print_network(scenario, modes: list[dict]) -> None:
+    from masctl.config import listed
+
     f = scenario.faults
     print(
         f"scenario {scenario.name}: {scenario.n_agents} agents x {scenario.n_states} states, "
@@ -128,11 +130,10 @@ def print_network(scenario, modes: list[dict]) -> None:
         )
         unused = mode["unused_edges"]
         if unused:
-            listed = ", ".join(f"{j} -> {i}" for j, i, _ in unused[:UNUSED_LISTED])
-            more = f" and {len(unused) - UNUSED_LISTED} more" if len(unused) > UNUSED_LISTED else ""
+            named = listed((f"{j} -> {i}" for j, i, _ in unused), UNUSED_LISTED)
             print(
                 f"  {len(unused)} edge(s) off the spanning tree, not read by the hierarchical "
-                f"scheme (each agent follows its parent only): {listed}{more}"
+                f"scheme (each agent follows its parent only): {named}"
             )
         if scenario.n_agents <= LISTED_AGENTS:
             print(f"  {'agent':>5} {'layer':>5} {'parent':>6} {'a_i':>8} {'s_i':>4} {'kappa_i':>9}")

@@ -160,8 +160,8 @@ def divergence_text(scn, where: dict | None) -> str:
     )
 
 
-def _listed(agents: list[int], shown: int = 8) -> str:
+def _listed(agents: list[int]) -> str:
     """'agent 3' / 'agents 3, 4' / 'agents 1, 2, ... and 12 more'."""
-    head = ", ".join(map(str, agents[:shown]))
-    more = f" and {len(agents) - shown} more" if len(agents) > shown else ""
-    return f"agent{'s' if len(agents) > 1 else ''} {head}{more}"
+    from masctl.config import listed
+
+    return f"agent{'s' if len(agents) > 1 else ''} {listed(agents, 8)}"

@@ -20,8 +20,8 @@ from typing import Any
 
 import numpy as np
 
+from masctl.atomic import atomic_write
 from masctl.plots.front import LEGEND_VALUES
-from masctl.results import atomic_write
 
 GENERATOR = "masctl pareto"
 _META = f'<meta name="generator" content="{GENERATOR}">'
@@ -37,22 +37,19 @@ def _plotly() -> Any:
     return go
 
 
-def html_problem(path: Path, force: bool, fmt: str | None = None) -> str | None:
-    """Why the page may not be written to ``path`` (None: it may); ``fmt``: ``--format``."""
-    if fmt is not None:
-        return f"--out {path} and --format {fmt}: choose one (an .html page has no --format)"
+def claim_page(path: Path, force: bool) -> Path:
+    """Check, before any work, that the page may be written to ``path``: plotly is there, the
+    folder exists, and `masctl.outputs.claim_file` allows the file (one this command wrote, its
+    ``<meta name="generator">``, is replaced). Raises `OutputError`."""
+    from masctl.outputs import OutputError, claim_file
+
     if _plotly() is None:
-        return f"--out {path}: the HTML front needs plotly: pip install 'masctl[html]'"
-    if path.is_dir():
-        return f"--out {path}: is a folder; allowed: a file name ending in .html"
-    if not path.parent.is_dir():
-        return f"--out {path}: the folder {path.parent} does not exist"
-    if path.exists() and not force and not _written_here(path):
-        return (
-            f"--out {path}: exists and was not written by {GENERATOR}; refusing to replace it: "
-            f"choose another file, or pass --force"
-        )
-    return None
+        raise OutputError(f"--out {path}: the HTML front needs plotly: pip install 'masctl[html]'")
+    if not path.is_dir() and not path.parent.is_dir():
+        raise OutputError(f"--out {path}: the folder {path.parent} does not exist")
+    reason = f"was not written by {GENERATOR}"
+    allowed = "allowed: a file name ending in .html"
+    return claim_file(path, _written_here, GENERATOR, force, reason=reason, allowed=allowed)
 
 
 def _written_here(path: Path) -> bool:
@@ -73,13 +70,11 @@ def run_ids(table: dict[str, np.ndarray]) -> dict[int, tuple[list[int], list[int
 
 
 def _runs_text(ids: tuple[list[int], list[int]]) -> str:
-    def listed(values: list[int]) -> str:
-        more = f" and {len(values) - LISTED_RUNS} more" if len(values) > LISTED_RUNS else ""
-        return ", ".join(map(str, values[:LISTED_RUNS])) + more
+    from masctl.config import listed
 
     good, bad = ids
-    text = f"runs {listed(good)}" if good else "no run kept"
-    return text + (f"; diverged: {listed(bad)}" if bad else "")
+    text = f"runs {listed(good, LISTED_RUNS)}" if good else "no run kept"
+    return text + (f"; diverged: {listed(bad, LISTED_RUNS)}" if bad else "")
 
 
 def _cell(value: Any) -> Any:
