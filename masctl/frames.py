@@ -69,7 +69,7 @@ def load_results(path: str | os.PathLike, long: bool = False) -> Any:
     if path.is_dir():
         found = (path / n for n in (names.RESULTS, names.HISTORY) if (path / n).exists())
         file = next(found, path)
-    if file.name == names.RESULTS and file.exists():
+    if file.name == names.RESULTS and (file.exists() or file.is_symlink()):
         note = check_table(folder)  # refuses a folder or a device in its place too
         if note:
             warnings.warn(note.removeprefix("note: "), stacklevel=2)

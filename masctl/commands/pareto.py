@@ -104,15 +104,7 @@ def main(args: argparse.Namespace) -> int:
 
     folder = Path(args.dir)
     table = folder / names.RESULTS
-    if table.exists() or table.is_symlink():
-        if not table.is_file():  # a folder, a device or a dangling link in its place
-            print(
-                f"masctl pareto: error: {table}: not a regular file; remove it, then write the "
-                f"table again from its parts (masctl sweep --merge {folder})",
-                file=sys.stderr,
-            )
-            return 2
-    if not table.is_file():
+    if not (table.exists() or table.is_symlink()):  # anything in its place: run_pareto refuses it
         if (folder / names.PARTS / names.record_name("search")).exists():
             hint = (
                 f"an unfinished search: continue it with masctl search "

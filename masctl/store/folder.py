@@ -355,8 +355,11 @@ def check_table(root: str | Path) -> str | None:
     (docs/guarantees.md, "Reading a run folder")."""
     root = Path(root)
     path = root / names.RESULTS
-    if path.exists() and not path.is_file():
-        raise StoreError(f"{path}: not a regular file (a folder, a device or a pipe)")
+    if (path.exists() or path.is_symlink()) and not path.is_file():  # a dangling link too
+        raise StoreError(
+            f"{path}: not a regular file; remove it, then write the table again from its parts "
+            f"(masctl sweep --merge {root}, or masctl search FILE --out {root} --resume)"
+        )
     recorded, source = _recorded_digest(root), "the manifest records"
     folder = run_folder(root)
     if recorded is None and folder is None:
