@@ -21,7 +21,7 @@ import numpy as np
 
 from masctl.config import DECIMAL, shown_value
 from masctl.errors import MasctlError
-from masctl.registry import Live
+from masctl.registry import MAX_NAME, Live
 
 
 class ParameterError(MasctlError, ValueError):
@@ -152,8 +152,8 @@ def check_new_spec(spec: ParamSpec) -> str | None:
     name = spec.name
     if not isinstance(name, str) or not name.isidentifier() or name.startswith("_"):
         return "the name must be a Python identifier not starting with _"
-    if len(name) > 64 or name in LOOP_ATTRIBUTES:
-        return "the name is reserved or longer than 64 characters"
+    if len(name) > MAX_NAME or name in LOOP_ATTRIBUTES:
+        return f"the name is reserved or longer than {MAX_NAME} characters"
     by_name = _registry()[1]
     if name in by_name:
         return "the name is already registered"

@@ -55,6 +55,10 @@ def check_entry(
         fail(f"checking it raised {type(err).__name__}: {str(err)[:200]}")
 
 
+#: The longest name a mechanism, plant, trigger name or parameter may have.
+MAX_NAME = 64
+
+
 class Registry(Generic[T]):
     """Named entries of one ``kind`` (the word errors use), in code order.
 
@@ -101,6 +105,20 @@ class Registry(Generic[T]):
 
     def __getitem__(self, name: str) -> T:
         return self._entries[name]
+
+    def check_new_name(self, name: Any, fail: Callable[[str], Any], example: str) -> None:
+        """The protocol's name rules for a would-be entry: a Python identifier (``example``
+        shows one) of at most `MAX_NAME` characters that no entry has, ignoring case."""
+        if not isinstance(name, str) or not name:
+            fail(f"missing 'name' (a Python identifier, e.g. {example!r})")
+        if not name.isidentifier():
+            fail(
+                f"the name is not a valid Python identifier (letters, digits and _, e.g. {example!r})"
+            )
+        if len(name) > MAX_NAME:
+            fail(f"the name has {len(name)} characters; allowed: at most {MAX_NAME}")
+        if name.lower() in {known.lower() for known in self._entries}:
+            fail(f"the name {name!r} is already registered (names are case-insensitive)")
 
     def code_of(self, name: str) -> int:
         """The position of ``name`` (a `ValueError` for an unknown one)."""

@@ -23,7 +23,7 @@ from masctl.mechanisms.dynamic import DYNAMIC
 from masctl.mechanisms.event import EVENT
 from masctl.mechanisms.periodic import PERIODIC
 from masctl.params import ParameterError, ParamSpec
-from masctl.registry import ProtocolError, Registry, check_entry
+from masctl.registry import MAX_NAME, ProtocolError, Registry, check_entry
 
 
 def _changed() -> None:
@@ -279,21 +279,10 @@ def check_protocol(m: Any, source: str = "") -> None:
     check_entry("mechanism", m, source, _check_metadata, check_mechanism)
 
 
-#: The longest name a mechanism, plant, trigger name or parameter may have.
-MAX_NAME = 64
-
-
 def _check_metadata(m: Any, fail: Callable[[str], None]) -> None:
     if not isinstance(m, Mechanism):
         fail("not a masctl.mechanisms.Mechanism (subclass it and set name, label, fires)")
-    if not isinstance(m.name, str) or not m.name:
-        fail("missing 'name' (a Python identifier, e.g. 'dwell')")
-    if not m.name.isidentifier():
-        fail("the name is not a valid Python identifier (letters, digits and _, e.g. 'my_trig')")
-    if len(m.name) > MAX_NAME:
-        fail(f"the name has {len(m.name)} characters; allowed: at most {MAX_NAME}")
-    if m.name.lower() in {name.lower() for name in names()}:
-        fail(f"the name {m.name!r} is already registered (names are case-insensitive)")
+    REGISTRY.check_new_name(m.name, fail, "my_trig")
     if not isinstance(m.label, str) or not m.label:
         fail("missing 'label' (a short description for tables and help)")
     if not _overrides(m, "fires"):

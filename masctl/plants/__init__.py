@@ -54,14 +54,7 @@ def _check_metadata(plant: object, fail) -> None:
     if not isinstance(plant, Plant):
         fail("not a masctl.plants.Plant (subclass it)")
     assert isinstance(plant, Plant)
-    if not isinstance(plant.name, str) or not plant.name:
-        fail("missing 'name' (a Python identifier)")
-    if not plant.name.isidentifier():
-        fail("the name is not a valid Python identifier (letters, digits and _)")
-    if len(plant.name) > 64:
-        fail(f"the name has {len(plant.name)} characters; allowed: at most 64")
-    if plant.name.lower() in {name.lower() for name in REGISTRY}:
-        fail("the name is already registered (names are case-insensitive)")
+    REGISTRY.check_new_name(plant.name, fail, "my_plant")
     if not isinstance(plant.label, str) or not plant.label:
         fail("missing 'label' (a short description)")
     if type(plant).nonlinearity is Plant.nonlinearity:
