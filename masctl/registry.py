@@ -113,7 +113,8 @@ class Registry(Generic[T]):
             fail(f"missing 'name' (a Python identifier, e.g. {example!r})")
         if not name.isidentifier():
             fail(
-                f"the name is not a valid Python identifier (letters, digits and _, e.g. {example!r})"
+                f"the name is not a valid Python identifier (letters, digits and _, e.g. "
+                f"{example!r})"
             )
         if len(name) > MAX_NAME:
             fail(f"the name has {len(name)} characters; allowed: at most {MAX_NAME}")
