@@ -15,7 +15,7 @@ import masctl
 from masctl import params
 from masctl.cli import main
 from masctl.cli.common import target_gains
-from masctl.experiments.sweep.spec import load_sweep
+from masctl.experiments.sweep.parse import load_sweep
 from masctl.model import networks
 from masctl.model.scenario import ScenarioError
 from masctl.model.scenario_file import load_scenario

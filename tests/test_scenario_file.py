@@ -11,7 +11,8 @@ import pytest
 import masctl
 from masctl.cli import main
 from masctl.experiments.search.spec import load_search
-from masctl.experiments.sweep.spec import SweepError, load_sweep
+from masctl.experiments.sweep.parse import load_sweep
+from masctl.experiments.sweep.spec import SweepError
 from masctl.experiments.tune import load_spec
 from masctl.model import networks
 from masctl.model.scenario import ScenarioError

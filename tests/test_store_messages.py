@@ -16,7 +16,7 @@ from hypothesis import strategies as st
 from test_sweep import TINY
 
 from masctl.experiments.sweep import check_sweep, load_sweep
-from masctl.experiments.sweep.spec import parse_sweep
+from masctl.experiments.sweep.parse import parse_sweep
 from masctl.files.store import identity
 from masctl.model.scenario_file import toml_text
 

@@ -253,7 +253,7 @@ def run_pareto(
 
     Before any work, the table and the figure are claimed (`output_files`): an existing file
     that is not a front table or figure of masctl pareto is replaced only with ``force``."""
-    from masctl.experiments.sweep.spec import load_sweep
+    from masctl.experiments.sweep.parse import load_sweep
 
     out_dir = Path(out_dir)
     if ref is not None and not all(math.isfinite(r) and r >= 0 for r in ref):

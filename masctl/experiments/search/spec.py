@@ -2,9 +2,9 @@
 and ``[random]`` (docs/search.md).
 
 The ``[scenario]``, ``[parameters]`` and ``[run]`` tables and the axes are parsed and checked by
-the sweep-file parser (`masctl.experiments.sweep.spec`), so names, bounds and messages are the same;
-this module checks the rest of ``[search]``. Every problem is a `SearchError` naming the file, the
-key, the value and what is allowed.
+the sweep-file parser (`masctl.experiments.sweep.parse`), so names, bounds and messages are the
+same; this module checks the rest of ``[search]``. Every problem is a `SearchError` naming the file,
+the key, the value and what is allowed.
 """
 
 from __future__ import annotations
@@ -17,7 +17,8 @@ from typing import Any
 import numpy as np
 
 from masctl.base.config import Checker, read_toml
-from masctl.experiments.sweep.spec import CATEGORICAL, SweepError, SweepSpec, _Parser
+from masctl.experiments.sweep.parse import SweepParser
+from masctl.experiments.sweep.spec import CATEGORICAL, SweepError, SweepSpec
 from masctl.model.metrics import ACCURACY, COMMUNICATION
 from masctl.model.scenario_file import Overrides
 
@@ -140,7 +141,7 @@ def _parse(
                 f"[parameters] ({fixed}) and run one search per value",
             )
     try:
-        sweep = _Parser(source, set_names).parse(doc, text)
+        sweep = SweepParser(source, set_names).parse(doc, text)
     except SweepError as err:
         raise SearchError(str(err)) from None
     table = {**DEFAULTS, **(sweep.search or {})}

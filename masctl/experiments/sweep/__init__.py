@@ -1,6 +1,6 @@
-"""Sweeps: TOML sweep files (`spec`), chunked sharded execution (`execute`) and the crash-safe
-results directory (`store`). docs/sweeps.md has the file schema and the results
-columns."""
+"""Sweeps: the sweep's data model (`spec`), its file parser (`parse`) and design (`design`),
+chunked sharded execution (`execute`) and the crash-safe results directory (`store`). docs/sweeps.md
+has the file schema and the results columns."""
 
 from masctl.experiments.sweep.cluster import distributed_initialize
 from masctl.experiments.sweep.execute import (
@@ -11,16 +11,9 @@ from masctl.experiments.sweep.execute import (
     merge_sweep,
     run_sweep,
 )
+from masctl.experiments.sweep.parse import load_sweep, parse_sweep
 from masctl.experiments.sweep.sobol import sobol
-from masctl.experiments.sweep.spec import (
-    Axis,
-    Design,
-    RandomAxis,
-    SweepError,
-    SweepSpec,
-    load_sweep,
-    parse_sweep,
-)
+from masctl.experiments.sweep.spec import Axis, Design, RandomAxis, SweepError, SweepSpec
 from masctl.experiments.sweep.store import SweepStore
 
 __all__ = [

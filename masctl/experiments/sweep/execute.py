@@ -23,7 +23,8 @@ from masctl.base.jsonutil import timestamp
 from masctl.base.progress import Progress
 from masctl.engine import limits
 from masctl.experiments.sweep.cluster import barrier
-from masctl.experiments.sweep.spec import SweepError, SweepSpec, load_sweep
+from masctl.experiments.sweep.parse import load_sweep
+from masctl.experiments.sweep.spec import SweepError, SweepSpec
 from masctl.experiments.sweep.store import SweepStore, sweep_identity
 from masctl.files.results import result_rows, results_header
 from masctl.files.store import names

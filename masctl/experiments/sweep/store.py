@@ -29,7 +29,8 @@ from pathlib import Path
 
 from masctl.base.atomic import ENCODING
 from masctl.base.jsonutil import timestamp
-from masctl.experiments.sweep.spec import SweepError, SweepSpec, load_sweep
+from masctl.experiments.sweep.parse import load_sweep
+from masctl.experiments.sweep.spec import SweepError, SweepSpec
 from masctl.files.results import results_header
 from masctl.files.store import identity as ident
 from masctl.files.store import names
