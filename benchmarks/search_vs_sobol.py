@@ -34,7 +34,7 @@ HELD_OUT = 4
 
 def objectives(table: dict, spec) -> tuple[np.ndarray, np.ndarray, dict]:
     """Aggregated (x, y) per point of a results table, as masctl pareto computes them."""
-    from masctl.analysis.fronts import aggregate
+    from masctl.experiments.fronts import aggregate
 
     points = aggregate(table, spec.agent, spec.x, spec.y)
     return points.x, points.y, points.columns
@@ -68,9 +68,9 @@ def sobol_table(spec, n: int) -> dict:
 def held_out(spec, table: dict, reference) -> dict:
     """The front of ``table`` re-simulated on `HELD_OUT` unseen seeds: hypervolume of the
     seed-mean objectives, and the smallest over the single seeds, each / the searched one."""
-    from masctl.analysis.fronts import aggregate
     from masctl.analysis.pareto import hypervolume, pareto_front
     from masctl.engine.runner import simulate_batch
+    from masctl.experiments.fronts import aggregate
     from masctl.files.results import result_rows, results_header, table_from_rows
 
     x, y, columns = objectives(table, spec)

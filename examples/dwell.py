@@ -11,8 +11,7 @@ excluded by construction; ``trigger_dwell = 0`` is ST.
 
 import jax.numpy as jnp
 
-from masctl.mechanisms import Mechanism
-from masctl.params import ParamSpec
+from masctl import Mechanism, ParamSpec
 
 
 class Dwell(Mechanism):

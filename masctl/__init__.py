@@ -13,26 +13,7 @@ from __future__ import annotations
 import importlib
 from typing import TYPE_CHECKING, Any
 
-
-def _version() -> str:
-    """The version of pyproject.toml, its one source: the installed distribution's metadata,
-    or in a source tree that is not installed, the ``[project]`` table of its pyproject.toml."""
-    from importlib import metadata
-
-    try:
-        return metadata.version(__name__)
-    except metadata.PackageNotFoundError:
-        import tomllib
-        from pathlib import Path
-
-        try:
-            with open(Path(__file__).resolve().parents[1] / "pyproject.toml", "rb") as f:
-                return str(tomllib.load(f)["project"]["version"])
-        except (OSError, ValueError, KeyError):
-            return "unknown"
-
-
-__version__ = _version()
+from masctl.base.version import __version__
 
 #: Public name -> the module that defines it (imported on first use, PEP 562).
 _EXPORTS = {
@@ -65,6 +46,14 @@ _EXPORTS = {
     "load_scenario": "masctl.model.scenario_file",
     "from_networkx": "masctl.model.netx",
     "to_networkx": "masctl.model.netx",
+    # the extension API: what a mechanism or plant plug-in builds on (docs/extending.md)
+    "Mechanism": "masctl.mechanisms",
+    "Alias": "masctl.mechanisms",
+    "Relaxed": "masctl.mechanisms",
+    "Step": "masctl.mechanisms",
+    "threshold": "masctl.mechanisms",
+    "Plant": "masctl.plants",
+    "ParamSpec": "masctl.params",
 }
 
 __all__ = [*_EXPORTS, "__version__"]
@@ -90,6 +79,7 @@ if TYPE_CHECKING:  # the names as mypy and editors see them
     from masctl.engine.runner import BatchResult, RunResult, run, simulate, simulate_batch
     from masctl.engine.simulation import RECORDABLE
     from masctl.files.frames import load_results
+    from masctl.mechanisms import Alias, Mechanism, Relaxed, Step, threshold
     from masctl.model.networks import random_signed_topology
     from masctl.model.netx import from_networkx, to_networkx
     from masctl.model.paper import mechanism_H
@@ -99,7 +89,9 @@ if TYPE_CHECKING:  # the names as mypy and editors see them
     from masctl.params import (
         PARAMETERS,
         ParameterError,
+        ParamSpec,
         default_params,
         parameter_names,
         with_overrides,
     )
+    from masctl.plants import Plant

@@ -9,7 +9,7 @@ import itertools
 import numpy as np
 import pytest
 
-from masctl.analysis.fronts import run_pareto
+from masctl.experiments.fronts import run_pareto
 from masctl.files.results import read_csv
 
 METRICS = ("mae", "mae_true", "triggers", "min_inter_event", "mean_inter_event")

@@ -10,9 +10,9 @@ import re
 import numpy as np
 import pytest
 
-from masctl.analysis.fronts import run_pareto
 from masctl.analysis.plots.html import embedded_rows
 from masctl.cli import main
+from masctl.experiments.fronts import run_pareto
 from masctl.files.results import read_csv, results_header, write_csv
 
 

@@ -1,5 +1,5 @@
 """Non-dominated filter and hypervolume (masctl.analysis.pareto), aggregation over seeds and the
-end-to-end sweep + pareto commands (masctl.analysis.fronts)."""
+end-to-end sweep + pareto commands (masctl.experiments.fronts)."""
 
 from __future__ import annotations
 
@@ -9,7 +9,6 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from strict_json import loads as strict_loads
 
-from masctl.analysis.fronts import Points, aggregate, paper_labels, reported_points
 from masctl.analysis.pareto import (
     default_reference,
     hypervolume,
@@ -18,6 +17,7 @@ from masctl.analysis.pareto import (
     pareto_ranks,
 )
 from masctl.analysis.plots import plot_front
+from masctl.experiments.fronts import Points, aggregate, paper_labels, reported_points
 from masctl.experiments.sweep import parse_sweep
 
 coords = st.lists(st.tuples(st.integers(0, 6), st.integers(0, 6)), min_size=0, max_size=40)
@@ -234,8 +234,8 @@ def _write_results(out, columns: dict, x: np.ndarray, y: np.ndarray, seeds: int 
 
 
 def test_by_trigger_fronts_share_one_reference_point(tmp_path, capsys):
-    from masctl.analysis.fronts import run_pareto
     from masctl.cli import main
+    from masctl.experiments.fronts import run_pareto
     from masctl.files.results import read_csv
 
     rng = np.random.default_rng(3)
@@ -268,7 +268,7 @@ def test_by_trigger_fronts_share_one_reference_point(tmp_path, capsys):
 
 
 def test_by_trigger_without_a_trigger_axis_reads_the_sweep_file(tmp_path):
-    from masctl.analysis.fronts import run_pareto
+    from masctl.experiments.fronts import run_pareto
 
     (tmp_path / "sweep.toml").write_text(
         "[scenario]\nhorizon = 0.1\n[grid]\nH = [0.0, 0.6, inf, 0.3]\n"

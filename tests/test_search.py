@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 from strict_json import loads as strict_loads
 
-from masctl.analysis.fronts import run_pareto
 from masctl.analysis.pareto import hypervolume
 from masctl.cli import main
+from masctl.experiments.fronts import run_pareto
 from masctl.experiments.search import METHODS, SearchError, load_search, parse_search, run_search
 from masctl.experiments.search.methods import Archive, initial_design, make_method
 from masctl.experiments.search.methods.surrogate import fit_log_quadratic, greedy_improvement

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 import masctl
-from masctl.analysis.fronts import run_pareto
+from masctl.experiments.fronts import run_pareto
 
 FOLDER = Path(__file__).resolve().parent / "data" / "run_before_layers"
 

@@ -1,5 +1,5 @@
 """Pareto fronts and hypervolumes of two minimised objectives: the one implementation that
-`masctl pareto` (`masctl.analysis.fronts`), `masctl tune` and `masctl search` share.
+`masctl pareto` (`masctl.experiments.fronts`), `masctl tune` and `masctl search` share.
 
 A point is dominated when another is no worse in both coordinates and strictly better in one;
 identical points do not dominate each other. The hypervolume is the area dominated by a point

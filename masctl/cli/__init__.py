@@ -221,6 +221,3 @@ def main(argv: list[str] | None = None) -> int:
 
             set_figure_options(**figures)
 
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -99,7 +99,7 @@ def register(sub) -> None:
 def main(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from masctl.analysis.fronts import format_front, run_pareto
+    from masctl.experiments.fronts import format_front, run_pareto
     from masctl.files.store import names
 
     folder = Path(args.dir)

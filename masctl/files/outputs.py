@@ -50,7 +50,7 @@ def claim_folder(
     """Create or reuse ``folder`` for ``command`` (e.g. ``"masctl reproduce"``); raises
     `OutputError` for a non-empty folder this command did not write (unless ``force``) or an
     unwritable place. Prints a note on stderr when earlier outputs will be replaced."""
-    from masctl import __version__
+    from masctl.base.version import __version__
 
     path = Path(folder)
     if path.exists() and not path.is_dir():

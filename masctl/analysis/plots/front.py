@@ -1,4 +1,4 @@
-"""The communication-accuracy figure of `masctl pareto` (`masctl.analysis.fronts`).
+"""The communication-accuracy figure of `masctl pareto` (`masctl.experiments.fronts`).
 
 Sized for a paper's column (6.4 x 4.4 in at 150 dpi, fonts of 8-9 pt). With groups (``--by``)
 each group has its own colour, never the grey of the faint points, and a legend entry naming it

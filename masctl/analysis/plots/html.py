@@ -95,7 +95,7 @@ class FrontPage:
 
 
 def front_page(report, table, x: str, y: str, agent, worst_case: bool, color_by=None):
-    """The `FrontPage` of a `masctl.analysis.fronts.ParetoReport` and its results table."""
+    """The `FrontPage` of a `masctl.experiments.fronts.ParetoReport` and its results table."""
     go = _plotly()
     points, ids = report.points, run_ids(table)
     names = list(points.columns)

@@ -16,10 +16,10 @@ from pathlib import Path
 
 import numpy as np
 
-from masctl.analysis.fronts import aggregate
 from masctl.analysis.pareto import REFERENCE_MARGIN, hypervolume, pareto_front
 from masctl.base.jsonutil import timestamp
 from masctl.base.progress import Progress
+from masctl.experiments.fronts import aggregate
 from masctl.experiments.search.methods import Archive, initial_design, make_method
 from masctl.experiments.search.report import front_at_bounds
 from masctl.experiments.search.spec import SearchError, SearchSpec, load_search
@@ -105,7 +105,7 @@ def archive_of(spec: SearchSpec, table: dict[str, np.ndarray], reference) -> Arc
 
 def summarise(spec: SearchSpec, table: dict[str, np.ndarray], generation: int, reference) -> dict:
     """One ``search.csv`` row: the front and hypervolume of the results up to ``generation``,
-    aggregated and measured as `masctl.analysis.fronts.run_pareto` does."""
+    aggregated and measured as `masctl.experiments.fronts.run_pareto` does."""
     points = aggregate(table, *_objectives(spec))
     front = pareto_front(points.x, points.y)
     return {

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from masctl.analysis.fronts import aggregate
 from masctl.analysis.pareto import pareto_front
+from masctl.experiments.fronts import aggregate
 from masctl.experiments.search.spec import SearchSpec
 from masctl.experiments.search.store import SUMMARY_COLUMNS, SearchStore
 

@@ -187,7 +187,7 @@ def manifest(
     """The content of ``manifest.json`` of a finished search."""
     import jax
 
-    from masctl import __version__
+    from masctl.base.version import __version__
     from masctl.experiments.search.methods import METHODS
 
     last = summary[-1]

@@ -192,7 +192,7 @@ class SweepStore(RunFolder):
     def write_sweep_manifest(self, meta: dict, diverged: int) -> None:
         import jax
 
-        from masctl import __version__
+        from masctl.base.version import __version__
 
         text = (self.root / names.RUN_FILE).read_text(encoding=ENCODING)
         sessions = self.sessions()
