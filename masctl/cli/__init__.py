@@ -220,4 +220,3 @@ def main(argv: list[str] | None = None) -> int:
             from masctl.analysis.plots.canvas import set_figure_options
 
             set_figure_options(**figures)
-

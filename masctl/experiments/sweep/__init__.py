@@ -3,6 +3,7 @@ chunked sharded execution (`execute`) and the crash-safe results directory (`sto
 has the file schema and the results columns."""
 
 from masctl.experiments.sweep.cluster import distributed_initialize
+from masctl.experiments.sweep.design import Design
 from masctl.experiments.sweep.execute import (
     DEFAULT_CHUNK_SIZE,
     SweepInterrupted,
@@ -13,7 +14,7 @@ from masctl.experiments.sweep.execute import (
 )
 from masctl.experiments.sweep.parse import load_sweep, parse_sweep
 from masctl.experiments.sweep.sobol import sobol
-from masctl.experiments.sweep.spec import Axis, Design, RandomAxis, SweepError, SweepSpec
+from masctl.experiments.sweep.spec import Axis, RandomAxis, SweepError, SweepSpec
 from masctl.experiments.sweep.store import SweepStore
 
 __all__ = [

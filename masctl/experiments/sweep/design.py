@@ -1,17 +1,30 @@
 """A sweep's design: the swept values of a set of point ids, as results-table columns and as
-batched simulator parameters (`masctl.experiments.sweep.spec.Design`). Grid axes are mixed-radix
-digits of the grid index (the last axis fastest); a branched ``trigger`` axis writes each
-mechanism's sub-grid into its own rows; random axes come from the design's unit samples or
-from explicit values (a search's points)."""
+batched simulator parameters (`Design`). Grid axes are mixed-radix digits of the grid index (the
+last axis fastest); a branched ``trigger`` axis writes each mechanism's sub-grid into its own
+rows; random axes come from the design's unit samples or from explicit values (a search's
+points)."""
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from masctl import mechanisms
-from masctl.experiments.sweep.spec import Axis, Design, RandomAxis, SweepSpec
+
+if TYPE_CHECKING:
+    from masctl.experiments.sweep.spec import Axis, RandomAxis, SweepSpec
+
+
+@dataclass
+class Design:
+    """Columns for the results table (``columns``, values as written) and the simulator's
+    batched parameters (``batched``: name -> ``(P,)`` or ``(P, M)``) for a set of points."""
+
+    columns: dict[str, np.ndarray]
+    batched: dict[str, np.ndarray]
 
 
 def trigger_parameters(names: np.ndarray, H: np.ndarray) -> dict[str, np.ndarray]:
@@ -62,7 +75,7 @@ class _Columns:
 
     def set(self, axis: Axis | RandomAxis, values: np.ndarray, rows=slice(None)) -> None:
         """Write an axis' values (for ``rows``) into its columns and its batched leaf."""
-        vector = isinstance(axis, Axis) and axis.vector
+        vector = axis.vector
         leaf = self._leaf(axis.name, axis.agent is not None or vector)
         if leaf.ndim == 1:
             leaf[rows] = values
@@ -70,7 +83,7 @@ class _Columns:
             leaf[rows, axis.agent - 1] = values
         else:
             leaf[rows, :] = values if vector else values[:, None]
-        names = axis.columns(self.M) if isinstance(axis, Axis) else [axis.key]
+        names = axis.columns(self.M)
         for j, name in enumerate(names):
             if name not in self.columns:
                 self.columns[name] = self._base_column(axis, j)
@@ -80,7 +93,7 @@ class _Columns:
         """A column's value in rows the axis does not reach (another trigger's sub-grid): the
         base value, NaN for a scalar column over per-agent base values that differ."""
         base = np.broadcast_to(np.asarray(self.spec.base_params[axis.name], np.float64), (self.M,))
-        if axis.agent is not None or (isinstance(axis, Axis) and axis.vector):
+        if axis.agent is not None or axis.vector:
             value = base[(axis.agent or j + 1) - 1]
         else:
             value = base[0] if np.all(base == base[0]) else np.nan

@@ -19,6 +19,7 @@ from __future__ import annotations
 import hashlib
 import math
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
 
@@ -26,6 +27,9 @@ from masctl import mechanisms
 from masctl.base.config import ConfigError
 from masctl.experiments.sweep.sobol import sobol_at
 from masctl.model.scenario import Scenario
+
+if TYPE_CHECKING:
+    from masctl.experiments.sweep.design import Design
 
 
 class SweepError(ConfigError):
@@ -78,6 +82,12 @@ class RandomAxis:
     high: float
     log: bool = False
     agent: int | None = None
+    #: A random axis is one number per point, never a whole per-agent vector.
+    vector: ClassVar[bool] = False
+
+    def columns(self, n_agents: int) -> list[str]:
+        """Results-table column names of this axis: its key."""
+        return [self.key]
 
     def scale(self, u: np.ndarray) -> np.ndarray:
         if self.log:
@@ -187,12 +197,3 @@ class SweepSpec:
         """Run ids ``start .. stop-1`` with their point ids and seeds."""
         run = np.arange(start, stop, dtype=np.int64)
         return run, run // self.seeds, self.base_seed + run % self.seeds
-
-
-@dataclass
-class Design:
-    """Columns for the results table (``columns``, values as written) and the simulator's
-    batched parameters (``batched``: name -> ``(P,)`` or ``(P, M)``) for a set of points."""
-
-    columns: dict[str, np.ndarray]
-    batched: dict[str, np.ndarray]
