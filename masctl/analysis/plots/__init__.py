@@ -1,20 +1,25 @@
 """Figures (PNG), drawn on matplotlib's Agg canvas without pyplot (`masctl.analysis.plots.canvas`),
 so plotting never changes the process's matplotlib backend.
 
-`signals` draws recorded run signals (the paper's Figures 4-18 and ``masctl simulate
---plot``), `topology` the hierarchical trees (Figures 1 and 3), `front` the communication-accuracy
+`signals` draws recorded run signals (the paper's Figures 4-18 and ``masctl simulate --plot``;
+`marks` their event marks and layout, `groups` the same figures of more than 12 agents by camp),
+`topology` the hierarchical trees (Figures 1 and 3), `front` the communication-accuracy
 front of ``masctl pareto``, `tuning` the figure of ``masctl tune``, `search` the figure of
 ``masctl search``.
 """
 
 from masctl.analysis.plots.canvas import AGENT_COLORS, DPI, agent_color
 from masctl.analysis.plots.front import plot_front
-from masctl.analysis.plots.search import plot_search
-from masctl.analysis.plots.signals import (
-    RUN_SIGNALS,
+from masctl.analysis.plots.marks import (
     STARTUP,
     inter_event_times,
     mark_events,
+    scenario_events,
+    trigger_times,
+)
+from masctl.analysis.plots.search import plot_search
+from masctl.analysis.plots.signals import (
+    RUN_SIGNALS,
     plot_compare,
     plot_control,
     plot_inter_event,
@@ -22,8 +27,6 @@ from masctl.analysis.plots.signals import (
     plot_outputs,
     plot_tracking_errors,
     run_figures,
-    scenario_events,
-    trigger_times,
 )
 from masctl.analysis.plots.topology import draw_topology, plot_topologies, topology_panels
 from masctl.analysis.plots.tuning import plot_tuning

@@ -17,6 +17,14 @@ import numpy as np
 
 from masctl.analysis.plots.canvas import save, subplots
 from masctl.analysis.plots.drawn import SavedFigure
+from masctl.analysis.plots.marks import (
+    inter_event_times,
+    legend_outside,
+    mark_events,
+    note_clip,
+    robust_ylim,
+    title_layout,
+)
 from masctl.model.topology import mode_index, switching_tables
 
 #: Up to this many agents the run figures draw every agent; beyond it,
@@ -78,18 +86,14 @@ def _band_label() -> str:
 
 
 def _finish(fig, path, scenario, t_end, title: str, extra: Sequence = ()) -> SavedFigure:
-    from masctl.analysis.plots.signals import _legend_outside, _title_layout
-
     rows = -(-(len(extra) + 3) // 4)
-    _legend_outside(fig, scenario, t_end, extra=extra)
-    _title_layout(fig, title, legend_rows=rows)
+    legend_outside(fig, scenario, t_end, extra=extra)
+    title_layout(fig, title, legend_rows=rows)
     return save(fig, path)
 
 
 def plot_outputs_grouped(time, y, y_d, scenario, path, worst: Sequence[int], title: str):
     """outputs.png: ±y_d, each group's outputs as median and band, the ``worst`` agents."""
-    from masctl.analysis.plots.signals import _robust_ylim, mark_events
-
     k = _stride(len(time))
     time, y, y_d = np.asarray(time)[k], np.asarray(y)[k], np.asarray(y_d)[k]
     signs = agent_signs(scenario, time)
@@ -103,7 +107,7 @@ def plot_outputs_grouped(time, y, y_d, scenario, path, worst: Sequence[int], tit
     ax.set_xlabel("time t [s]")
     ax.set_ylabel("output $y_i$ [-]")
     ax.set_xlim(time[0], time[-1])
-    _robust_ylim(ax, [y], time, pad=0.08)
+    robust_ylim(ax, [y], time, pad=0.08)
     ax.grid(alpha=0.3)
     handles, _ = ax.get_legend_handles_labels()
     return _finish(fig, path, scenario, time[-1], title, handles)
@@ -112,8 +116,6 @@ def plot_outputs_grouped(time, y, y_d, scenario, path, worst: Sequence[int], tit
 def plot_errors_grouped(time, tau1, mae, scenario, path, worst: Sequence[int], title: str):
     """tracking_errors.png: τ_{i,1} per group (median and band) with the ``worst`` agents, and
     each agent's MAE against its layer in the first mode (the cost of depth)."""
-    from masctl.analysis.plots.signals import _note_clip, _robust_ylim, mark_events
-
     k = _stride(len(time))
     time, tau1 = np.asarray(time)[k], np.asarray(tau1)[k]
     signs = agent_signs(scenario, time)
@@ -134,7 +136,7 @@ def plot_errors_grouped(time, tau1, mae, scenario, path, worst: Sequence[int], t
     ax.set_xlabel("time t [s]")
     ax.set_ylabel("tracking error $\\tau_{i,1}$ [-]")
     ax.set_xlim(time[0], time[-1])
-    _note_clip(ax, _robust_ylim(ax, [tau1], time))
+    note_clip(ax, robust_ylim(ax, [tau1], time))
     ax.grid(alpha=0.3)
     tree = scenario.topology[0].hierarchy()
     layers, first = tree.layers, tree.signs
@@ -160,8 +162,6 @@ def plot_errors_grouped(time, tau1, mae, scenario, path, worst: Sequence[int], t
 
 def plot_control_grouped(time, w, v, scenario, path, title: str):
     """control.png: one panel per group, the median and band of w_i and the median of v_i."""
-    from masctl.analysis.plots.signals import _note_clip, _robust_ylim, mark_events
-
     k = _stride(len(time))
     time, w, v = np.asarray(time)[k], np.asarray(w)[k], np.asarray(v)[k]
     signs = agent_signs(scenario, time)
@@ -176,7 +176,7 @@ def plot_control_grouped(time, w, v, scenario, path, title: str):
         mark_events(ax, scenario, time[-1], labels=False)
         ax.set_ylabel(f"{name.split(' ')[0]} control [-]")
         ax.set_title(name, fontsize=9)
-        _note_clip(ax, _robust_ylim(ax, [lo, hi, held], time))
+        note_clip(ax, robust_ylim(ax, [lo, hi, held], time))
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8, loc="upper right", ncol=2)
     axes[-1].set_xlabel("time t [s]")
@@ -187,8 +187,6 @@ def plot_control_grouped(time, w, v, scenario, path, title: str):
 def plot_inter_event_grouped(triggered, triggers, scenario, path, every: int, title: str):
     """inter_event.png: the updates of every agent (bars coloured by group, the most updating
     named) and, per group, the median and band of the inter-event gaps in time bins."""
-    from masctl.analysis.plots.signals import inter_event_times, mark_events
-
     triggered = np.asarray(triggered)
     M = triggered.shape[1]
     signs = scenario.topology[0].hierarchy().signs

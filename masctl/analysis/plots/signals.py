@@ -12,93 +12,33 @@ Two layers:
 Every figure has a title, axis labels with units and a legend; the actuator-fault onset, the
 sensor-fault onset and the topology switches of the scenario are drawn as vertical lines. The
 start-up transient of w, v and D̂ (|w(0)| in the hundreds, docs/model.md §3) would flatten everything
-else, so those axes are scaled to the signal after `STARTUP` seconds and the clipped peak is
+else, so those axes are scaled to the signal after `marks.STARTUP` seconds and the clipped peak is
 written on the axes.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
-from masctl.analysis.plots.canvas import AGENT_COLORS, agent_color, corner_note, save, subplots
+from masctl.analysis.plots.canvas import AGENT_COLORS, agent_color, save, subplots
 from masctl.analysis.plots.drawn import SavedFigure
 from masctl.analysis.plots.groups import GROUPED_ABOVE
+from masctl.analysis.plots.marks import (
+    inter_event_times,
+    legend_outside,
+    mark_events,
+    note_clip,
+    robust_ylim,
+    scenario_events,
+    title_layout,
+)
 
 #: Signals `run_figures` needs; pass as ``record=`` to `masctl.simulate`.
 RUN_SIGNALS = ("y", "target", "y_d", "tau1", "w", "v", "triggered")
-
-#: Seconds of start-up transient left out of the automatic y-range of w, v and D̂.
-STARTUP = 1.0
-
-EVENT_STYLES: dict[str, dict[str, Any]] = {
-    "actuator": dict(color="tab:red", linestyle=":", linewidth=1.3),
-    "sensor": dict(color="tab:purple", linestyle="-.", linewidth=1.3),
-    "switch": dict(color="0.35", linestyle="--", linewidth=1.3),
-}
-
-
-# ---------------------------------------------------------------------------------------------
-# event markers and axis helpers
-
-
-def scenario_events(scenario) -> list[tuple[float, str, str]]:
-    """``(time, kind, label)`` of the fault onsets and topology switches of a scenario."""
-    events = []
-    faults = scenario.faults
-    for t in sorted({float(t) for t in faults.actuator_onset if math.isfinite(t)}):
-        agents = [i + 1 for i, s in enumerate(faults.actuator_onset) if s == t]
-        who = "all agents" if len(agents) == scenario.n_agents else _agent_list(agents)
-        events.append((t, "actuator", f"actuator fault ({who}), t = {t:g} s"))
-    for t in sorted({float(t) for t in faults.sensor_onset if math.isfinite(t)}):
-        agents = [i + 1 for i, s in enumerate(faults.sensor_onset) if s == t]
-        who = "all agents" if len(agents) == scenario.n_agents else _agent_list(agents)
-        events.append((t, "sensor", f"sensor fault ({who}), t = {t:g} s"))
-    for mode in scenario.topology[1:]:
-        events.append((float(mode.start), "switch", f"topology switch, t = {mode.start:g} s"))
-    return events
-
-
-def _agent_list(agents: Sequence[int]) -> str:
-    return ("agent " if len(agents) == 1 else "agents ") + ", ".join(map(str, agents))
-
-
-def mark_events(ax, scenario, t_end: float | None = None, labels: bool = True) -> None:
-    """Vertical lines at the scenario's fault onsets and topology switches (within the axis)."""
-    for t, kind, label in scenario_events(scenario):
-        if t_end is not None and t > t_end:
-            continue
-        ax.axvline(t, label=label if labels else None, zorder=1, **EVENT_STYLES[kind])
-
-
-def _robust_ylim(ax, arrays, time, pad: float = 0.12, quantile: float = 0.0) -> float | None:
-    """Scale the y-axis to the data after `STARTUP` (between the ``quantile`` and
-    ``100 - quantile`` percentiles); returns the clipped peak |value| (or None)."""
-    time = np.asarray(time)
-    late = time >= min(STARTUP, time[-1] * 0.2 if time.size else 0.0)
-    values = [np.asarray(a)[late] for a in arrays]
-    values = [v[np.isfinite(v)] for v in values if v.size]
-    values = [v for v in values if v.size]
-    if not values:
-        return None
-    lo = min(float(np.percentile(v, quantile)) for v in values)
-    hi = max(float(np.percentile(v, 100.0 - quantile)) for v in values)
-    span = hi - lo or max(abs(hi), 1e-3)
-    lo, hi = lo - pad * span, hi + pad * span
-    ax.set_ylim(lo, hi)
-    everything = np.concatenate([np.ravel(a) for a in arrays])
-    everything = everything[np.isfinite(everything)]
-    peak = float(np.max(np.abs(everything))) if everything.size else 0.0
-    return peak if peak > max(abs(lo), abs(hi)) * 1.05 else None
-
-
-def _note_clip(ax, peak: float | None) -> None:
-    if peak is not None:
-        corner_note(ax, f"y-range clipped (peak |value| = {peak:.3g})")
 
 
 def _finish(fig, path: Path | str) -> SavedFigure:
@@ -114,30 +54,6 @@ def _grid(n: int, width: float = 12.0, height: float = 2.6, sharex: bool = True)
     height = min(height, PANELS_HEIGHT / n)
     fig, axes = subplots(n, 1, figsize=(width, 1.2 + height * n), sharex=sharex, squeeze=False)
     return fig, axes[:, 0]
-
-
-def _legend_outside(fig, scenario, t_end: float, extra: Sequence = ()) -> None:
-    """A figure legend below the title: ``extra`` handles, then the event markers."""
-    from matplotlib.lines import Line2D
-
-    handles = list(extra)
-    for t, kind, label in scenario_events(scenario):
-        if t <= t_end:
-            handles.append(Line2D([], [], label=label, **EVENT_STYLES[kind]))
-    if handles:
-        fig.legend(
-            handles=handles,
-            loc="upper center",
-            ncol=min(4, len(handles)),
-            fontsize=8,
-            bbox_to_anchor=(0.5, 0.965),
-            frameon=False,
-        )
-
-
-def _title_layout(fig, title: str, legend_rows: int = 1) -> None:
-    fig.suptitle(title, fontsize=12, y=0.995)
-    fig.tight_layout(rect=(0, 0, 1, 0.95 - 0.025 * (legend_rows - 1)))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -189,13 +105,13 @@ def plot_outputs(
     ax.set_xlabel("time t [s]")
     ax.set_ylabel("output [-]")
     ax.set_xlim(time[0], time[-1])
-    _robust_ylim(ax, arrays, time, pad=0.08)
+    robust_ylim(ax, arrays, time, pad=0.08)
     ax.grid(alpha=0.3)
     handles, _ = ax.get_legend_handles_labels()
     n_events = sum(1 for t, _, _ in scenario_events(scenario) if t <= time[-1])
     rows = -(-(len(handles) + n_events) // 4)
-    _legend_outside(fig, scenario, time[-1], extra=handles)
-    _title_layout(fig, title or "Outputs of all followers against $\\pm y_d$", legend_rows=rows)
+    legend_outside(fig, scenario, time[-1], extra=handles)
+    title_layout(fig, title or "Outputs of all followers against $\\pm y_d$", legend_rows=rows)
     return _finish(fig, path)
 
 
@@ -215,13 +131,13 @@ def plot_tracking_errors(time, tau1, scenario, path, title: str | None = None) -
         ax.axhline(0.0, color="black", linewidth=0.6)
         mark_events(ax, scenario, time[-1], labels=False)
         ax.set_ylabel(f"$\\tau_{{{i + 1},1}}$ [-]")
-        _note_clip(ax, _robust_ylim(ax, [tau1[:, i]], time))
+        note_clip(ax, robust_ylim(ax, [tau1[:, i]], time))
         ax.grid(alpha=0.3)
         ax.legend(loc="upper right", fontsize=8)
     axes[-1].set_xlabel("time t [s]")
     axes[-1].set_xlim(time[0], time[-1])
-    _legend_outside(fig, scenario, time[-1])
-    _title_layout(fig, title or "Tracking errors $\\tau_{i,1}$ (measured output minus reference)")
+    legend_outside(fig, scenario, time[-1])
+    title_layout(fig, title or "Tracking errors $\\tau_{i,1}$ (measured output minus reference)")
     return _finish(fig, path)
 
 
@@ -252,7 +168,7 @@ def plot_observer(time, D_hat, D_true, scenario, path, title: str | None = None)
             )
             mark_events(ax, scenario, time[-1], labels=False)
             ax.set_ylabel(f"$D_{{{i + 1},{k + 1}}}$ [-]")
-            _note_clip(ax, _robust_ylim(ax, [D_hat[:, k, i], D_true[:, k, i]], time, quantile=0.5))
+            note_clip(ax, robust_ylim(ax, [D_hat[:, k, i], D_true[:, k, i]], time, quantile=0.5))
             ax.grid(alpha=0.3)
             if i == 0:
                 ax.set_title(f"state k = {k + 1}", fontsize=10)
@@ -261,8 +177,8 @@ def plot_observer(time, D_hat, D_true, scenario, path, title: str | None = None)
         axes[-1, k].set_xlabel("time t [s]")
         axes[-1, k].set_xlim(time[0], time[-1])
     handles, _ = axes[0, 0].get_legend_handles_labels()
-    _legend_outside(fig, scenario, time[-1], extra=handles)
-    _title_layout(
+    legend_outside(fig, scenario, time[-1], extra=handles)
+    title_layout(
         fig,
         title or "Disturbance observer: estimate $\\hat D$ vs true lumped disturbance $D$",
         legend_rows=2,
@@ -325,30 +241,17 @@ def plot_control(time, w, v, scenario, path, agent: int, title: str | None = Non
             ax.set_title("full range", fontsize=9)
         else:
             ax.set_title("detail (0.5-99.5 percentile range)", fontsize=9)
-            _note_clip(ax, _robust_ylim(ax, [w, v], time, pad=0.1, quantile=0.5))
+            note_clip(ax, robust_ylim(ax, [w, v], time, pad=0.1, quantile=0.5))
     axes[-1].set_xlabel("time t [s]")
     axes[-1].set_xlim(time[0], time[-1])
     handles, _ = axes[0].get_legend_handles_labels()
-    _legend_outside(fig, scenario, time[-1], extra=handles)
-    _title_layout(
+    legend_outside(fig, scenario, time[-1], extra=handles)
+    title_layout(
         fig,
         title or f"Follower {agent + 1}: $w_{{{agent + 1}}}$ and $v_{{{agent + 1}}}$",
         legend_rows=2,
     )
     return _finish(fig, path)
-
-
-def trigger_times(triggered, dt: float, every: int = 1) -> np.ndarray:
-    """Update instants [s] from a recorded boolean ``triggered`` (steps,) (needs every = 1 for
-    exact instants). The initial transmission at t = 0 is always an update (docs/model.md §5)."""
-    steps = np.flatnonzero(np.asarray(triggered)) * every
-    return np.unique(np.concatenate([[0.0], steps * dt]))
-
-
-def inter_event_times(triggered, dt: float, every: int = 1) -> tuple[np.ndarray, np.ndarray]:
-    """``(instants, gaps)``: each update after the first and the time since the previous one."""
-    times = trigger_times(triggered, dt, every)
-    return times[1:], np.diff(times)
 
 
 def plot_inter_event(
@@ -439,20 +342,20 @@ def plot_compare(
             if lower_diff:
                 ax.set_title(f"difference to {short[0]}", fontsize=9)
                 diffs = [np.asarray(y) - ref for y in list(curves.values())[1:]]
-                _note_clip(ax, _robust_ylim(ax, diffs, time, quantile=0.5))
+                note_clip(ax, robust_ylim(ax, diffs, time, quantile=0.5))
             else:
-                _note_clip(ax, _robust_ylim(ax, list(curves.values()), time))
+                note_clip(ax, robust_ylim(ax, list(curves.values()), time))
         elif zoom is not None:
             lo, hi = zoom
             ax.set_ylabel(ylabel)
             ax.set_xlim(lo, hi)
             window = (time >= lo) & (time <= hi)
             ax.set_title(f"zoom: {lo:g} s to {hi:g} s", fontsize=9)
-            _robust_ylim(
+            robust_ylim(
                 ax, [np.asarray(y)[window] for y in curves.values()], time[window], pad=0.08
             )
         ax.legend(fontsize=8, loc="upper right")
-    _title_layout(fig, title)
+    title_layout(fig, title)
     return _finish(fig, path)
 
 
@@ -521,12 +424,12 @@ def run_figures(result, out_dir) -> list[Path]:
             ax.set_ylabel(f"follower {i + 1} [-]")
         else:  # a shorter label for the shorter panels
             ax.set_ylabel(f"follower {i + 1}", fontsize=7)
-        _note_clip(ax, _robust_ylim(ax, [tr["w"][:, i], tr["v"][:, i]], time))
+        note_clip(ax, robust_ylim(ax, [tr["w"][:, i], tr["v"][:, i]], time))
         ax.legend(fontsize=8, loc="upper right", ncol=2)
     axes[-1].set_xlabel("time t [s]")
     axes[-1].set_xlim(time[0], time[-1])
-    _legend_outside(fig, scn, time[-1])
-    _title_layout(fig, f"Control law w and event-held input v ({tag})")
+    legend_outside(fig, scn, time[-1])
+    title_layout(fig, f"Control law w and event-held input v ({tag})")
     paths.append(_finish(fig, out / "control.png"))
 
     fig, axes = _grid(M, height=1.9)
@@ -550,7 +453,7 @@ def run_figures(result, out_dir) -> list[Path]:
         ax.legend(fontsize=8, loc="upper right")
     axes[-1].set_xlabel("update instant t [s]")
     axes[-1].set_xlim(0.0, scn.horizon)
-    _legend_outside(fig, scn, time[-1])
-    _title_layout(fig, f"Inter-event times of the control updates ({tag})")
+    legend_outside(fig, scn, time[-1])
+    title_layout(fig, f"Inter-event times of the control updates ({tag})")
     paths.append(_finish(fig, out / "inter_event.png"))
     return paths
