@@ -1,1 +1,1 @@
-"""Reading results: Pareto fronts and hypervolume, masctl pareto's report, and the figures."""
+"""Reading results: Pareto fronts and hypervolume, and every figure."""
