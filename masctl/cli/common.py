@@ -7,7 +7,7 @@ imported by the functions that use them, after the arguments are parsed.
 from __future__ import annotations
 
 import argparse
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING, TypeVar
 
 from masctl.base.config import SEED_LIMIT, listed
@@ -277,6 +277,19 @@ def params_from_args(scenario: Scenario, args: argparse.Namespace) -> dict:
         params = with_overrides(params, {base: vector}, M, n)
     check_timing(scenario.dt, params)
     return params
+
+
+def target_gains_of(scenarios: Sequence[Scenario], force: bool) -> str:
+    """`target_gains` of every scenario (refused on the first outside the band, unless
+    ``force``), as one range."""
+    from masctl.model.topology import switching_tables, target_gain_range
+
+    ranges = []
+    for scenario in scenarios:
+        target_gains(scenario, force)
+        ranges.append(target_gain_range(switching_tables(scenario.topology)))
+    low, high = min(r[0] for r in ranges), max(r[1] for r in ranges)
+    return f"|kappa_i| {low:.3g} .. {high:.3g}"
 
 
 def target_gains(scenario: Scenario, force: bool) -> str:

@@ -81,6 +81,15 @@ def register(sub) -> None:
         "common reference point",
     )
     parser.add_argument(
+        "--across",
+        metavar="COLUMN",
+        action="append",
+        default=[],
+        help="pool the runs of every value of a swept column, e.g. --across network: a point "
+        "is a setting of the other columns, its triggers and MAE the mean (with --worst-case "
+        "the worst) over seeds and networks (repeatable; docs/studies.md)",
+    )
+    parser.add_argument(
         "--color-by",
         metavar="COLUMN",
         default=None,
@@ -136,6 +145,7 @@ def main(args: argparse.Namespace) -> int:
             by=args.by,
             color_by=args.color_by,
             force=args.force,
+            across=args.across,
         )
     except ValueError as err:  # SweepError included; also malformed numbers in results.csv
         print(f"masctl pareto: error: {err}", file=sys.stderr)

@@ -11,6 +11,7 @@ from masctl.cli.common import (
     overrides_from_args,
     positive_int,
     target_gains,
+    target_gains_of,
 )
 
 
@@ -111,9 +112,16 @@ def main(args: argparse.Namespace) -> int:
     if not args.file:
         raise SweepError("give a sweep FILE (or --merge DIR)")
     spec = load_sweep(args.file, overrides_from_args(args))  # validated before anything runs
-    kappa = target_gains(spec.scenario, args.force)
+    if spec.structure:
+        from masctl.experiments.sweep.structure import network_scenarios
+
+        kappa = target_gains_of(network_scenarios(spec), args.force)
+        points = f"{spec.n_structures} structures x {spec.n_gain_points} points"
+    else:
+        kappa = target_gains(spec.scenario, args.force)
+        points = f"{spec.n_points} points"
     print(
-        f"{spec.source}: {spec.n_points} points x {spec.seeds} seeds = {spec.n_runs} runs, "
+        f"{spec.source}: {points} x {spec.seeds} seeds = {spec.n_runs} runs, "
         f"T = {spec.scenario.horizon:g} s, dt = {spec.scenario.dt:g} s, {kappa}"
     )
     chunk_size = args.chunk_size or DEFAULT_CHUNK_SIZE

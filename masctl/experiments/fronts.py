@@ -11,6 +11,7 @@ hypervolume against one reference point common to all groups (docs/sweeps.md, "P
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -112,6 +113,31 @@ def aggregate(
         int((~keep).sum()),
         n_agents,
     )
+
+
+def pooled(table: dict[str, np.ndarray], across: Sequence[str]) -> dict[str, np.ndarray]:
+    """``table`` with the runs of every value of the ``across`` columns pooled: those columns
+    go, and each run's ``point`` becomes the first point of its setting of the remaining swept
+    columns (so that `aggregate` takes the mean, or the worst case, over seeds and the pooled
+    values). A name that is not a swept column is a `ValueError` listing them."""
+    n_agents = n_agents_of(table)
+    skip = {"run", "point", "seed", "diverged", *metric_columns(n_agents)}
+    swept = [name for name in table if name not in skip]
+    for name in across:
+        if name not in swept:
+            raise ValueError(
+                f"--across {name}: not a swept column of this sweep (swept: "
+                f"{', '.join(swept) or 'none'})"
+            )
+    kept = [name for name in swept if name not in across]
+    if kept:
+        keys = np.array([[str(v) for v in table[name]] for name in kept]).T
+        _, first, inverse = np.unique(keys, axis=0, return_index=True, return_inverse=True)
+    else:
+        first, inverse = np.zeros(1, np.int64), np.zeros(len(table["point"]), np.int64)
+    out = {name: col for name, col in table.items() if name not in across}
+    out["point"] = np.asarray(table["point"])[first][inverse.reshape(-1)]
+    return out
 
 
 def paper_labels(spec, points: np.ndarray, columns: dict | None = None) -> dict[str, int]:
@@ -240,6 +266,7 @@ def run_pareto(
     by: str | None = None,
     color_by: str | None = None,
     force: bool = False,
+    across: Sequence[str] = (),
 ) -> ParetoReport:
     """Aggregate ``DIR/results.csv``, write ``DIR/front.csv`` and the figure (default
     ``DIR/front.png``; with ``out``, the figure there and the table beside it, ``out`` with the
@@ -250,6 +277,11 @@ def run_pareto(
     per group, each hypervolume against the same reference point; ``front.csv`` then holds every
     group's front with the ``by`` column naming the group, and the figure draws every front.
     ``color_by`` colours the figure's points by a swept column (as ``by`` names them).
+
+    ``across`` (e.g. ``["network"]``) pools the runs of the values of those swept columns
+    (`pooled`): a point is then a setting of the other columns, its x and y the mean (or with
+    ``worst_case`` the worst) over seeds and those values, the robust view of a study across
+    networks, fault placements or onsets.
 
     Before any work, the table and the figure are claimed (`output_files`): an existing file
     that is not a front table or figure of masctl pareto is replaced only with ``force``."""
@@ -265,6 +297,8 @@ def run_pareto(
     unverified = check_table(out_dir)
     table = load_results(out_dir / names.RESULTS)
     check_numbers(out_dir / names.RESULTS, table)
+    if across:
+        table = pooled(table, across)
     points = aggregate(table, agent, x, y, worst_case)
     notes = [
         f"{points.dropped_runs} diverged run(s) dropped"
@@ -296,7 +330,8 @@ def run_pareto(
     colors = None  # checked before anything is written
     if plot and color_by is not None:
         colors = (color_by, group_labels(points, color_by, spec, "--color-by"))
-    _write_front(front_csv, points, written, x, y, front_view(agent, worst_case))
+    view = front_view(agent, worst_case, tuple(across))
+    _write_front(front_csv, points, written, x, y, view)
     if plot and out is not None and Path(out).suffix.lower() == ".html":  # masctl[html]
         from masctl.analysis.plots.html import front_page, write_front_html
 

@@ -236,10 +236,12 @@ def write_front(path: str | os.PathLike, front: FrontTable) -> Path:
     return Path(path)
 
 
-def front_view(agent: int | str = 1, worst_case: bool = False) -> str:
+def front_view(agent: int | str = 1, worst_case: bool = False, across: tuple = ()) -> str:
     """What a front's x and y are taken over: ``agent = 1`` .. ``agent = M`` or ``agent = all``
-    (triggers summed, MAE averaged over the agents), and the mean or the worst case over seeds."""
-    return f"agent = {agent}, " + ("worst case over seeds" if worst_case else "mean over seeds")
+    (triggers summed, MAE averaged over the agents), and the mean or the worst case over seeds
+    (and over the values of the ``across`` columns)."""
+    over = "seeds" + "".join(f" and {name}" for name in across)
+    return f"agent = {agent}, " + (f"worst case over {over}" if worst_case else f"mean over {over}")
 
 
 def read_front(path: str | os.PathLike) -> FrontTable:

@@ -108,6 +108,22 @@ def parse_scenario(
     return _Reader(source, base_dir, where).scenario(doc)
 
 
+def generated_mode(
+    table: Mapping[str, Any], n_agents: int, source: str, where: str
+) -> TopologyMode:
+    """The mode of a generated ``[[modes]]`` table (``generate``, ``seed``, ``camps``,
+    ``weight``, ``extra_edges``) for ``n_agents`` agents, starting at 0, checked as a scenario
+    file's (`ScenarioFileError` naming ``where``'s keys)."""
+    reader = _Reader(source, Path("."), "")
+    reader.M = n_agents
+    mode = reader.generated(where, dict(table), 0.0)
+    try:
+        mode.hierarchy()
+    except TopologyError as err:
+        reader.fail(where, str(err))
+    return mode
+
+
 def scenario_from_table(table: Mapping[str, Any], source: str, base_dir: Path) -> Scenario:
     """The ``[scenario]`` table of a sweep, search or tuning file ``source``: ``file = PATH``
     (relative to ``base_dir``) or the keys of a scenario file inline or ``preset = NAME``,

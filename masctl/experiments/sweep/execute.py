@@ -26,6 +26,7 @@ from masctl.experiments.sweep.cluster import barrier
 from masctl.experiments.sweep.parse import load_sweep
 from masctl.experiments.sweep.spec import SweepError, SweepSpec
 from masctl.experiments.sweep.store import SweepStore, sweep_identity
+from masctl.experiments.sweep.structure import simulate_chunk
 from masctl.files.results import result_rows, results_header
 from masctl.files.store import names
 from masctl.files.store.folder import WorkError
@@ -232,8 +233,6 @@ def _run_share(
     """Compute this process's missing chunks (verifying the finished ones first)."""
     import jax
 
-    from masctl.engine.points import simulate_runs
-
     n_chunks = -(-spec.n_runs // chunk_size)
     meta = store.meta()
     assert meta is not None  # prepared
@@ -260,14 +259,8 @@ def _run_share(
                 lo, hi = chunk * chunk_size, min((chunk + 1) * chunk_size, spec.n_runs)
                 run, point, seed = spec.runs(lo, hi)
                 design = spec.design(point)
-                metrics = simulate_runs(
-                    spec.scenario,
-                    design.batched,
-                    seed,
-                    params=spec.base_params,
-                    x64=x64,
-                    devices=n_dev,
-                    pad_to=chunk_size,  # every chunk one compiled shape
+                metrics = simulate_chunk(  # one call per structure: one compiled shape
+                    spec, point, seed, design.batched, x64=x64, devices=n_dev, chunk_size=chunk_size
                 )
                 columns = design.columns
                 rows = result_rows(

@@ -16,16 +16,17 @@ from typing import Any
 import numpy as np
 
 from masctl import mechanisms
-from masctl.base.config import Checker, parse_toml, read_toml
+from masctl.base.config import Checker, ConfigError, parse_toml, read_toml
 from masctl.engine.limits import MAX_AXIS_VALUES, MAX_RUNS
 from masctl.experiments.sweep.sobol import MAX_DIMENSIONS, SOBOL_POINTS
 from masctl.experiments.sweep.spec import CATEGORICAL, Axis, RandomAxis, SweepError, SweepSpec
+from masctl.experiments.sweep.structure import StructureAxis, StructureReader, check_scenarios
 from masctl.mechanisms import check_timing
 from masctl.model.scenario import ScenarioError
 from masctl.model.scenario_file import PRESET_KEYS, Overrides, resolved_text, scenario_from_table
 from masctl.params import ParameterError, check_value, spec_of
 
-TABLES = ("scenario", "parameters", "grid", "random", "run", "search")
+TABLES = ("scenario", "parameters", "structure", "grid", "random", "run", "search")
 AXIS_FORMS = ("values", "linspace", "logspace")
 RANDOM_KEYS = ("samples", "method", "seed", "skip", "scramble", "axes")
 RANDOM_AXIS_KEYS = ("low", "high", "log")
@@ -85,10 +86,12 @@ class SweepParser(Checker):
         self.design_size(doc)
         self.M, self.n = scenario.n_agents, scenario.n_states
         base = scenario.default_params()
+        fixed = []
         for name, value in self.table(doc, "parameters").items():
             key = f"[parameters] {name}"
             base_name, agent = self.param_name(key, name)
             checked = self.check(key, base_name, value, agent)
+            fixed.append((base_name, agent, checked))
             if agent is None:
                 base[base_name] = checked
             else:
@@ -145,6 +148,7 @@ class SweepParser(Checker):
         for key in run:
             if key not in RUN_KEYS:
                 self.fail(f"[run] {key}", f"unknown key; allowed: {', '.join(RUN_KEYS)}")
+        axes_of_structure = self.structure(doc, scenario, search is not None)
         seeds = self.integer("[run] seeds", run.get("seeds", 1), 1)
         base_seed = self.integer("[run] base_seed", run.get("base_seed", 0), 0)
         if base_seed + seeds > 2**32:
@@ -164,9 +168,35 @@ class SweepParser(Checker):
             base_seed,
             search,
             scramble,
+            axes_of_structure,
+            tuple(fixed),
         )
+        if spec.search is None and spec.n_runs > MAX_RUNS:
+            self.fail("[structure]", f"{spec.n_runs:,} runs; allowed: at most {MAX_RUNS:,}")
         self.check_timing(spec)
         return spec
+
+    def structure(self, doc: Mapping, scenario, search: bool) -> tuple[StructureAxis, ...]:
+        """The ``[structure]`` axes (`masctl.experiments.sweep.structure`), each value checked
+        on the scenario before any run."""
+        if "structure" not in doc:
+            return ()
+        if search:
+            self.fail(
+                "[structure]", "not in a search file; a search varies gains (docs/studies.md)"
+            )
+        table = self.table(doc, "structure")
+        if not table:
+            self.fail("[structure]", 'empty; give an axis, e.g. sensor_agents = "each"')
+        reader = StructureReader(self.source, SweepError, scenario, Path(self.source).parent)
+        try:
+            axes = reader.axes(table)
+        except ConfigError as err:
+            if isinstance(err, SweepError):
+                raise
+            raise SweepError(f"{self.source}: {err}") from None
+        check_scenarios(scenario, axes, self.source, SweepError)
+        return axes
 
     def check_timing(self, spec: SweepSpec, chunk: int = 65536) -> None:
         """The checks that need dt (`masctl.mechanisms.check_timing`: whole-step periods, the

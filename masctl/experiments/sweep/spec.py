@@ -19,13 +19,15 @@ from __future__ import annotations
 import hashlib
 import math
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 
 from masctl import mechanisms
 from masctl.base.config import ConfigError
+from masctl.experiments.sweep import structure
 from masctl.experiments.sweep.sobol import sobol_at
+from masctl.experiments.sweep.structure import StructureAxis
 from masctl.model.scenario import Scenario
 
 if TYPE_CHECKING:
@@ -128,6 +130,12 @@ class SweepSpec:
     #: ``[random] scramble``: Sobol points scrambled from ``random_seed``
     #: (`masctl.experiments.sweep.sobol`).
     scramble: bool = False
+    #: ``[structure]``: axes over the network, faults, mode starts and initial states
+    #: (`masctl.experiments.sweep.structure`), crossed outermost with the gain points.
+    structure: tuple[StructureAxis, ...] = ()
+    #: The ``[parameters]`` entries as given, ``(name, agent or None, value)`` in file order: a
+    #: structure's fixed parameters are its scenario's defaults with these on top.
+    fixed: tuple[tuple[str, int | None, Any], ...] = field(default=(), compare=False)
 
     @property
     def sha256(self) -> str:
@@ -138,9 +146,18 @@ class SweepSpec:
         return math.prod(axis.size for axis in self.grid)
 
     @property
-    def n_points(self) -> int:
+    def n_gain_points(self) -> int:
+        """Points of ``[grid]`` x ``[random]``: what every structure runs."""
         self._not_a_search()
         return self.n_grid * max(self.samples, 1)
+
+    @property
+    def n_structures(self) -> int:
+        return structure.size(self.structure)
+
+    @property
+    def n_points(self) -> int:
+        return self.n_structures * self.n_gain_points
 
     def _not_a_search(self) -> None:
         if self.search is not None:
@@ -154,9 +171,10 @@ class SweepSpec:
         return self.n_points * self.seeds
 
     def columns(self) -> list[str]:
-        """The swept columns of the results table, in file order (grid, then random)."""
+        """The swept columns of the results table: structure, then grid and random in file
+        order."""
         M = self.scenario.n_agents
-        out = [c for axis in self.grid for c in axis.columns(M)]
+        out = structure.columns(self.structure) + [c for axis in self.grid for c in axis.columns(M)]
         return out + [axis.key for axis in self.random_axes]
 
     def unit_samples(self, index: np.ndarray | None = None) -> np.ndarray:
@@ -183,7 +201,33 @@ class SweepSpec:
         points = np.arange(self.n_points) if points is None else np.asarray(points, np.int64)
         from masctl.experiments.sweep.design import expand_design
 
-        return expand_design(self, points)
+        if not self.structure:
+            return expand_design(self, points)
+        design = expand_design(self, points % self.n_gain_points)
+        columns = structure.column_values(self.structure, points // self.n_gain_points)
+        design.columns = {**columns, **design.columns}
+        return design
+
+    def scenario_of(self, s: int) -> Scenario:
+        """The scenario of structure point ``s`` (the sweep's own without ``[structure]``)."""
+        if not self.structure:
+            return self.scenario
+        return structure.scenario_at(self.scenario, self.structure, s, self.source)
+
+    def params_of(self, s: int) -> dict:
+        """The fixed parameters of structure point ``s``: its scenario's defaults (known
+        bounds from its faults) with the file's ``[parameters]`` on top."""
+        if not self.structure:
+            return self.base_params
+        base = self.scenario_of(s).default_params()
+        for name, agent, value in self.fixed:
+            if agent is None:
+                base[name] = value
+            else:
+                vector = np.array(np.broadcast_to(base[name], (self.scenario.n_agents,)), float)
+                vector[agent - 1] = value
+                base[name] = vector
+        return base
 
     def design_values(self, values: np.ndarray) -> Design:
         """The design of explicit values of the random axes, ``(P, n_random_axes)`` in axis

@@ -31,6 +31,7 @@ from masctl.base.atomic import ENCODING
 from masctl.base.jsonutil import timestamp
 from masctl.experiments.sweep.parse import load_sweep
 from masctl.experiments.sweep.spec import SweepError, SweepSpec
+from masctl.experiments.sweep.structure import networks_text
 from masctl.files.results import results_header
 from masctl.files.store import identity as ident
 from masctl.files.store import names
@@ -57,7 +58,7 @@ class SweepStore(RunFolder):
     prefix = "part"
     unit = "chunks"
     merge_hint = ", then merge"
-    outputs = (names.RUN_FILE, names.RESULTS, names.MANIFEST)
+    outputs = (names.RUN_FILE, names.NETWORKS, names.RESULTS, names.MANIFEST)
     error = SweepError
 
     def lock_path(self, process_id: int) -> Path:
@@ -89,7 +90,10 @@ class SweepStore(RunFolder):
                     "n_points": spec.n_points,
                     "n_chunks": -(-spec.n_runs // chunk_size),
                 }
-                self.record(identity, meta, {names.RUN_FILE: spec.text})
+                files = {names.RUN_FILE: spec.text}
+                if (networks := networks_text(spec)) is not None:
+                    files[names.NETWORKS] = networks
+                self.record(identity, meta, files)
                 return chunk_size, None
         self.refuse_other(meta, identity, "resume" if resume else "reuse")
         if not resume and num_processes == 1:

@@ -2,7 +2,8 @@
 
 A sweep or search folder ``DIR`` holds `RUN_FILE` (the file as run), `PARTS`/ (the identity
 record `record_name` and the part files), `RESULTS` (the merged table) and `MANIFEST`
-(provenance and the table's sha256); pareto adds `FRONT_TABLE` and `FRONT_FIGURE`, a search
+(provenance and the table's sha256), and a sweep with a ``network`` axis `NETWORKS` (every
+network's edges); pareto adds `FRONT_TABLE` and `FRONT_FIGURE`, a search
 `SEARCH_SUMMARY` and `SEARCH_FIGURE`. A tune folder holds `TUNED`, `HISTORY` and `CHECKPOINT`.
 """
 
@@ -10,6 +11,7 @@ PARTS = "parts"
 RESULTS = "results.csv"
 MANIFEST = "manifest.json"
 RUN_FILE = "sweep.toml"
+NETWORKS = "networks.csv"
 FRONT_TABLE = "front.csv"
 FRONT_FIGURE = "front.png"
 SEARCH_SUMMARY = "search.csv"

@@ -1,0 +1,500 @@
+"""Axes over a scenario's structure: the ``[structure]`` table of a sweep file (docs/studies.md).
+
+A structure point is one network, fault placement, fault onset, set of mode start times and
+initial state; the structure axes are crossed with each other (file order, the last fastest)
+and, outermost, with the gain points of ``[grid]`` and ``[random]``, so that every structure
+runs every gain point: point ``p = s * G + g`` of structure ``s`` and gain point ``g``. Every
+axis keeps the shape of the scenario (agents, states, modes); one that would change it is
+refused, naming the axis.
+
+- ``network``: a list of scenario files (each gives its ``[[modes]]``, with the sweep
+  scenario's agents), or a generator ``{ generate = "tree", samples = N, seed = S, ... }``
+  (the keys of a generated ``[[modes]]`` table; sample ``j`` is drawn with seed ``S + j``, so a
+  network is reproduced from the file alone). A value replaces the scenario's modes.
+- ``sensor_agents`` / ``actuator_agents``: ``"each"`` (one point per agent) or a list of agent
+  numbers or lists of them. The scenario's fault of that kind (its first faulty agent's onset,
+  magnitude and bias) moves to those agents; every other agent is healthy.
+- ``sensor_onset`` / ``actuator_onset``: fault onsets [s] of every agent with that fault.
+- ``mode_start``: the start times [s] of modes 2..K: a list of numbers (K = 2) or of lists.
+- ``initial``: ``{ low = [...], high = [...], samples = N, seed = S }``, every agent's initial
+  state drawn uniformly in the box (NumPy's PCG64 from ``S``; sample ``j`` is the j-th draw).
+
+The fault magnitudes are traced parameters already (``sensor_gain``, ``actuator_efficiency``
+and their biases, per agent in ``[grid]``). Each structure's fixed parameters are its own
+scenario's defaults (the known bounds Γ̄, η̄ follow its faults, `Scenario.known_bounds`) with
+the file's ``[parameters]`` on top.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from masctl.base.config import Checker, ConfigError, listed, shown_value
+from masctl.model.edgelist import file_edges
+from masctl.model.scenario import Faults, Scenario, ScenarioError
+from masctl.model.topology import TopologyError, TopologyMode
+
+#: The keys of ``[structure]``, in the order their columns appear.
+KEYS = (
+    "network",
+    "sensor_agents",
+    "actuator_agents",
+    "sensor_onset",
+    "actuator_onset",
+    "mode_start",
+    "initial",
+)
+#: At most this many values per structure axis (the design's run count is checked as well).
+MAX_VALUES = 100_000
+#: The keys of a ``network`` generator (those of a generated ``[[modes]]`` table, and
+#: ``samples``).
+GENERATOR_KEYS = ("generate", "samples", "seed", "camps", "weight", "extra_edges")
+INITIAL_KEYS = ("low", "high", "samples", "seed")
+#: Drawn values (generated networks, initial states) checked before any run: the first ones
+#: (a generator's recipe is checked by them; a draw is valid by construction).
+CHECKED_DRAWS = 100
+
+
+@dataclass(frozen=True)
+class Generated:
+    """``samples`` networks of one generator: sample ``j`` is the generated mode of ``table``
+    with ``seed + j`` (random generators) for ``agents`` agents."""
+
+    table: tuple[tuple[str, Any], ...]
+    samples: int
+    seed: int
+    agents: int
+
+    def mode(self, j: int, source: str) -> TopologyMode:
+        from masctl.model.scenario_file import generated_mode
+
+        table = dict(self.table)
+        if table["generate"] in ("tree", "digraph"):
+            table["seed"] = self.seed + j
+        return generated_mode(table, self.agents, source, "[structure] network")
+
+
+@dataclass(frozen=True)
+class StructureAxis:
+    """One structure axis: its key (`KEYS`) and its values, resolved (modes, agent tuples,
+    onsets, start times, initial states) or, for a generated network or initial state, the
+    recipe (`Generated`, `InitialBox`) that reproduces them."""
+
+    key: str
+    values: tuple[Any, ...] | Generated | InitialBox
+
+    @property
+    def size(self) -> int:
+        if isinstance(self.values, Generated | InitialBox):
+            return self.values.samples
+        return len(self.values)
+
+    def value(self, j: int, source: str) -> Any:
+        if isinstance(self.values, Generated):
+            return (self.values.mode(j, source),)
+        if isinstance(self.values, InitialBox):
+            return self.values.state(j)
+        return self.values[j]
+
+    def column(self, j: int) -> Any:
+        """The results-table value of position ``j``: a network's or a draw's index, agents as
+        ``"1+11"``, times as numbers (several as ``"10+20"``)."""
+        if self.key in ("network", "initial"):
+            return float(j)
+        value = self.values[j]  # type: ignore[index]
+        if self.key.endswith("_agents"):
+            return "+".join(str(i + 1) for i in value)
+        if self.key == "mode_start":
+            return float(value[0]) if len(value) == 1 else "+".join(f"{t:g}" for t in value)
+        return float(value)
+
+
+@dataclass(frozen=True)
+class InitialBox:
+    """``samples`` initial states of ``agents`` agents, each state uniform in [low, high)."""
+
+    low: tuple[float, ...]
+    high: tuple[float, ...]
+    samples: int
+    seed: int
+    agents: int
+
+    def state(self, j: int) -> tuple[tuple[float, ...], ...]:
+        n = len(self.low)
+        bits = np.random.PCG64(self.seed)
+        bits.advance(j * self.agents * n)  # one 64-bit draw per double
+        u = np.random.Generator(bits).random((self.agents, n))
+        lo, hi = np.asarray(self.low), np.asarray(self.high)
+        rows = np.clip(lo + u * (hi - lo), lo, hi)
+        return tuple(tuple(float(x) for x in row) for row in rows)
+
+
+def size(axes: Sequence[StructureAxis]) -> int:
+    """Structure points: the product of the axes' sizes (1 without axes)."""
+    return math.prod(axis.size for axis in axes)
+
+
+def digits(axes: Sequence[StructureAxis], s: int) -> list[int]:
+    """Each axis' position at structure point ``s`` (the last axis varying fastest)."""
+    out = []
+    for axis in reversed(axes):
+        out.append(s % axis.size)
+        s //= axis.size
+    return out[::-1]
+
+
+def scenario_at(base: Scenario, axes: Sequence[StructureAxis], s: int, source: str) -> Scenario:
+    """The scenario of structure point ``s``: ``base`` with every axis' value applied."""
+    changes: dict[str, Any] = {}
+    faults = base.faults
+    for axis, j in zip(axes, digits(axes, s)):
+        value = axis.value(j, source)
+        if axis.key == "network":
+            changes["topology"] = value
+        elif axis.key == "initial":
+            changes["initial_state"] = value
+        elif axis.key == "mode_start":
+            modes = changes.get("topology", base.topology)
+            changes["topology"] = (modes[0],) + tuple(
+                dataclasses.replace(m, start=float(t)) for m, t in zip(modes[1:], value)
+            )
+        elif axis.key.endswith("_agents"):
+            faults = moved_fault(faults, axis.key.removesuffix("_agents"), value)
+        else:
+            kind = axis.key.removesuffix("_onset")
+            onsets = getattr(faults, f"{kind}_onset")
+            moved: dict[str, Any] = {
+                f"{kind}_onset": tuple(value if math.isfinite(t) else t for t in onsets)
+            }
+            faults = dataclasses.replace(faults, **moved)
+    if faults is not base.faults:
+        changes["faults"] = faults
+    return base.replace(**changes)
+
+
+def moved_fault(faults: Faults, kind: str, agents: tuple[int, ...]) -> Faults:
+    """``faults`` with its ``kind`` fault (the first faulty agent's onset, magnitude and bias)
+    on ``agents`` (0-based) only."""
+    onsets = getattr(faults, f"{kind}_onset")
+    magnitude = "sensor_gain" if kind == "sensor" else "actuator_efficiency"
+    first = next(i for i, t in enumerate(onsets) if math.isfinite(t))
+    healthy = Faults.none(len(onsets))
+    out: dict[str, Any] = {}
+    for name in (f"{kind}_onset", magnitude, f"{kind}_bias"):
+        template, clean = getattr(faults, name)[first], getattr(healthy, name)
+        out[name] = tuple(template if i in agents else clean[i] for i in range(len(onsets)))
+    return dataclasses.replace(faults, **out)
+
+
+def columns(axes: Sequence[StructureAxis]) -> list[str]:
+    return [axis.key for axis in axes]
+
+
+def column_values(axes: Sequence[StructureAxis], structure: np.ndarray) -> dict[str, np.ndarray]:
+    """The results-table columns of the structure points ``structure`` (``(P,)`` ids)."""
+    out: dict[str, np.ndarray] = {}
+    positions = [digits(axes, int(s)) for s in structure]
+    for k, axis in enumerate(axes):
+        values = [axis.column(p[k]) for p in positions]
+        text = any(isinstance(v, str) for v in values)
+        out[axis.key] = np.asarray(values, dtype=object if text else np.float64)
+    return out
+
+
+# --- parsing ----------------------------------------------------------------------------------
+
+
+class StructureReader(Checker):
+    """Checks of a sweep file's ``[structure]`` table against its scenario."""
+
+    def __init__(self, source: str, error: type, scenario: Scenario, base_dir: Path):
+        super().__init__(source, error)
+        self.scenario, self.base_dir = scenario, base_dir
+        self.M = scenario.n_agents
+
+    def axes(self, table: Mapping[str, Any]) -> tuple[StructureAxis, ...]:
+        self.known(table, KEYS, "[structure]")
+        out = []
+        for key in KEYS:  # a fixed order: network first, so mode_start applies to its modes
+            if key in table:
+                out.append(getattr(self, key.split("_")[-1])(f"[structure] {key}", key, table))
+        starts = next((a for a in out if a.key == "mode_start"), None)
+        if starts is not None:
+            count = len(self.modes_of(out)) - 1
+            given = len(starts.values[0])  # type: ignore[index]
+            if count == 0:
+                self.fail("[structure] mode_start", "the scenario has one mode; nothing switches")
+            if given != count:
+                self.fail(
+                    "[structure] mode_start",
+                    f"{given} start time(s) per value; allowed: {count}, one per mode after "
+                    f"the first",
+                )
+        return tuple(out)
+
+    def modes_of(self, axes: Sequence[StructureAxis]) -> tuple[TopologyMode, ...]:
+        for axis in axes:
+            if axis.key == "network":
+                return axis.value(0, self.source)
+        return self.scenario.topology
+
+    def _list(self, where: str, value: Any) -> list:
+        if not isinstance(value, list) or not value:
+            self.fail(where, f"{shown_value(value)}; allowed: a non-empty list of values")
+        if len(value) > MAX_VALUES:
+            self.fail(where, f"{len(value):,} values; allowed: at most {MAX_VALUES:,}")
+        return value
+
+    def network(self, where: str, key: str, table: Mapping[str, Any]) -> StructureAxis:
+        value = table[key]
+        if isinstance(value, dict):
+            return StructureAxis(key, self.generator(where, value))
+        files = self._list(where, value)
+        modes = []
+        for k, name in enumerate(files):
+            at = f"{where}[{k + 1}]"
+            if not isinstance(name, str) or not name:
+                self.fail(at, f"{shown_value(name)}; allowed: a scenario file's path")
+            modes.append(self.file_modes(at, name))
+        counts = {len(m) for m in modes}
+        if len(counts) > 1:
+            self.fail(where, f"the files have {sorted(counts)} modes; allowed: one count")
+        return StructureAxis(key, tuple(modes))
+
+    def file_modes(self, where: str, name: str) -> tuple[TopologyMode, ...]:
+        from masctl.model.scenario_file import load_scenario
+
+        try:
+            other = load_scenario(self.base_dir / name)
+        except ConfigError as err:
+            self.fail(where, str(err))
+        if other.n_agents != self.M:
+            self.fail(
+                where,
+                f"{name}: {other.n_agents} agents; allowed: the sweep scenario's {self.M} (a "
+                f"network axis keeps the number of agents)",
+            )
+        return other.topology
+
+    def generator(self, where: str, table: dict) -> Generated:
+        self.known(table, GENERATOR_KEYS, where)
+        if "generate" not in table:
+            self.fail(f"{where}.generate", 'missing; e.g. generate = "tree"')
+        samples = self.integer(f"{where}.samples", table.get("samples", 1), 1, MAX_VALUES)
+        seed = self.integer(f"{where}.seed", table.get("seed", 0), 0, 2**32 - MAX_VALUES)
+        if table["generate"] not in ("tree", "digraph") and samples > 1:
+            self.fail(
+                f"{where}.samples",
+                f"{samples}: generate = {shown_value(table['generate'])} draws nothing at random; "
+                f"allowed: samples = 1 (samples of tree and digraph differ by their seed)",
+            )
+        recipe = {k: v for k, v in table.items() if k not in ("samples",)}
+        recipe["seed"] = seed
+        items = tuple(sorted(recipe.items(), key=lambda kv: kv[0]))
+        generated = Generated(items, samples, seed, self.M)
+        try:
+            generated.mode(0, self.source)  # the recipe's errors now, with its keys
+        except ConfigError as err:
+            raise self.error(str(err)) from None
+        return generated
+
+    def agents(self, where: str, key: str, table: Mapping[str, Any]) -> StructureAxis:
+        kind = key.removesuffix("_agents")
+        onsets = getattr(self.scenario.faults, f"{kind}_onset")
+        if not any(math.isfinite(t) for t in onsets):
+            self.fail(
+                where,
+                f"the scenario has no {kind} fault to move; give one in its "
+                f"[[faults.{kind}]] (onset, magnitude and bias of the moved fault)",
+            )
+        value = table[key]
+        if value == "each":
+            return StructureAxis(key, tuple((i,) for i in range(self.M)))
+        out = []
+        for k, entry in enumerate(self._list(where, value)):
+            group = entry if isinstance(entry, list) else [entry]
+            at = f"{where}[{k + 1}]"
+            if not group:
+                self.fail(at, "[]; allowed: agent numbers (no fault at all: an onset of inf)")
+            agents = []
+            for a in group:
+                if isinstance(a, bool) or not isinstance(a, int) or not 1 <= a <= self.M:
+                    self.fail(at, f"{shown_value(a)}; allowed: agent numbers 1..{self.M}")
+                agents.append(a - 1)
+            if len(set(agents)) != len(agents):
+                self.fail(at, f"agent {listed(sorted(a + 1 for a in agents))}: one agent twice")
+            out.append(tuple(sorted(agents)))
+        return StructureAxis(key, tuple(out))
+
+    def onset(self, where: str, key: str, table: Mapping[str, Any]) -> StructureAxis:
+        kind = key.removesuffix("_onset")
+        if not any(math.isfinite(t) for t in getattr(self.scenario.faults, f"{kind}_onset")):
+            self.fail(where, f"the scenario has no {kind} fault; give one in [[faults.{kind}]]")
+        values = []
+        for k, v in enumerate(self._list(where, table[key])):
+            number = self.number(f"{where}[{k + 1}]", v, 0.0)
+            values.append(number)
+        return StructureAxis(key, tuple(values))
+
+    def start(self, where: str, key: str, table: Mapping[str, Any]) -> StructureAxis:
+        values = []
+        for k, v in enumerate(self._list(where, table[key])):
+            at = f"{where}[{k + 1}]"
+            starts = v if isinstance(v, list) else [v]
+            times = tuple(self.number(at, t, 0.0, strict=True) for t in starts)
+            if any(t > self.scenario.horizon for t in times):
+                self.fail(at, f"{shown_value(v)}: allowed: starts <= the horizon")
+            if any(b <= a for a, b in zip(times, times[1:])):
+                self.fail(at, f"{shown_value(v)}: allowed: increasing start times")
+            values.append(times)
+        counts = {len(t) for t in values}
+        if len(counts) > 1:
+            self.fail(where, f"{sorted(counts)} start times; allowed: one count (modes 2..K)")
+        return StructureAxis(key, tuple(values))
+
+    def initial(self, where: str, key: str, table: Mapping[str, Any]) -> StructureAxis:
+        box = table[key]
+        if not isinstance(box, dict):
+            self.fail(where, "allowed: { low = [...], high = [...], samples = N, seed = S }")
+        self.known(box, INITIAL_KEYS, where)
+        n = self.scenario.n_states
+        bounds = []
+        for name in ("low", "high"):
+            value = box.get(name)
+            if not isinstance(value, list) or len(value) != n:
+                self.fail(f"{where}.{name}", f"{shown_value(value)}; allowed: {n} numbers")
+            bounds.append(tuple(self.number(f"{where}.{name}", v) for v in value))
+        if any(h <= lo for lo, h in zip(*bounds)):
+            self.fail(where, f"low {bounds[0]} and high {bounds[1]}: allowed: low < high")
+        samples = self.integer(f"{where}.samples", box.get("samples"), 1, MAX_VALUES)
+        seed = self.integer(f"{where}.seed", box.get("seed", 0), 0)
+        return StructureAxis(key, InitialBox(bounds[0], bounds[1], samples, seed, self.M))
+
+
+def check_scenarios(
+    base: Scenario, axes: Sequence[StructureAxis], source: str, error: type
+) -> None:
+    """Every axis value on its own, applied to ``base`` (the first value of the other axes):
+    a value whose scenario is refused (a mode start before its predecessor, a generated
+    network that the hierarchy refuses) is named before any run."""
+    for k, axis in enumerate(axes):
+        stride = size(axes[k + 1 :])
+        drawn = isinstance(axis.values, Generated | InitialBox)
+        for j in range(min(axis.size, CHECKED_DRAWS) if drawn else axis.size):
+            try:
+                scenario_at(base, axes, j * stride, source)
+            except (ScenarioError, TopologyError, ValueError) as err:
+                raise error(f"{source}: [structure] {axis.key}[{j + 1}]: {err}") from None
+
+
+# --- running a chunk --------------------------------------------------------------------------
+
+
+@dataclass
+class Call:
+    """One simulator call of a chunk: the chunk's rows ``rows`` on one structure's scenario
+    and fixed parameters."""
+
+    rows: np.ndarray
+    scenario: Scenario
+    batched: dict[str, np.ndarray]
+    seeds: np.ndarray
+    params: dict
+
+
+def chunk_calls(spec, point: np.ndarray, seed: np.ndarray, batched: Mapping) -> list[Call]:
+    """The calls of a chunk's runs (points ``point``, seeds ``seed``, swept ``batched``): one
+    per structure it touches, in order (the sweep's one call without ``[structure]``)."""
+    if not spec.structure:
+        return [Call(np.arange(len(point)), spec.scenario, dict(batched), seed, spec.base_params)]
+    which = np.asarray(point, np.int64) // spec.n_gain_points
+    calls = []
+    for s in dict.fromkeys(which.tolist()):
+        rows = np.flatnonzero(which == s)
+        calls.append(
+            Call(
+                rows,
+                spec.scenario_of(s),
+                {k: np.asarray(v)[rows] for k, v in batched.items()},
+                seed[rows],
+                spec.params_of(s),
+            )
+        )
+    return calls
+
+
+def call_size(spec, chunk_size: int) -> int:
+    """The runs every call of a chunk is padded to, so that every call has one compiled shape:
+    the chunk size, or a structure's runs where a chunk holds several structures."""
+    if not spec.structure:
+        return chunk_size
+    return min(chunk_size, spec.n_gain_points * spec.seeds)
+
+
+def simulate_chunk(
+    spec,
+    point: np.ndarray,
+    seed: np.ndarray,
+    batched: Mapping,
+    *,
+    x64: bool,
+    devices: int,
+    chunk_size: int,
+) -> dict[str, np.ndarray]:
+    """The metrics of a chunk's runs, call by call (`chunk_calls`), in the chunk's row order."""
+    from masctl.engine.points import simulate_runs
+
+    calls = chunk_calls(spec, point, seed, batched)
+    pad = call_size(spec, chunk_size)
+    out: dict[str, np.ndarray] = {}
+    for call in calls:
+        metrics = simulate_runs(
+            call.scenario,
+            call.batched,
+            call.seeds,
+            params=call.params,
+            x64=x64,
+            devices=devices,
+            pad_to=pad,
+        )
+        if len(calls) == 1:
+            return metrics
+        for name, value in metrics.items():
+            if name not in out:
+                out[name] = np.empty((len(point), *value.shape[1:]), value.dtype)
+            out[name][call.rows] = value
+    return out
+
+
+def network_scenarios(spec) -> list[Scenario]:
+    """The sweep's scenario on each of its networks (the first `CHECKED_DRAWS` of a
+    generator), or the scenario alone without a ``network`` axis: what the target gains are
+    stated and checked for."""
+    axis = next((a for a in spec.structure if a.key == "network"), None)
+    if axis is None:
+        return [spec.scenario]
+    count = min(axis.size, CHECKED_DRAWS) if isinstance(axis.values, Generated) else axis.size
+    return [spec.scenario.replace(topology=axis.value(j, spec.source)) for j in range(count)]
+
+
+def networks_text(spec) -> str | None:
+    """``networks.csv`` of a sweep with a ``network`` axis: one row per edge of every network,
+    ``network,mode,start,from,to,weight`` (1-based agents as a scenario file's, ``from`` 0 the
+    leader), so that every row of the results can be traced to its network; None without one."""
+    axis = next((a for a in spec.structure if a.key == "network"), None)
+    if axis is None:
+        return None
+    lines = ["network,mode,start,from,to,weight\n"]
+    for j in range(axis.size):
+        for k, mode in enumerate(axis.value(j, spec.source)):
+            edges, leader = file_edges(mode)
+            rows = [(0, i, w) for i, w in leader] + [(a, b, w) for a, b, w in edges]
+            lines += [f"{j},{k + 1},{mode.start!r},{a},{b},{w!r}\n" for a, b, w in rows]
+    return "".join(lines)

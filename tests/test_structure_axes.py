@@ -1,0 +1,255 @@
+"""Sweep axes over the structure (``[structure]``): networks, fault placements and onsets, mode
+starts and initial states, crossed with the gain points; each structure's rows are those of a
+sweep written for that structure alone, and ``pareto --across`` pools them."""
+
+from __future__ import annotations
+
+import csv
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from masctl.experiments.fronts import run_pareto
+from masctl.experiments.sweep import SweepError, parse_sweep, run_sweep
+from masctl.experiments.sweep.structure import networks_text
+from masctl.files.store.identity import digest
+from masctl.model import networks
+
+HEAD = """
+[scenario]
+preset = "paper"
+horizon = 0.1
+"""
+
+
+def spec_of(text: str, tmp_path=None):
+    source = str((tmp_path or ".") / "x.toml") if tmp_path is not None else "x.toml"
+    return parse_sweep(HEAD + text, source)
+
+
+def rows(path) -> list[dict]:
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def metrics_of(row: dict) -> dict:
+    return {k: v for k, v in row.items() if k.startswith(("mae", "triggers", "min_", "diverged"))}
+
+
+def test_structure_points_are_crossed_outermost_with_the_gain_points():
+    spec = spec_of(
+        """
+[structure]
+sensor_agents = [1, [2, 3]]
+sensor_onset = [0.02, 0.05, 0.08]
+[grid]
+c1 = [10.0, 12.0]
+[run]
+seeds = 2
+"""
+    )
+    assert (spec.n_structures, spec.n_gain_points, spec.n_points, spec.n_runs) == (6, 2, 12, 24)
+    assert spec.columns()[:3] == ["sensor_agents", "sensor_onset", "c1"]
+    design = spec.design(np.arange(12))
+    assert list(design.columns["sensor_agents"][:6]) == ["1"] * 6
+    assert list(design.columns["sensor_agents"][6:]) == ["2+3"] * 6
+    np.testing.assert_array_equal(
+        design.columns["sensor_onset"][:6], [0.02, 0.02, 0.05, 0.05, 0.08, 0.08]
+    )
+    np.testing.assert_array_equal(design.columns["c1"], [10.0, 12.0] * 6)
+    scenario = spec.scenario_of(1)  # structure 1: the sensor fault on agent 1, onset 0.05
+    assert scenario.faults.sensor_onset == (0.05, math.inf, math.inf, math.inf)
+    moved = spec.scenario_of(3)  # structure 3: on agents 2 and 3, onset 0.02
+    assert moved.faults.sensor_onset == (math.inf, 0.02, 0.02, math.inf)
+    assert moved.faults.sensor_gain == (1.0, 0.34, 0.34, 1.0)
+    assert moved.faults.sensor_bias == (0.0, 0.28, 0.28, 0.0)
+    assert moved.faults.actuator_onset == spec.scenario.faults.actuator_onset
+
+
+def test_a_structures_known_bounds_follow_its_faults_and_the_files_parameters_stay_on_top():
+    spec = spec_of(
+        """
+[parameters]
+"Gamma_bar[4]" = 0.5
+[structure]
+sensor_agents = "each"
+"""
+    )
+    assert spec.n_structures == 4
+    for s in range(4):
+        expected = np.ones(4)
+        expected[s] = 0.34
+        expected[3] = 0.5  # the file's own value wins
+        np.testing.assert_array_equal(spec.params_of(s)["Gamma_bar"], expected)
+
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _paper_file(tmp_path, sensor_agent: int) -> str:
+    """scenarios/paper.toml (the paper's scenario, written by hand) with its sensor fault on
+    ``sensor_agent`` and the onset 0.05 s, edited as text, not by the code under test."""
+    text = (ROOT / "scenarios" / "paper.toml").read_text()
+    text = text.replace("agents = [1]\nonset = 15.0", f"agents = [{sensor_agent}]\nonset = 0.05")
+    assert f"agents = [{sensor_agent}]\nonset = 0.05" in text
+    path = tmp_path / f"moved{sensor_agent}.toml"
+    path.write_text(text)
+    return path.name
+
+
+def test_each_structures_rows_are_a_sweep_of_that_structure_alone(tmp_path):
+    grid = "[grid]\nc1 = [10.0, 14.0]\n[run]\nseeds = 2\n"
+    study = tmp_path / "study.toml"
+    study.write_text(HEAD + "[structure]\nsensor_agents = [3, 1]\nsensor_onset = [0.05]\n" + grid)
+    run_sweep(study, tmp_path / "study", progress=False, chunk_size=3)
+    table = rows(tmp_path / "study" / "results.csv")
+    assert [r["sensor_agents"] for r in table] == ["3"] * 4 + ["1"] * 4
+    for k, agent in enumerate((3, 1)):
+        alone = tmp_path / f"alone{agent}.toml"
+        scenario = f'[scenario]\nfile = "{_paper_file(tmp_path, agent)}"\nhorizon = 0.1\n'
+        alone.write_text(scenario + grid)
+        run_sweep(alone, tmp_path / f"alone{agent}", progress=False)
+        expected = rows(tmp_path / f"alone{agent}" / "results.csv")
+        got = table[4 * k : 4 * k + 4]
+        assert [metrics_of(r) for r in got] == [metrics_of(r) for r in expected]
+        assert [r["c1"] for r in got] == [r["c1"] for r in expected]
+
+
+def test_generated_networks_are_reproduced_from_the_file_and_kept_in_the_folder(tmp_path):
+    spec = spec_of(
+        """
+[structure]
+network = { generate = "tree", samples = 3, seed = 11, camps = [2, 2] }
+"""
+    )
+    assert spec.columns() == ["network"]
+    text = networks_text(spec)
+    assert text is not None
+    lines = text.splitlines()
+    assert lines[0] == "network,mode,start,from,to,weight"
+    for j in range(3):
+        # independently: the generator with seed 11 + j, camps 1-2 and 3-4
+        mode = networks.with_camps(
+            networks.tree(4, 11 + j), networks.camp_signs([[1, 2], [3, 4]], 4)
+        )
+        expected = {(0, i + 1, w) for i, w in enumerate(mode.leader_weights) if w != 0}
+        expected |= {(b + 1, a + 1, w) for a, b, w in mode.edges}
+        got = {
+            (int(f), int(t), float(w))
+            for net, _, _, f, t, w in (line.split(",") for line in lines[1:])
+            if int(net) == j
+        }
+        assert got == expected
+        assert spec.scenario_of(j).topology == (mode,)
+    assert len({spec.scenario_of(j).topology for j in range(3)}) == 3
+
+
+def test_a_folder_keeps_its_networks_and_structure_is_part_of_the_identity(tmp_path):
+    from masctl.experiments.sweep.store import sweep_identity
+
+    net = '[structure]\nnetwork = {{ generate = "tree", samples = 2, seed = {seed} }}\n'
+    a, b = spec_of(net.format(seed=1)), spec_of(net.format(seed=2))
+    assert digest(sweep_identity(a, False)) != digest(sweep_identity(b, False))
+    path = tmp_path / "nets.toml"
+    path.write_text(HEAD + net.format(seed=1) + "[grid]\nc1 = [10.0, 12.0]\n")
+    run_sweep(path, tmp_path / "out", progress=False)
+    assert (tmp_path / "out" / "networks.csv").read_text() == networks_text(a)
+    other = tmp_path / "other.toml"
+    other.write_text(HEAD + net.format(seed=2) + "[grid]\nc1 = [10.0, 12.0]\n")
+    with pytest.raises(SweepError, match="another|different"):
+        run_sweep(other, tmp_path / "out", progress=False, resume=True)
+
+
+def test_pareto_across_a_structure_column_pools_its_runs(tmp_path):
+    path = tmp_path / "pool.toml"
+    path.write_text(
+        HEAD
+        + '[structure]\nsensor_agents = "each"\n[grid]\nvarpi1 = [0.04, 0.16]\n[run]\nseeds = 2\n'
+    )
+    run_sweep(path, tmp_path / "out", progress=False)
+    table = rows(tmp_path / "out" / "results.csv")
+    for worst in (False, True):
+        report = run_pareto(
+            tmp_path / "out", across=["sensor_agents"], worst_case=worst, plot=False
+        )
+        assert len(report.points.x) == 2  # the two gain points, each over 4 placements x 2 seeds
+        for varpi1 in ("0.04", "0.16"):
+            mine = [r for r in table if r["varpi1"] == varpi1]
+            assert len(mine) == 8
+            x = [float(r["triggers_1"]) for r in mine]
+            y = [float(r["mae_1"]) for r in mine]
+            k = [
+                i
+                for i, v in enumerate(report.points.columns["varpi1"])
+                if float(v) == float(varpi1)
+            ]
+            assert len(k) == 1
+            assert report.points.x[k[0]] == pytest.approx(max(x) if worst else np.mean(x))
+            assert report.points.y[k[0]] == pytest.approx(max(y) if worst else np.mean(y))
+    with pytest.raises(ValueError, match="--across seed: not a swept column"):
+        run_pareto(tmp_path / "out", across=["seed"], plot=False)
+
+
+@pytest.mark.parametrize(
+    ("structure", "message"),
+    [
+        ('sensor_agents = "some"', "sensor_agents"),
+        ("sensor_agents = [5]", "agent numbers 1..4"),
+        ("sensor_agents = [[]]", "no fault at all"),
+        ("sensor_agents = [[1, 1]]", "one agent twice"),
+        ("sensor_agents = [true]", "agent numbers"),
+        ("sensor_agents = []", "non-empty list"),
+        ("sensor_onset = [-1.0]", "sensor_onset"),
+        ("sensor_onset = [nan]", "sensor_onset"),
+        ('sensor_onset = ["soon"]', "sensor_onset"),
+        ("mode_start = [20.0]", "horizon"),
+        ("mode_start = [[0.05, 0.06]]", "mode_start"),
+        ("mode_start = [0.0]", "mode_start"),
+        ('network = { generate = "ring", samples = 2 }', "samples = 1"),
+        ('network = { generate = "tree", samples = 0 }', "samples"),
+        ('network = { generate = "tree", samples = 2, seed = -1 }', "seed"),
+        ('network = { generate = "tre" }', "did you mean"),
+        ("network = { samples = 2 }", "generate"),
+        ('network = { generate = "tree", camps = [1, 1] }', "camps"),
+        ('network = { generate = "tree", bogus = 1 }', "bogus"),
+        ('network = ["missing.toml"]', "missing.toml"),
+        ("network = [1]", "scenario file"),
+        ("network = 3", "non-empty list"),
+        ("initial = { low = [0.0], high = [1.0], samples = 2 }", "2 numbers"),
+        ("initial = { low = [1.0, 1.0], high = [0.0, 0.0], samples = 2 }", "low < high"),
+        ("initial = { low = [0.0, 0.0], high = [1.0, 1.0] }", "samples"),
+        ("initial = [0.0, 1.0]", "initial"),
+        ("faulty = [1]", "unknown"),
+    ],
+)
+def test_a_bad_structure_axis_is_refused_naming_it(structure, message):
+    with pytest.raises(SweepError) as info:
+        spec_of(f"[structure]\n{structure}\n")
+    assert message in str(info.value)
+    assert "[structure]" in str(info.value)
+
+
+def test_a_structure_axis_needs_what_it_moves_and_a_shape_it_keeps(tmp_path):
+    with pytest.raises(SweepError, match="no sensor fault to move"):
+        parse_sweep(_no_faults() + "[structure]\nsensor_agents = [1]\n", "x.toml")
+    with pytest.raises(SweepError, match="no actuator fault"):
+        parse_sweep(_no_faults() + "[structure]\nactuator_onset = [1.0]\n", "x.toml")
+    five = tmp_path / "five.toml"
+    five.write_text(
+        'agents = 5\n[initial]\ndefault = [0.1, 0.1]\n[[modes]]\nstart = 0.0\ngenerate = "chain"\n'
+    )
+    path = str(tmp_path / "x.toml")
+    with pytest.raises(SweepError, match="5 agents; allowed: the sweep scenario's 4"):
+        parse_sweep(HEAD + '[structure]\nnetwork = ["five.toml"]\n', path)
+    search = "[search]\naxes = { c1 = { low = 5.0, high = 30.0 } }\n"
+    with pytest.raises(SweepError, match="not in a search file"):
+        parse_sweep(HEAD + "[structure]\nsensor_onset = [1.0]\n" + search, path)
+
+
+def _no_faults() -> str:
+    return (
+        "[scenario]\nagents = 4\nhorizon = 0.1\n[scenario.initial]\ndefault = [0.1, 0.1]\n"
+        '[[scenario.modes]]\nstart = 0.0\ngenerate = "chain"\n'
+    )
