@@ -253,3 +253,33 @@ def _no_faults() -> str:
         "[scenario]\nagents = 4\nhorizon = 0.1\n[scenario.initial]\ndefault = [0.1, 0.1]\n"
         '[[scenario.modes]]\nstart = 0.0\ngenerate = "chain"\n'
     )
+
+
+def test_the_per_value_figure_shows_each_values_mean_and_range_over_its_runs(tmp_path):
+    from masctl.analysis.plots.studies import per_value, plot_per_value, plot_spread
+
+    table = {
+        "sensor_agents": np.asarray(["1", "1", "2", "2", "3"], dtype=object),
+        "diverged": np.asarray([0, 0, 0, 0, 1.0]),
+        "mae_1": np.asarray([1.0, 3.0, 2.0, 2.0, 9.0]),
+        "mae_2": np.asarray([3.0, 5.0, 6.0, 2.0, 9.0]),
+        "triggers_1": np.asarray([10.0, 20.0, 5.0, 5.0, 1.0]),
+        "triggers_2": np.asarray([1.0, 2.0, 5.0, 7.0, 1.0]),
+    }
+    stats = per_value(table, "sensor_agents")
+    assert list(stats["value"]) == ["1", "2", "3"]
+    np.testing.assert_allclose(stats["mae_mean"][:2], [3.0, 3.0])  # (2 + 4) / 2, (4 + 2) / 2
+    np.testing.assert_allclose(stats["worst_high"][:2], [5.0, 6.0])
+    np.testing.assert_allclose(stats["updates_low"][:2], [11.0, 10.0])
+    assert np.isnan(stats["mae_mean"][2])  # its one run diverged
+    saved = plot_per_value(table, "sensor_agents", tmp_path / "f.png", "t", "faulty agent")
+    assert saved.exists() and saved.data["x"] == ["1", "2", "3"]
+    network = np.asarray([0, 0, 1, 1])
+    x, y = np.asarray([1.0, 2.0, 1.5, 3.0]), np.asarray([2.0, 1.0, 2.5, 0.5])
+    spread = plot_spread(
+        [("ST", network, x, y)],
+        [("ST", np.asarray([1.2, 2.5]), np.asarray([2.2, 0.8]))],
+        tmp_path / "s.png",
+        "t",
+    )
+    assert spread.data["ST networks"] == 2
