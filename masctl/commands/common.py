@@ -228,6 +228,30 @@ def add_devices_argument(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--x64", action="store_true", help="simulate in float64")
 
 
+def add_dask_argument(parser: argparse.ArgumentParser, what: str) -> None:
+    """--dask ADDRESS: run ``what`` on a Dask cluster (docs/cluster.md)."""
+    parser.add_argument(
+        "--dask",
+        metavar="ADDRESS",
+        default=None,
+        help=f"run {what} on a Dask cluster: local:N (N worker processes here), "
+        "tcp://HOST:PORT of a running scheduler, or a scheduler file; needs masctl[dask] "
+        "(docs/cluster.md)",
+    )
+
+
+def dask_target(value: str | None):
+    """The parsed --dask value (None when not given), with Dask checked to be installed, so
+    that a bad value is refused before any work."""
+    if value is None:
+        return None
+    from masctl.sweep.dask_pool import parse_target, require_distributed
+
+    target = parse_target(value)
+    require_distributed()
+    return target
+
+
 def parse_sets(items: list[str]) -> dict[str, str]:
     from masctl.params import ParameterError
 

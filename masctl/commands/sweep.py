@@ -6,8 +6,10 @@ import argparse
 import os
 
 from masctl.commands.common import (
+    add_dask_argument,
     add_devices_argument,
     add_override_arguments,
+    dask_target,
     overrides_from_args,
     positive_int,
     target_gains,
@@ -49,6 +51,7 @@ def register(sub) -> None:
         help="runs per compiled batch (default 256; one compilation serves all)",
     )
     add_devices_argument(parser)
+    add_dask_argument(parser, "the chunks")
     add_override_arguments(parser)
     parser.add_argument(
         "--merge",
@@ -104,6 +107,7 @@ def main(args: argparse.Namespace) -> int:
         run_sweep,
     )
 
+    dask = _dask(args)
     if args.merge:
         path = merge_sweep(args.merge)
         print(f"merged: {path}")
@@ -135,6 +139,8 @@ def main(args: argparse.Namespace) -> int:
         if num is None or pid is None:
             raise SweepError("--no-runtime needs --num-processes and --process-id")
         process_id, num_processes = pid, num
+    elif dask is not None:
+        pass  # the cluster spreads the chunks (_dask refused the multi-process options)
     elif args.distributed or coordinator:
         from masctl.sweep import distributed_initialize
 
@@ -158,6 +164,7 @@ def main(args: argparse.Namespace) -> int:
         process_id=process_id,
         num_processes=num_processes,
         progress=not args.quiet,
+        dask=dask,
     )
     if out.note:
         print(out.note)
@@ -170,6 +177,39 @@ def main(args: argparse.Namespace) -> int:
     elif num_processes not in (None, 1):
         print(f"part files written; when every process is done: masctl sweep --merge {out.out_dir}")
     return 0
+
+
+#: Options of the jax.distributed path, which a Dask run replaces.
+MULTI_PROCESS = (
+    ("merge", "--merge"),
+    ("distributed", "--distributed"),
+    ("coordinator", "--coordinator"),
+    ("allow_remote_coordinator", "--allow-remote-coordinator"),
+    ("num_processes", "--num-processes"),
+    ("process_id", "--process-id"),
+    ("no_runtime", "--no-runtime"),
+)
+
+
+def _dask(args: argparse.Namespace):
+    """The --dask target, refused with the multi-process options (and their environment
+    variables), which it replaces."""
+    from masctl.sweep import SweepError
+
+    if args.dask is None:
+        return None
+    given = [flag for name, flag in MULTI_PROCESS if getattr(args, name) not in (None, False)]
+    given += [name for name in ENV_NAMES if os.environ.get(name)]
+    if given:
+        raise SweepError(
+            f"--dask {args.dask}: not with {', '.join(given)}; a Dask cluster spreads the "
+            f"chunks itself and this process writes the one table (docs/cluster.md)"
+        )
+    return dask_target(args.dask)
+
+
+#: The environment variables of the jax.distributed path.
+ENV_NAMES = ("MASCTL_COORDINATOR", "MASCTL_NUM_PROCESSES", "MASCTL_PROCESS_ID")
 
 
 def _env_int(name: str) -> int | None:

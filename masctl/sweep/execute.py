@@ -13,9 +13,10 @@ from __future__ import annotations
 
 import itertools
 import time
-from collections.abc import Iterator
+from collections.abc import Generator, Iterator
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -148,6 +149,8 @@ def run_sweep(
     max_chunks: int | None = None,
     progress: bool = True,
     force: bool = False,
+    dask: Any = None,
+    security: Any = None,
 ) -> SweepOutcome:
     """Run a sweep into ``out_dir`` (part files, then ``results.csv`` and ``manifest.json``).
 
@@ -170,6 +173,12 @@ def run_sweep(
         max_chunks: stop after computing this many chunks (for tests of crash and resume).
         progress: draw a progress bar on stderr.
         force: write into an existing non-empty folder that is not a sweep folder.
+        dask: run the chunks on a Dask cluster (the extra ``masctl[dask]``, docs/cluster.md):
+            ``"local:N"`` (N worker processes here), a scheduler's ``"tcp://HOST:PORT"``, a
+            scheduler file's path, a ``distributed.Client`` or a `masctl.sweep.dask_pool.Pool`
+            (left open); this process plans and writes the store, the table is the same bytes.
+            Not with ``process_id``, ``num_processes`` or a distributed runtime.
+        security: a ``distributed.security.Security`` (TLS) for the scheduler of ``dask``.
 
     Raises `SweepError` or `LimitError` before any work; Ctrl-C raises `SweepInterrupted`
     (a KeyboardInterrupt) saying what was kept. Only one process per share of ``out_dir`` works
@@ -190,6 +199,27 @@ def run_sweep(
     if not 0 <= pid < nproc:
         raise SweepError(f"process id {pid}: allowed 0..{nproc - 1} for {nproc} processes")
     identity = sweep_identity(spec, x64)
+    if dask is not None:
+        if runtime or nproc != 1:
+            raise SweepError(
+                "dask: not with process ids, --num-processes or jax.distributed; a Dask "
+                "cluster spreads the chunks itself"
+            )
+        return _run_on_dask(
+            spec,
+            store,
+            dask,
+            security,
+            chunk_size,
+            resume,
+            force,
+            identity,
+            x64,
+            devices,
+            max_chunks,
+            progress,
+            merge,
+        )
     if runtime and pid != 0:
         barrier("masctl-sweep-prepared")  # process 0 checks and records the directory first
         with store.lock(pid):
@@ -216,6 +246,41 @@ def run_sweep(
     return outcome
 
 
+def _run_on_dask(
+    spec: SweepSpec,
+    store: SweepStore,
+    dask: Any,
+    security: Any,
+    chunk_size: int,
+    resume: bool,
+    force: bool,
+    identity: dict,
+    x64: bool,
+    devices: int | None,
+    max_chunks: int | None,
+    progress: bool,
+    merge: bool | None,
+) -> SweepOutcome:
+    """`run_sweep` with the chunks computed on a Dask cluster: this process claims and writes
+    the store as one process of one does, and merges when every chunk is there."""
+    from masctl.sweep.dask_pool import Pool, connect
+
+    pool = connect(dask, security=security)  # before the folder is claimed: it may fail
+    try:
+        with store.lock(0):
+            chunk_size, note = store.prepare(spec, chunk_size, resume, identity, 1, force)
+            outcome = _run_share(
+                spec, store, chunk_size, 0, 1, x64, devices, max_chunks, progress, pool
+            )
+    finally:
+        if not isinstance(dask, Pool):
+            pool.close()
+    if merge is not False and store.kept(outcome.chunks_total) == outcome.chunks_total:
+        outcome.results = store.merge()
+    outcome.note = note
+    return outcome
+
+
 def _run_share(
     spec: SweepSpec,
     store: SweepStore,
@@ -226,11 +291,10 @@ def _run_share(
     devices: int | None,
     max_chunks: int | None,
     progress: bool,
+    pool: Any = None,
 ) -> SweepOutcome:
     """Compute this process's missing chunks (verifying the finished ones first)."""
     import jax
-
-    from masctl.points import simulate_runs
 
     n_chunks = -(-spec.n_runs // chunk_size)
     meta = store.meta()
@@ -252,22 +316,15 @@ def _run_share(
     n_dev = max(1, min(devices or len(local), len(local)))
     start, t0, runs_run, chunks_run = timestamp(), time.perf_counter(), 0, 0
     label = f"sweep {Path(spec.source).name} " + (f"[{pid}/{nproc}] " if nproc > 1 else "")
+    if pool is None:
+        computed = _computed_here(spec, todo, chunk_size, x64, n_dev)
+    else:
+        from masctl.sweep.dask_pool import computed_on
+
+        computed = computed_on(pool, spec, todo, chunk_size, x64, devices, run_identity(x64))
     try:
         with Progress(runs_todo, "runs", label, enabled=progress) as bar:
-            for chunk in todo:
-                lo, hi = chunk * chunk_size, min((chunk + 1) * chunk_size, spec.n_runs)
-                run, point, seed = spec.runs(lo, hi)
-                design = spec.design(point)
-                metrics = simulate_runs(
-                    spec.scenario,
-                    design.batched,
-                    seed,
-                    params=spec.base_params,
-                    x64=x64,
-                    devices=n_dev,
-                    pad_to=chunk_size,  # every chunk one compiled shape
-                )
-                columns = design.columns
+            for chunk, (run, point, seed, columns), metrics in computed:
                 rows = result_rows(
                     run, point, seed, spec.columns(), columns, metrics, spec.scenario.n_agents
                 )
@@ -275,11 +332,15 @@ def _run_share(
                 runs_run += len(run)
                 chunks_run += 1
                 bar.update(len(run), extra=f"chunk {chunk + 1}/{n_chunks}")
-    except (KeyboardInterrupt, OSError) as err:
+    except (KeyboardInterrupt, OSError, WorkError) as err:
         kept = store.kept(n_chunks)
         again = f"masctl sweep {spec.source} --out {store.root} --resume" + (
             " --x64" if x64 else ""
         )
+        if isinstance(err, WorkError):
+            raise type(err)(
+                f"{err}; {kept} of {n_chunks} chunks are kept in {store.root}: resume with {again}"
+            ) from None
         if isinstance(err, OSError):
             raise WorkError(
                 f"{err.filename or store.root}: {err.strerror}; {kept} of {n_chunks} chunks are "
@@ -289,6 +350,8 @@ def _run_share(
         raise SweepInterrupted(
             f"interrupted: {kept} of {n_chunks} chunks kept in {store.root}; resume with {again}"
         ) from None
+    finally:
+        computed.close()  # a pool's tasks still in flight are cancelled
     seconds = time.perf_counter() - t0
     store.record_session(
         pid,
@@ -301,12 +364,42 @@ def _run_share(
             "runs": runs_run,
             "seconds": seconds,
             "runs_per_second": runs_run / seconds if seconds > 0 else 0.0,
-            "devices": [f"process {pid}: {d}" for d in local[:n_dev]],
+            "devices": (
+                [f"process {pid}: {d}" for d in local[:n_dev]] if pool is None else pool.describe()
+            ),
             "chunk_size": chunk_size,
             "x64": x64,
         },
     )
     return SweepOutcome(store.root, n_chunks, chunks_run, len(done), runs_run, seconds, None)
+
+
+def chunk_inputs(spec: SweepSpec, chunk: int, chunk_size: int) -> tuple:
+    """A chunk's runs: (run ids, point ids, seeds, the design of its points)."""
+    lo, hi = chunk * chunk_size, min((chunk + 1) * chunk_size, spec.n_runs)
+    run, point, seed = spec.runs(lo, hi)
+    return run, point, seed, spec.design(point)
+
+
+def _computed_here(
+    spec: SweepSpec, todo: Iterator[int], chunk_size: int, x64: bool, n_dev: int
+) -> Generator[tuple[int, tuple, dict], None, None]:
+    """Each chunk of ``todo`` simulated in this process: (chunk, (run, point, seed, swept
+    columns), metrics)."""
+    from masctl.points import simulate_runs
+
+    for chunk in todo:
+        run, point, seed, design = chunk_inputs(spec, chunk, chunk_size)
+        metrics = simulate_runs(
+            spec.scenario,
+            design.batched,
+            seed,
+            params=spec.base_params,
+            x64=x64,
+            devices=n_dev,
+            pad_to=chunk_size,  # every chunk one compiled shape
+        )
+        yield chunk, (run, point, seed, design.columns), metrics
 
 
 def merge_sweep(out_dir: str | Path) -> Path:
