@@ -6,9 +6,11 @@ import argparse
 import sys
 
 from masctl.commands.common import (
+    add_dask_argument,
     add_devices_argument,
     add_figure_arguments,
     add_override_arguments,
+    dask_target,
     overrides_from_args,
     target_gains,
 )
@@ -49,6 +51,7 @@ def register(sub) -> None:
         "(docs/scenarios.md)",
     )
     add_devices_argument(parser)
+    add_dask_argument(parser, "each generation's runs")
     add_override_arguments(parser)
     parser.add_argument("--no-plot", action="store_true", help="skip DIR/search.png")
     add_figure_arguments(parser)
@@ -61,6 +64,7 @@ def main(args: argparse.Namespace) -> int:
     from masctl.search.execute import check_search, with_budget
     from masctl.search.report import format_bounds, format_summary
 
+    dask = dask_target(args.dask)
     file_spec = load_search(args.file, overrides_from_args(args))  # validated before any work
     spec = with_budget(file_spec, args.out, args.budget, args.resume)
     axes = ", ".join(a.key for a in spec.axes)
@@ -86,6 +90,7 @@ def main(args: argparse.Namespace) -> int:
         progress=not args.quiet,
         plot=not args.no_plot,
         force=args.force,
+        dask=dask,
     )
     if out.note:
         print(out.note)

@@ -13,6 +13,7 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -132,9 +133,15 @@ def propose(spec: SearchSpec, generation: int, archive: Archive | None) -> np.nd
 
 
 def evaluate(
-    spec: SearchSpec, generation: int, values: np.ndarray, x64: bool, devices: int | None
+    spec: SearchSpec,
+    generation: int,
+    values: np.ndarray,
+    x64: bool,
+    devices: int | None,
+    pool: Any = None,
 ) -> list[list[str]]:
-    """Simulate a generation's points on every seed in one `simulate_batch` call; its rows."""
+    """Simulate a generation's points on every seed in one `simulate_batch` call (or spread
+    over the workers of a Dask ``pool``, `masctl.sweep.dask_pool.points_on`); its rows."""
     from masctl.points import layout, simulate_points
 
     sweep, seeds = spec.sweep, spec.sweep.seeds
@@ -143,14 +150,30 @@ def evaluate(
     index, seed = layout(len(values), sweep.base_seed + np.arange(seeds))
     point = first + index
     run = point * seeds + np.tile(np.arange(seeds), len(values))
-    metrics = simulate_points(
-        sweep.scenario,
-        design.batched,
-        sweep.base_seed + np.arange(seeds),
-        params=sweep.base_params,
-        x64=x64,
-        devices=devices,
-    )
+    if pool is None:
+        metrics = simulate_points(
+            sweep.scenario,
+            design.batched,
+            sweep.base_seed + np.arange(seeds),
+            params=sweep.base_params,
+            x64=x64,
+            devices=devices,
+        )
+    else:
+        from masctl.store.identity import environment
+        from masctl.sweep.dask_pool import points_on
+
+        metrics = points_on(
+            pool,
+            sweep.scenario,
+            design.batched,
+            sweep.base_seed + np.arange(seeds),
+            params=sweep.base_params,
+            x64=x64,
+            devices=devices,
+            environment=environment(x64),
+            name=f"generation {generation}",
+        )
     columns = {k: np.repeat(v, seeds) for k, v in design.columns.items()}
     rows = result_rows(run, point, seed, sweep.columns(), columns, metrics, sweep.scenario.n_agents)
     return [row[:3] + [str(generation)] + row[3:] for row in rows]
@@ -208,6 +231,8 @@ def run_search(
     progress: bool = True,
     plot: bool = True,
     force: bool = False,
+    dask: Any = None,
+    security: Any = None,
 ) -> SearchOutcome:
     """Run (or, with ``resume``, continue) a search into ``out_dir``.
 
@@ -224,6 +249,11 @@ def run_search(
         progress: draw a progress bar on stderr.
         plot: draw ``search.png`` when the search ends.
         force: write into an existing non-empty folder that is not a search folder.
+        dask: spread each generation's runs over a Dask cluster's workers (the extra
+            ``masctl[dask]``, docs/cluster.md): ``"local:N"``, a scheduler's
+            ``"tcp://HOST:PORT"``, a scheduler file's path, a ``distributed.Client`` or a
+            `masctl.sweep.dask_pool.Pool` (left open); the outputs are the same bytes.
+        security: a ``distributed.security.Security`` (TLS) for the scheduler of ``dask``.
 
     Raises `SearchError` or `LimitError` before any work (another search in ``out_dir``, a
     damaged generation, ...); Ctrl-C raises `SearchInterrupted` saying what was kept.
@@ -232,9 +262,18 @@ def run_search(
     spec = with_budget(spec, out_dir, budget, resume)
     check_search(spec, x64, devices)
     store = SearchStore(out_dir)
-    with store.lock():
-        note = store.prepare(spec, resume, x64, force)
-        outcome = _run(spec, store, x64, devices, max_generations, progress)
+    pool = None
+    if dask is not None:
+        from masctl.sweep.dask_pool import connect
+
+        pool = connect(dask, security=security)  # before the folder is claimed: it may fail
+    try:
+        with store.lock():
+            note = store.prepare(spec, resume, x64, force)
+            outcome = _run(spec, store, x64, devices, max_generations, progress, pool)
+    finally:
+        if pool is not None and pool is not dask:
+            pool.close()
     if outcome.generations_done == spec.generations:
         outcome.figure_error = _finish(spec, store, outcome, x64, plot)
     outcome.note = note
@@ -252,6 +291,7 @@ def _run(
     devices: int | None,
     max_generations: int | None,
     progress: bool,
+    pool: Any = None,
 ) -> SearchOutcome:
     """Read the verified generations and compute the missing ones, in order."""
     meta = store.meta()
@@ -272,7 +312,7 @@ def _run(
                     rows = store.read_generation(g, head, meta)
                 elif g in todo:
                     archive = archive_of(spec, table.columns, reference) if g else None
-                    rows = evaluate(spec, g, propose(spec, g, archive), x64, devices)
+                    rows = evaluate(spec, g, propose(spec, g, archive), x64, devices, pool)
                     store.write_generation(g, head, rows, meta)
                     run += 1
                 else:
@@ -288,6 +328,11 @@ def _run(
         raise SearchInterrupted(
             f"interrupted: {len(store.finished())} of {spec.generations} generations kept in "
             f"{store.root}; resume with {_again(spec, store, x64)}"
+        ) from None
+    except WorkError as err:  # a task failed on a Dask cluster
+        raise type(err)(
+            f"{err}; {len(store.finished())} of {spec.generations} generations are kept in "
+            f"{store.root}: resume with {_again(spec, store, x64)}"
         ) from None
     except OSError as err:
         raise WorkError(

@@ -18,10 +18,12 @@ from __future__ import annotations
 
 import os
 import re
-from collections.abc import Iterable, Iterator
+from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from masctl.config import ConfigError
 from masctl.store.folder import WorkError
@@ -338,3 +340,44 @@ def computed_on(
 
     for (chunk, run, point, seed, columns), metrics in pool.map(tasks()):
         yield chunk, (run, point, seed, columns), metrics
+
+
+def points_on(
+    pool: Pool,
+    scenario: Any,
+    points: Mapping[str, Any],
+    seeds: Any,
+    *,
+    params: Mapping[str, Any] | None,
+    x64: bool,
+    devices: int | None,
+    environment: dict,
+    name: str,
+) -> dict[str, np.ndarray]:
+    """`masctl.points.simulate_points` on ``pool``'s workers: the runs laid out as there,
+    cut into one slice per worker (whole `masctl.runner.LANES`, at most the local path's call
+    size), each padded by repeating its last run as the local call pads; the metrics of every
+    run in order. A run's bits do not depend on its batch (`masctl.runner`), so they are the
+    local ones."""
+    from masctl.points import layout
+    from masctl.runner import LANES, batch_layout
+    from masctl.sweep.dask_worker import Task
+
+    n_points = len(next(iter(points.values()))) if points else 1
+    index, seed = layout(n_points, seeds)
+    batched = {k: np.asarray(v)[index] for k, v in points.items()}
+    size = len(seed)
+    share = -(-size // pool.workers)
+    step = min(-(-share // LANES) * LANES, batch_layout(size, devices)[1])
+    starts = range(0, size, step)
+
+    def tasks() -> Iterator[tuple[str, str, Any, Any]]:
+        for lo in starts:
+            rows = slice(lo, lo + step)
+            part = {k: v[rows] for k, v in batched.items()}
+            task = Task(scenario, part, seed[rows], params, x64, devices, step, environment)
+            label = f"{name}, runs {lo}..{min(lo + step, size) - 1}"
+            yield f"masctl-{name.replace(' ', '-')}", label, lo, task
+
+    parts = dict(pool.map(tasks()))
+    return {k: np.concatenate([parts[lo][k] for lo in starts]) for k in parts[0]}
