@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import os
 import re
-from collections.abc import Iterable, Iterator, Mapping
+from collections.abc import Generator, Iterable, Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -253,15 +253,22 @@ def _local(n_workers: int, security: Any) -> Pool:
         "distributed.scheduler.allowed-failures": ALLOWED_FAILURES,
     }
     with dask.config.set(settings):
-        cluster = LocalCluster(
-            n_workers=n_workers,
-            threads_per_worker=1,
-            processes=True,
-            host="127.0.0.1",
-            dashboard_address=":0" if _has_bokeh() else None,
-            silence_logs=50,
-            **({"security": security} if security is not None else {}),
-        )
+        try:
+            cluster = LocalCluster(
+                n_workers=n_workers,
+                threads_per_worker=1,
+                processes=True,
+                host="127.0.0.1",
+                dashboard_address=":0" if _has_bokeh() else None,
+                silence_logs=50,
+                **({"security": security} if security is not None else {}),
+            )
+        except (RuntimeError, OSError, TimeoutError) as err:
+            raise DaskError(
+                f"--dask local:{n_workers}: the workers did not start ({type(err).__name__}: "
+                f"{str(err).strip()[:200]}); workers start by spawn, which imports the main "
+                f"script again: in a script, call masctl under if __name__ == '__main__':"
+            ) from None
         client = Client(cluster, set_as_default=False)
     return Pool(client, (client, cluster), f"local:{n_workers}")
 
@@ -315,7 +322,7 @@ def computed_on(
     x64: bool,
     devices: int | None,
     environment: dict,
-) -> Iterator[tuple[int, tuple, dict]]:
+) -> Generator[tuple[int, tuple, dict], None, None]:
     """A sweep's chunks of ``todo`` simulated on ``pool``'s workers, as the local path yields
     them (`masctl.sweep.execute`): (chunk, (run, point, seed, swept columns), metrics), in the
     order they finish. Each task is the local call: the chunk padded to ``chunk_size``."""

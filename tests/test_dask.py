@@ -1,0 +1,239 @@
+"""Sweeps and searches on a Dask cluster (masctl.sweep.dask_pool, the extra masctl[dask]): the
+same bytes as a local run, a worker killed mid-chunk, a chunk that kills every worker, a
+driver killed and resumed, and the refusals of --dask.
+
+One local cluster of 2 worker processes (1 XLA device each) serves the file; the sweep and
+the search use the same tiny scenario, so each worker compiles one shape."""
+
+from __future__ import annotations
+
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+distributed = pytest.importorskip("distributed")
+import cloudpickle  # noqa: E402
+from distributed.diagnostics.plugin import WorkerPlugin  # noqa: E402
+
+from masctl.cli import main  # noqa: E402
+from masctl.search import run_search  # noqa: E402
+from masctl.sweep import run_sweep  # noqa: E402
+from masctl.sweep.dask_pool import DaskError, TaskFailed, connect, parse_target  # noqa: E402
+
+cloudpickle.register_pickle_by_value(sys.modules[__name__])  # the test plug-ins below
+
+#: 6 points x 2 seeds of 20 Euler steps (tests/test_sweep.py's tiny sweep).
+SWEEP = """\
+[scenario]
+horizon = 0.02
+integrator = "euler"
+
+[grid]
+trigger = { values = ["FT", "RT", "ST"] }
+observer = { values = [true, false] }
+
+[run]
+seeds = 2
+"""
+
+#: 3 generations of 32 points x 2 seeds, on the sweep's scenario (one compiled shape).
+SEARCH = """\
+[scenario]
+horizon = 0.02
+integrator = "euler"
+
+[search]
+budget = 192
+batch = 64
+seed = 7
+agent = 1
+
+[search.axes]
+c1 = { low = 5.0, high = 40.0, log = true }
+H = { low = 0.0, high = 1.5 }
+
+[run]
+seeds = 2
+"""
+
+
+@pytest.fixture(scope="module")
+def pool():
+    with connect("local:2") as pool:
+        yield pool
+
+
+@pytest.fixture(scope="module")
+def files(tmp_path_factory) -> dict[str, Path]:
+    root = tmp_path_factory.mktemp("daskfiles")
+    (root / "tiny.toml").write_text(SWEEP)
+    (root / "tiny.search.toml").write_text(SEARCH)
+    return {"sweep": root / "tiny.toml", "search": root / "tiny.search.toml"}
+
+
+@pytest.fixture(scope="module")
+def reference(files, tmp_path_factory) -> str:
+    """results.csv of the local sweep, chunk size 2."""
+    out = tmp_path_factory.mktemp("local")
+    run_sweep(files["sweep"], out, chunk_size=2, progress=False)
+    return (out / "results.csv").read_text()
+
+
+class Kill(WorkerPlugin):
+    """Ends a worker process while it runs a task whose key starts with ``prefix``: once in
+    all (``once``: the first to create ``flag``), or every time."""
+
+    name = "test-kill"
+
+    def __init__(self, prefix: str, flag: str, once: bool = True):
+        self.prefix, self.flag, self.once = prefix, flag, once
+
+    def transition(self, key, start, finish, *args, **kwargs):
+        if finish != "executing" or not str(key).startswith(self.prefix):
+            return
+        if self.once:
+            try:
+                os.close(os.open(self.flag, os.O_CREAT | os.O_EXCL))
+            except FileExistsError:
+                return
+        os._exit(1)
+
+
+class Slow(WorkerPlugin):
+    """Delays each task by ``seconds``, so that a driver can be killed mid-sweep."""
+
+    name = "test-slow"
+
+    def __init__(self, seconds: float):
+        self.seconds = seconds
+
+    def transition(self, key, start, finish, *args, **kwargs):
+        if finish == "executing":
+            time.sleep(self.seconds)
+
+
+def test_sweep_and_search_are_the_local_bytes(pool, files, reference, tmp_path):
+    out = tmp_path / "sweep"
+    outcome = run_sweep(files["sweep"], out, chunk_size=2, progress=False, dask=pool)
+    assert outcome.chunks_run == 6 and (out / "results.csv").read_text() == reference
+    here, there = tmp_path / "here", tmp_path / "there"
+    run_search(files["search"], here, progress=False, plot=False)
+    run_search(files["search"], there, progress=False, plot=False, dask=pool)
+    for name in ("results.csv", "search.csv"):
+        assert (here / name).read_bytes() == (there / name).read_bytes(), name
+
+
+def test_killed_worker_chunk_is_retried_and_a_killer_chunk_is_named(
+    pool, files, reference, tmp_path
+):
+    client = pool.client
+    client.register_plugin(Kill("masctl-chunk-2-", str(tmp_path / "killed")))
+    try:
+        run_sweep(files["sweep"], tmp_path / "a", chunk_size=2, progress=False, dask=pool)
+    finally:
+        client.unregister_worker_plugin("test-kill")
+    assert (tmp_path / "killed").exists()  # a worker died running chunk 2
+    assert (tmp_path / "a" / "results.csv").read_text() == reference
+    old = client.run_on_scheduler(_allowed_failures, 0)
+    client.register_plugin(Kill("masctl-chunk-4-", "", once=False))
+    try:
+        with pytest.raises(TaskFailed, match=r"chunk 4 \(runs 8\.\.9\) failed: every worker"):
+            run_sweep(files["sweep"], tmp_path / "b", chunk_size=2, progress=False, dask=pool)
+    finally:
+        client.unregister_worker_plugin("test-kill")
+        client.run_on_scheduler(_allowed_failures, old)
+    client.wait_for_workers(2, timeout=60)
+
+
+def _allowed_failures(value: int, dask_scheduler=None) -> int:
+    old = dask_scheduler.allowed_failures
+    dask_scheduler.allowed_failures = value
+    return old
+
+
+def test_killed_driver_resumes(pool, files, reference, tmp_path):
+    """A driver on the cluster's scheduler address, killed (SIGKILL) after its first parts;
+    the resumed sweep writes the local table."""
+    out = tmp_path / "out"
+    pool.client.register_plugin(Slow(0.3))
+    cmd = [sys.executable, "-m", "masctl.cli", "sweep", str(files["sweep"]), "--out", str(out)]
+    cmd += ["--chunk-size", "2", "--quiet", "--dask", pool.client.scheduler.address]
+    driver = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    try:
+        deadline = time.monotonic() + 60
+        while len(list(out.glob("parts/part-*.csv"))) < 1 and time.monotonic() < deadline:
+            assert driver.poll() is None, driver.stderr.read().decode()
+            time.sleep(0.05)
+        driver.send_signal(signal.SIGKILL)
+        driver.wait(10)
+    finally:
+        pool.client.unregister_worker_plugin("test-slow")
+        if driver.poll() is None:
+            driver.kill()
+    assert not (out / "results.csv").exists()
+    again = run_sweep(files["sweep"], out, resume=True, progress=False, dask=pool)
+    assert again.chunks_skipped >= 1 and again.chunks_skipped + again.chunks_run == 6
+    assert (out / "results.csv").read_text() == reference
+
+
+# --- refusals (no cluster) ----------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "value, fragment",
+    [
+        ("local:0", "worker count 1..256"),
+        ("local:x", "worker count"),
+        ("local:", "worker count"),
+        ("local:100000", "worker count"),
+        ("http://h:1", "scheme 'http'"),
+        ("tcp://host", "tcp://HOST:PORT"),
+        ("tcp://host:0", "port 1..65535"),
+        ("tcp://:8786", "tcp://HOST:PORT"),
+        ("", "allowed: local:N"),
+        (" local:2", "allowed: local:N"),
+        ("missing.json", "does not exist"),
+    ],
+)
+def test_bad_dask_values_are_refused(value, fragment):
+    with pytest.raises(DaskError, match=fragment.replace(".", r"\.").replace("(", r"\(")):
+        parse_target(value)
+
+
+def test_cli_refusals_are_one_line(files, tmp_path, capsys, monkeypatch):
+    sweep = ["sweep", str(files["sweep"]), "--out", str(tmp_path / "o")]
+    cases = [
+        (sweep + ["--dask", "local:0"], "worker count"),
+        (sweep + ["--dask", str(tmp_path)], "the file is a folder"),
+        (sweep + ["--dask", "local:2", "--coordinator", "127.0.0.1:1"], "not with --coordinator"),
+        (sweep + ["--dask", "local:2", "--no-runtime"], "not with --no-runtime"),
+        (["search", str(files["search"]), "--dask", "tcp://h:x"], "HOST:PORT"),
+    ]
+    for argv, fragment in cases:
+        assert main(argv) == 2
+        err = capsys.readouterr().err
+        assert fragment in err and len(err.strip().splitlines()) == 1, err
+    monkeypatch.setenv("MASCTL_PROCESS_ID", "0")
+    assert main(sweep + ["--dask", "local:2"]) == 2
+    assert "not with MASCTL_PROCESS_ID" in capsys.readouterr().err
+    monkeypatch.delenv("MASCTL_PROCESS_ID")
+    monkeypatch.setitem(sys.modules, "distributed", None)  # Dask not installed
+    assert main(sweep + ["--dask", "local:2"]) == 2
+    assert "pip install 'masctl[dask]'" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()
+
+
+def test_unreachable_scheduler_is_refused_within_the_timeout():
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]  # closed again: nothing listens
+    start = time.monotonic()
+    with pytest.raises(DaskError, match=f"tcp://127.0.0.1:{port}: no scheduler answered"):
+        connect(f"tcp://127.0.0.1:{port}", timeout=1)
+    assert time.monotonic() - start < 20
