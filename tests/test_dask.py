@@ -8,6 +8,7 @@ the search use the same tiny scenario, so each worker compiles one shape."""
 from __future__ import annotations
 
 import os
+import re
 import signal
 import socket
 import subprocess
@@ -199,11 +200,38 @@ def test_killed_driver_resumes(pool, files, reference, tmp_path):
         ("", "allowed: local:N"),
         (" local:2", "allowed: local:N"),
         ("missing.json", "does not exist"),
+        ("ucx://h:1", "scheme 'ucx'"),
+        ("local:2" * 1000, "(7,002 characters)"),
     ],
 )
 def test_bad_dask_values_are_refused(value, fragment):
-    with pytest.raises(DaskError, match=fragment.replace(".", r"\.").replace("(", r"\(")):
+    with pytest.raises(DaskError, match=re.escape(fragment)) as info:
         parse_target(value)
+    assert len(str(info.value)) < 300
+
+
+@pytest.mark.parametrize(
+    "data, fragment",
+    [
+        (b"", "not a scheduler file"),
+        (b"\x00garbage", "not a scheduler file"),
+        (b'["tcp://h:1"]', "not a scheduler file"),
+        (b'{"address": 5}', "not a scheduler file"),
+        (b'{"address": "http://h:1"}', "address: scheme 'http'"),
+        (b"[" + b"1," * 600_000 + b"1]", "more than 1 MiB"),
+    ],
+)
+def test_bad_scheduler_files_are_refused(tmp_path, data, fragment):
+    path = tmp_path / "scheduler.json"
+    path.write_bytes(data)
+    with pytest.raises(DaskError, match=re.escape(fragment)):
+        parse_target(str(path))
+
+
+def test_a_scheduler_file_gives_its_address(tmp_path):
+    path = tmp_path / "scheduler.json"
+    path.write_bytes(b'\xef\xbb\xbf{\r\n"address": "tcp://10.0.0.5:8786", "id": "x"}\r\n')
+    assert parse_target(str(path)).address == "tcp://10.0.0.5:8786"
 
 
 def test_cli_refusals_are_one_line(files, tmp_path, capsys, monkeypatch):

@@ -16,6 +16,8 @@ deterministic, so it would fail again.
 
 from __future__ import annotations
 
+import json
+import math
 import os
 import re
 from collections.abc import Generator, Iterable, Iterator, Mapping
@@ -25,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from masctl.config import ConfigError
+from masctl.config import ConfigError, shown_value
 from masctl.store.folder import WorkError
 
 #: How to install what ``--dask`` needs.
@@ -42,8 +44,28 @@ IN_FLIGHT_PER_WORKER = 2
 
 #: The most workers ``local:N`` starts.
 MAX_LOCAL_WORKERS = 256
+#: Address schemes of a scheduler (Dask's TCP, TLS and websocket transports).
+SCHEMES = ("tcp", "tls", "ws", "wss")
 
-SCHEMES = ("tcp", "tls", "ws", "wss", "ucx", "inproc")
+#: The largest scheduler file read (Dask writes a few hundred bytes).
+MAX_SCHEDULER_FILE = 1 << 20
+
+ALLOWED = (
+    "allowed: local:N (N worker processes here), tcp://HOST:PORT (a running scheduler) or a "
+    "scheduler file (dask scheduler --scheduler-file PATH)"
+)
+
+
+#: Address schemes of a scheduler (Dask's TCP, TLS and websocket transports).
+SCHEMES = ("tcp", "tls", "ws", "wss")
+
+#: The largest scheduler file read (Dask writes a few hundred bytes).
+MAX_SCHEDULER_FILE = 1 << 20
+
+ALLOWED = (
+    "allowed: local:N (N worker processes here), tcp://HOST:PORT (a running scheduler) or a "
+    "scheduler file (dask scheduler --scheduler-file PATH)"
+)
 
 
 class DaskError(ConfigError):
@@ -56,47 +78,79 @@ class TaskFailed(WorkError):
 
 @dataclass(frozen=True)
 class Target:
-    """Where the workers are: ``local`` (``value`` workers on this machine), ``address``
-    (a scheduler's ``tcp://HOST:PORT``) or ``file`` (a scheduler file's path)."""
+    """Where the workers are: ``local`` (``workers`` processes on this machine), or the
+    ``address`` of a scheduler, given as such or read from a scheduler file (``source``)."""
 
     kind: str
-    value: Any
+    workers: int = 0
+    address: str = ""
+    source: str = ""
 
     def __str__(self) -> str:
-        return f"local:{self.value}" if self.kind == "local" else str(self.value)
+        if self.kind == "local":
+            return f"local:{self.workers}"
+        return self.address if not self.source else f"{self.source} ({self.address})"
 
 
 def parse_target(value: Any) -> Target:
     """``--dask``: ``local:N`` (N worker processes here), ``SCHEME://HOST:PORT`` (a running
     scheduler; SCHEME one of `SCHEMES`) or the path of a scheduler file
-    (``dask scheduler --scheduler-file PATH``); else `DaskError`."""
-    allowed = (
-        "allowed: local:N (N worker processes here), tcp://HOST:PORT (a running scheduler) "
-        "or a scheduler file (dask scheduler --scheduler-file PATH)"
-    )
+    (``dask scheduler --scheduler-file PATH``, read now); else `DaskError`."""
+    if isinstance(value, os.PathLike):
+        value = os.fspath(value)
+    shown = shown_value(value)
     if not isinstance(value, str) or not value.strip() or value != value.strip():
-        raise DaskError(f"--dask {value!r}: {allowed}")
+        raise DaskError(f"--dask {shown}: {ALLOWED}")
     if value.startswith("local:") or value == "local":
         count = value.partition(":")[2]
         if not re.fullmatch(r"[0-9]{1,4}", count) or not 1 <= int(count) <= MAX_LOCAL_WORKERS:
             raise DaskError(
-                f"--dask {value!r}: local needs a worker count 1..{MAX_LOCAL_WORKERS}, e.g. local:2"
+                f"--dask {shown}: local needs a worker count 1..{MAX_LOCAL_WORKERS}, e.g. local:2"
             )
-        return Target("local", int(count))
+        return Target("local", workers=int(count))
     if "://" in value:
-        scheme, _, rest = value.partition("://")
-        if scheme not in SCHEMES:
-            raise DaskError(f"--dask {value!r}: scheme {scheme!r}; allowed: {', '.join(SCHEMES)}")
-        if scheme != "inproc":
-            host, sep, port = rest.rpartition(":")
-            if not sep or not host or not port.isdigit() or not 0 < int(port) < 65536:
-                raise DaskError(f"--dask {value!r}: allowed: {scheme}://HOST:PORT, port 1..65535")
-        return Target("address", value)
+        return Target("address", address=_address(value, f"--dask {shown}"))
     path = Path(value)
     if not path.is_file():
-        what = "is a folder" if path.is_dir() else "does not exist"
-        raise DaskError(f"--dask {value!r}: the file {what}; {allowed}")
-    return Target("file", str(path))
+        what = "is a folder" if path.is_dir() else "is not a regular file"
+        what = what if path.exists() else "does not exist"
+        raise DaskError(f"--dask {shown}: the file {what}; {ALLOWED}")
+    return Target("file", address=_scheduler_file(path, shown), source=value)
+
+
+def _address(value: str, where: str) -> str:
+    """``value`` if it is ``SCHEME://HOST:PORT`` (SCHEME in `SCHEMES`); else `DaskError`."""
+    scheme, _, rest = value.partition("://")
+    if scheme not in SCHEMES:
+        raise DaskError(f"{where}: scheme {shown_value(scheme)}; allowed: {', '.join(SCHEMES)}")
+    host, sep, port = rest.rpartition(":")
+    good_host = bool(host) and host.isprintable() and not any(c.isspace() for c in host)
+    if not sep or not good_host or not port.isdigit() or not 0 < int(port) < 65536:
+        raise DaskError(f"{where}: allowed: {scheme}://HOST:PORT, port 1..65535")
+    return value
+
+
+def _scheduler_file(path: Path, shown: str) -> str:
+    """The scheduler's address from a scheduler file (JSON with ``"address"``)."""
+    where = f"--dask {shown}"
+    try:
+        with path.open("rb") as handle:
+            data = handle.read(MAX_SCHEDULER_FILE + 1)
+    except OSError as err:
+        raise DaskError(f"{where}: cannot read the file: {err.strerror}") from None
+    if len(data) > MAX_SCHEDULER_FILE:
+        raise DaskError(f"{where}: more than 1 MiB; {ALLOWED}")
+    try:
+        document = json.loads(data.decode("utf-8-sig"))
+    except (UnicodeDecodeError, ValueError):
+        document = None
+    address = document.get("address") if isinstance(document, dict) else None
+    if not isinstance(address, str):
+        raise DaskError(
+            f'{where}: not a scheduler file (JSON with an "address", as dask scheduler '
+            f"--scheduler-file writes it)"
+        )
+    return _address(address, f"{where}: address")
 
 
 def require_distributed() -> None:
@@ -218,28 +272,56 @@ def connect(
     """
     if isinstance(target, Pool):
         return target
+    if not (isinstance(timeout, int | float) and math.isfinite(timeout) and timeout > 0):
+        raise DaskError(f"timeout = {shown_value(timeout)}: allowed: seconds > 0")
     require_distributed()
     from distributed import Client
+    from distributed.security import Security
 
+    if security is not None and not isinstance(security, Security):
+        raise DaskError(
+            f"security = {shown_value(security)}: allowed: a distributed.security.Security"
+        )
     if isinstance(target, Client):
         return _ready(Pool(target), devices, timeout)
     target = target if isinstance(target, Target) else parse_target(target)
     if target.kind == "local":
-        return _ready(_local(target.value, security), devices, timeout)
-    kwargs: dict[str, Any] = {"timeout": timeout, "set_as_default": False}
-    if security is not None:
-        kwargs["security"] = security
-    if target.kind == "file":
-        kwargs["scheduler_file"] = target.value
+        return _ready(_local(target.workers, security), devices, timeout)
+    security = security if security is not None else Security()  # Dask's configuration
+    _knock(target, security, timeout)
     try:
-        client = Client(None if target.kind == "file" else target.value, **kwargs)
-    except (OSError, TimeoutError, ValueError, KeyError, TypeError) as err:
-        reason = str(err).splitlines()[0][:200] if str(err) else type(err).__name__
-        raise DaskError(
-            f"--dask {target}: no scheduler answered within {timeout:g} s ({reason}); start "
-            f"one (dask scheduler) or check the address and its security settings"
-        ) from None
+        client = Client(target.address, timeout=timeout, security=security, set_as_default=False)
+    except Exception as err:  # whatever the transport raises, one line
+        raise DaskError(f"--dask {target}: cannot connect ({_reason(err)})") from None
     return _ready(Pool(client, (client,), str(target)), devices, timeout)
+
+
+def _knock(target: Target, security: Any, timeout: float) -> None:
+    """Open and close one connection to the scheduler, so that an unreachable one is refused
+    before a ``Client`` exists (a client that failed to start lingers and blocks the exit)."""
+    import asyncio
+
+    from distributed.comm import connect as open_comm
+
+    async def knock() -> None:
+        comm = await open_comm(
+            target.address, timeout=timeout, **security.get_connection_args("client")
+        )
+        await comm.close()
+
+    try:
+        asyncio.run(knock())
+    except Exception as err:  # refused, timed out, TLS, garbage: one line
+        reason = _reason(err)
+        advice = "start one (dask scheduler) or check the address"
+        if target.address.startswith("tls://"):
+            advice = "check the address and the TLS certificates (docs/cluster.md, Security)"
+        raise DaskError(f"--dask {target}: no scheduler answered ({reason}); {advice}") from None
+
+
+def _reason(err: BaseException) -> str:
+    text = str(err).strip().splitlines()
+    return (text[0][:200] if text else "") or type(err).__name__
 
 
 def _local(n_workers: int, security: Any) -> Pool:
