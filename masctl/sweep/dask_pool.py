@@ -333,6 +333,9 @@ def _local(n_workers: int, security: Any) -> Pool:
     settings = {
         "distributed.worker.multiprocessing-method": "spawn",
         "distributed.scheduler.allowed-failures": ALLOWED_FAILURES,
+        # one task on a worker at a time, the rest queued on the scheduler: a worker's death
+        # then counts against the chunk it was running only
+        "distributed.scheduler.worker-saturation": 1.0,
     }
     with dask.config.set(settings):
         try:
