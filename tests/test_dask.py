@@ -241,6 +241,7 @@ def test_cli_refusals_are_one_line(files, tmp_path, capsys, monkeypatch):
         (sweep + ["--dask", str(tmp_path)], "the file is a folder"),
         (sweep + ["--dask", "local:2", "--coordinator", "127.0.0.1:1"], "not with --coordinator"),
         (sweep + ["--dask", "local:2", "--no-runtime"], "not with --no-runtime"),
+        (sweep + ["--dask", "local:2", "--process-id", "0"], "not with --process-id"),
         (["search", str(files["search"]), "--dask", "tcp://h:x"], "HOST:PORT"),
     ]
     for argv, fragment in cases:

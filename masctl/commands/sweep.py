@@ -198,7 +198,7 @@ def _dask(args: argparse.Namespace):
 
     if args.dask is None:
         return None
-    given = [flag for name, flag in MULTI_PROCESS if getattr(args, name) not in (None, False)]
+    given = [flag for name, flag in MULTI_PROCESS if _given(getattr(args, name))]
     given += [name for name in ENV_NAMES if os.environ.get(name)]
     if given:
         raise SweepError(
@@ -206,6 +206,11 @@ def _dask(args: argparse.Namespace):
             f"chunks itself and this process writes the one table (docs/cluster.md)"
         )
     return dask_target(args.dask)
+
+
+def _given(value) -> bool:
+    """Whether an option was given: a value (0 included) or a set flag."""
+    return value is not None and value is not False
 
 
 #: The environment variables of the jax.distributed path.
