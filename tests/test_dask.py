@@ -266,3 +266,14 @@ def test_unreachable_scheduler_is_refused_within_the_timeout():
     with pytest.raises(DaskError, match=f"tcp://127.0.0.1:{port}: no scheduler answered"):
         connect(f"tcp://127.0.0.1:{port}", timeout=1)
     assert time.monotonic() - start < 20
+
+
+def test_a_worker_in_another_environment_is_refused():
+    """A worker whose environment differs from the driver's fails its task, naming what
+    differs (checked on the worker, before its first run)."""
+    from masctl.store.identity import environment
+    from masctl.sweep.dask_worker import check_environment
+
+    check_environment(environment(False), False)
+    with pytest.raises(TaskFailed, match=r"other numbers than the driver \(jax: .0\.0\.1. then"):
+        check_environment(dict(environment(False), jax="0.0.1"), False)

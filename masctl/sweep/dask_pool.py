@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 
 from masctl.config import ConfigError, shown_value
+from masctl.errors import MasctlError
 from masctl.store.folder import WorkError
 
 #: How to install what ``--dask`` needs.
@@ -243,7 +244,7 @@ def _result(future: Any, name: str) -> dict:
             f"was reached), so it is not retried; run it without --dask, or give the workers "
             f"more memory, to see why"
         ) from None
-    except ConfigError as err:
+    except MasctlError as err:
         raise TaskFailed(f"{name} failed on a worker: {err}") from None
     except Exception as err:
         text = str(err).splitlines()[0][:300] if str(err) else ""

@@ -74,12 +74,12 @@ def check_environment(expected: Mapping[str, Any], x64: bool) -> None:
     key = (x64, dumps(dict(expected)))
     if key in _CHECKED:
         return
-    diffs = differences(dict(expected), environment(x64), "environment")
+    diffs = differences(dict(expected), environment(x64))
     if diffs:
         raise TaskFailed(
             f"the worker on {socket.gethostname()} (pid {os.getpid()}) would compute other "
-            f"numbers than the driver: {describe(diffs)} (then: the driver, now: the worker); "
-            f"install the same masctl, JAX and plug-ins on every worker"
+            f"numbers than the driver ({describe(diffs)}; then: the driver, now: the worker); "
+            f"give every worker the driver's masctl, JAX, plug-ins and XLA_FLAGS"
         )
     _CHECKED.add(key)
 
