@@ -86,6 +86,11 @@ def reference(files, tmp_path_factory) -> str:
     return (out / "results.csv").read_text()
 
 
+def _ran(stream, prefix: str) -> int:
+    """How many tasks of a task stream had keys starting with ``prefix``."""
+    return sum(str(item["key"]).startswith(prefix) for item in stream.data)
+
+
 class Kill(WorkerPlugin):
     """Ends a worker process while it runs a task whose key starts with ``prefix``: once in
     all (``once``: the first to create ``flag``), or every time."""
@@ -121,11 +126,15 @@ class Slow(WorkerPlugin):
 
 def test_sweep_and_search_are_the_local_bytes(pool, files, reference, tmp_path):
     out = tmp_path / "sweep"
-    outcome = run_sweep(files["sweep"], out, chunk_size=2, progress=False, dask=pool)
+    with distributed.get_task_stream(client=pool.client) as stream:
+        outcome = run_sweep(files["sweep"], out, chunk_size=2, progress=False, dask=pool)
     assert outcome.chunks_run == 6 and (out / "results.csv").read_text() == reference
+    assert _ran(stream, "masctl-chunk-") == 6
     here, there = tmp_path / "here", tmp_path / "there"
     run_search(files["search"], here, progress=False, plot=False)
-    run_search(files["search"], there, progress=False, plot=False, dask=pool)
+    with distributed.get_task_stream(client=pool.client) as stream:
+        run_search(files["search"], there, progress=False, plot=False, dask=pool)
+    assert _ran(stream, "masctl-generation-") == 3 * 2  # a slice per worker and generation
     for name in ("results.csv", "search.csv"):
         assert (here / name).read_bytes() == (there / name).read_bytes(), name
 
@@ -277,3 +286,29 @@ def test_a_worker_in_another_environment_is_refused():
     check_environment(environment(False), False)
     with pytest.raises(TaskFailed, match=r"other numbers than the driver \(jax: .0\.0\.1. then"):
         check_environment(dict(environment(False), jax="0.0.1"), False)
+
+
+def test_tune_on_dask_is_the_local_tune(pool, tmp_path):
+    """The smoothed estimator's hard batches, the selection and the re-simulation on the
+    workers: the same history and results as a local tune."""
+    import copy
+
+    from masctl import tune
+
+    doc = {
+        "scenario": {"preset": "paper", "horizon": 0.02, "integrator": "euler"},
+        "objective": {"agents": [1], "lambda": [0.0, 0.1], "seeds": [0]},
+        "tune": {"c1": {"lower": 14.5, "upper": 40.0}, "rho_bar": {"lower": 0.01, "upper": 1.0}},
+        "optimizer": {"name": "adam", "learning_rate": 0.05, "steps": 3},
+        "gradient": {"estimator": "smoothed", "pairs": 4, "sigma": 0.05},
+        "evaluate": {"seeds": [7]},
+    }
+    spec = tune.parse_spec(copy.deepcopy(doc))
+    here = tune.tune(spec, tmp_path / "here", progress=False)
+    with distributed.get_task_stream(client=pool.client) as stream:
+        there = tune.tune(spec, tmp_path / "there", progress=False, dask=pool)
+    assert _ran(stream, "masctl-batch-") == 3 + 2  # the steps, the selection, the evaluation
+    assert here is not None and there is not None
+    assert here["tuned"] == there["tuned"] and here["start"] == there["start"]
+    history = [(tmp_path / d / "history.csv").read_bytes() for d in ("here", "there")]
+    assert history[0] == history[1]

@@ -6,8 +6,10 @@ import argparse
 import sys
 
 from masctl.commands.common import (
+    add_dask_argument,
     add_figure_arguments,
     add_override_arguments,
+    dask_target,
     overrides_from_args,
     target_gains,
 )
@@ -65,6 +67,7 @@ def register(sub) -> None:
         "(docs/scenarios.md)",
     )
     add_figure_arguments(parser)
+    add_dask_argument(parser, "the hard-trigger batches")
     add_override_arguments(parser, horizon=False)
     parser.set_defaults(func=main)
 
@@ -72,6 +75,7 @@ def register(sub) -> None:
 def main(args: argparse.Namespace) -> int:
     from masctl import tune
 
+    dask = dask_target(args.dask)
     spec = tune.load_spec(
         args.file,
         overrides_from_args(args, horizon=False),
@@ -89,6 +93,7 @@ def main(args: argparse.Namespace) -> int:
             progress=not args.quiet,
             resume=args.resume,
             force=args.force,
+            dask=dask,
         )
     except KeyboardInterrupt:
         print(

@@ -160,18 +160,13 @@ def evaluate(
             devices=devices,
         )
     else:
-        from masctl.store.identity import environment
-        from masctl.sweep.dask_pool import points_on
-
-        metrics = points_on(
-            pool,
+        metrics = pool.simulate_points(
             sweep.scenario,
             design.batched,
             sweep.base_seed + np.arange(seeds),
             params=sweep.base_params,
             x64=x64,
             devices=devices,
-            environment=environment(x64),
             name=f"generation {generation}",
         )
     columns = {k: np.repeat(v, seeds) for k, v in design.columns.items()}

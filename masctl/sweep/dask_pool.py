@@ -194,6 +194,33 @@ class Pool:
         info = self.client.scheduler_info(n_workers=-1)["workers"]
         return [f"dask worker {addr}" for addr in sorted(info)]
 
+    def simulate_points(
+        self,
+        scenario: Any,
+        points: Mapping[str, Any],
+        seeds: Any,
+        *,
+        params: Mapping[str, Any] | None = None,
+        x64: bool = False,
+        devices: int | None = None,
+        name: str = "batch",
+    ) -> dict[str, np.ndarray]:
+        """`masctl.points.simulate_points` (same arguments, same metrics) on the workers
+        (`points_on`), for a caller that takes that function as an argument (tune)."""
+        from masctl.store.identity import environment
+
+        return points_on(
+            self,
+            scenario,
+            points,
+            seeds,
+            params=params,
+            x64=x64,
+            devices=devices,
+            environment=environment(x64),
+            name=name,
+        )
+
     def map(self, tasks: Iterable[tuple[str, str, Any, Any]]) -> Iterator[tuple[Any, dict]]:
         """Run ``(key, name, tag, task)`` items (``key``: the task's name on the dashboard,
         ``name``: its name in messages) on the cluster, at most `IN_FLIGHT_PER_WORKER` per

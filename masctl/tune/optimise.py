@@ -86,11 +86,13 @@ def optimise(
     resume: TuneRun | None = None,
     max_steps: int | None = None,
     on_step: Callable[[TuneRun], None] | None = None,
+    simulate: Callable | None = None,
 ) -> TuneRun:
     """Run the optax loop, or continue the one in ``resume`` (a `TuneRun` of the same spec);
     ``on_step(run)`` is called after every finished step (`masctl.tune.tune` checkpoints
     there). ``max_steps`` stops after that many steps of this call (a hook for tests of kill
-    and resume); `TuneRun.finished` tells whether the loop is complete."""
+    and resume); `TuneRun.finished` tells whether the loop is complete. ``simulate`` runs the
+    smoothed estimator's hard batches (`masctl.tune.smoothed.hard_metrics`)."""
     from masctl.progress import Progress
 
     if spec.x64 and not jax.config.read("jax_enable_x64"):
@@ -105,7 +107,7 @@ def optimise(
     state = jax.tree_util.tree_unflatten(treedef, [jnp.asarray(a) for a in run.opt_state])
     U = jnp.asarray(run.iterates[-1], dtype)
     update = jax.jit(jax.vmap(opt.update))
-    estimate, info = _estimator(spec, dtype)
+    estimate, info = _estimator(spec, dtype, simulate)
     todo = spec.steps - run.done if max_steps is None else min(max_steps, spec.steps - run.done)
     with Progress(todo, "steps", "tune ", enabled=progress and todo > 0) as bar:
         for k in range(run.done, run.done + todo):
@@ -170,13 +172,13 @@ def _append(run: TuneRun, U, J, mae, trig, grad_norm, active, state) -> None:
     run.opt_state = [np.asarray(a) for a in jax.tree_util.tree_leaves(state)]
 
 
-def _estimator(spec: TuneSpec, dtype):
+def _estimator(spec: TuneSpec, dtype, simulate: Callable | None = None):
     """``estimate(U, step) -> (J, mae, triggers, G)`` (NumPy float64) and its description."""
     L = len(spec.lambdas)
     if spec.estimator == "smoothed":
 
         def smoothed(U, k):
-            out = smoothed_step(spec, np.asarray(U, np.float64), k)
+            out = smoothed_step(spec, np.asarray(U, np.float64), k, simulate)
             return out["J"], out["mae"], out["triggers"], out["G"]
 
         batch = L * 2 * spec.pairs * len(spec.seeds)

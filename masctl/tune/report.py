@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 import warnings
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -29,14 +29,17 @@ from masctl.tune.smoothed import select
 from masctl.tune.spec import TuneError, TuneSpec
 
 
-def evaluate(spec: TuneSpec, points: Sequence[Mapping[str, float]]) -> list[dict]:
-    """Re-simulate each parameter point with the hard trigger on the held-out seeds (one batch);
-    per agent the mean and standard deviation over the seeds that did not diverge."""
+def evaluate(
+    spec: TuneSpec, points: Sequence[Mapping[str, float]], simulate: Callable | None = None
+) -> list[dict]:
+    """Re-simulate each parameter point with the hard trigger on the held-out seeds (one batch,
+    through ``simulate``: `masctl.points.simulate_points` by default); per agent the mean and
+    standard deviation over the seeds that did not diverge."""
     from masctl.points import simulate_points
 
     E = len(spec.eval_seeds)
     given = {name: np.asarray([float(pt[name]) for pt in points]) for name in spec.names}
-    metrics = simulate_points(
+    metrics = (simulate or simulate_points)(
         spec.eval_scenario, given, spec.eval_seeds, params=spec.base, x64=spec.x64
     )
     summaries = []
@@ -77,6 +80,8 @@ def tune(
     resume: bool = False,
     force: bool = False,
     max_steps: int | None = None,
+    dask: Any = None,
+    security: Any = None,
 ) -> dict | None:
     """Optimise, select each lambda's result on the tuning seeds, re-simulate start and results
     with the hard trigger on the held-out seeds; write DIR/tuned.json, DIR/history.csv, then
@@ -85,29 +90,51 @@ def tune(
     ``DIR/checkpoint.npz`` and ``DIR/history.csv`` are written after every step; ``resume``
     continues from the checkpoint, ``force`` replaces the outputs of a non-empty DIR (refused
     otherwise). ``max_steps`` stops after that many steps of this call and returns None (a hook
-    for tests of kill and resume)."""
+    for tests of kill and resume). ``dask`` (and ``security``): run the hard batches (the
+    smoothed estimator's, the selection, the re-simulation) on a Dask cluster, as
+    `masctl.sweep.run_sweep` takes it (docs/cluster.md); the relaxed estimator's gradient
+    stays in this process."""
     out = Path(out_dir)
     front = None if front_dir is None else _front_points(front_dir)
     if out.exists() and not out.is_dir():
         raise TuneError(f"--out {out}: exists and is not a directory; choose another --out")
-    with held(out / checkpoint.LOCK, out, TuneError):
-        return _tune(spec, out, front, front_dir, progress, resume, force, max_steps)
+    pool = None
+    if dask is not None:
+        from masctl.sweep.dask_pool import connect
+
+        pool = connect(dask, security=security)
+    simulate = None if pool is None else pool.simulate_points
+    try:
+        with held(out / checkpoint.LOCK, out, TuneError):
+            return _tune(spec, out, front, front_dir, progress, resume, force, max_steps, simulate)
+    finally:
+        if pool is not None and pool is not dask:
+            pool.close()
 
 
-def _tune(spec, out: Path, front, front_dir, progress, resume, force, max_steps) -> dict | None:
+def _tune(
+    spec, out: Path, front, front_dir, progress, resume, force, max_steps, simulate=None
+) -> dict | None:
     previous = checkpoint.prepare_directory(out, spec, resume=resume, force=force)
 
     def on_step(run: TuneRun) -> None:
         checkpoint.save(out / checkpoint.NAME, spec, run)
         write_records(out / names.HISTORY, run.history(spec), digits=8)
 
-    run = optimise(spec, progress=progress, resume=previous, max_steps=max_steps, on_step=on_step)
+    run = optimise(
+        spec,
+        progress=progress,
+        resume=previous,
+        max_steps=max_steps,
+        on_step=on_step,
+        simulate=simulate,
+    )
     if not run.finished(spec):
         return None
     write_records(out / names.HISTORY, run.history(spec), digits=8)
     start = {t.name: t.start for t in spec.tuned}
-    selected = select(spec, run.iterates, run.last_step())
-    summaries = evaluate(spec, [start] + [row["parameters"] for row in selected])
+    selected = select(spec, run.iterates, run.last_step(), simulate)
+    summaries = evaluate(spec, [start] + [row["parameters"] for row in selected], simulate)
     doc = _document(spec, run, start, selected, summaries, front)
     atomic_write(out / names.TUNED, dumps(doc, indent=2) + "\n")
     try:  # the figure is optional: everything above is written whatever happens here

@@ -21,20 +21,26 @@ machine and after a resume.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
 from masctl.tune.spec import TuneSpec
 
 
-def hard_metrics(spec: TuneSpec, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def hard_metrics(
+    spec: TuneSpec, X: np.ndarray, simulate: Callable | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """Hard runs of the points ``X`` (``(K, P)`` physical values) on every tuning seed, in one
     batch: per point the seed means of MAE and of updates over the agent set (NaN where a seed
-    diverged)."""
+    diverged). ``simulate``: `masctl.points.simulate_points` (the default) or a function with
+    its arguments and results (a Dask pool's, `masctl.sweep.dask_pool.Pool.simulate_points`)."""
     from masctl.points import simulate_points
 
     S, K = len(spec.seeds), X.shape[0]
     points = {name: X[:, j] for j, name in enumerate(spec.names)}
-    metrics = simulate_points(spec.scenario, points, spec.seeds, params=spec.base, x64=spec.x64)
+    run = simulate or simulate_points
+    metrics = run(spec.scenario, points, spec.seeds, params=spec.base, x64=spec.x64)
     agents = list(spec.agents)
     mae = metrics["mae"][:, agents].mean(axis=1).reshape(K, S).mean(axis=1)
     trig = metrics["triggers"][:, agents].mean(axis=1).reshape(K, S).mean(axis=1)
@@ -52,7 +58,9 @@ def directions(spec: TuneSpec, step: int, rows: int) -> np.ndarray:
     return rng.standard_normal((rows, spec.pairs, len(spec.tuned)))
 
 
-def smoothed_step(spec: TuneSpec, U: np.ndarray, step: int) -> dict:
+def smoothed_step(
+    spec: TuneSpec, U: np.ndarray, step: int, simulate: Callable | None = None
+) -> dict:
     """The antithetic estimate of ``grad J_sigma`` at each row of ``U`` (``(L, P)``), with the
     estimates of J_sigma, MAE and updates (means over the ``2 * pairs`` perturbed points).
 
@@ -62,13 +70,16 @@ def smoothed_step(spec: TuneSpec, U: np.ndarray, step: int) -> dict:
     lo, hi = (np.asarray(b) for b in zip(*(t.bounds_u() for t in spec.tuned)))
     points = np.concatenate([U[:, None] + spec.sigma * eps, U[:, None] - spec.sigma * eps], 1)
     points = np.clip(points, lo, hi).reshape(L * 2 * pairs, -1)
-    mae, trig = (m.reshape(L, 2 * pairs) for m in hard_metrics(spec, physical(spec, points)))
+    runs = hard_metrics(spec, physical(spec, points), simulate)
+    mae, trig = (m.reshape(L, 2 * pairs) for m in runs)
     J = objective(spec, mae, trig, np.asarray(spec.lambdas)[:, None])
     G = np.einsum("lk,lkp->lp", J[:, :pairs] - J[:, pairs:], eps) / (2 * spec.sigma * pairs)
     return {"G": G, "J": J.mean(axis=1), "mae": mae.mean(axis=1), "triggers": trig.mean(axis=1)}
 
 
-def select(spec: TuneSpec, iterates: np.ndarray, last: np.ndarray) -> list[dict]:
+def select(
+    spec: TuneSpec, iterates: np.ndarray, last: np.ndarray, simulate: Callable | None = None
+) -> list[dict]:
     """The result of each lambda row: among its iterates ``iterates[0 .. last[i], i]`` (the
     start first), the one with the lowest hard J on the tuning seeds; the start unless an
     iterate is strictly lower (all candidates in one batch). Per row: ``step``,
@@ -76,7 +87,7 @@ def select(spec: TuneSpec, iterates: np.ndarray, last: np.ndarray) -> list[dict]
     start = np.asarray([t.start for t in spec.tuned], np.float64)  # exact, not exp(log(start))
     owners = [(i, s) for i in range(len(spec.lambdas)) for s in range(1, int(last[i]) + 1)]
     X = np.stack([start] + [physical(spec, iterates[s, i]) for i, s in owners])
-    mae, trig = hard_metrics(spec, X)
+    mae, trig = hard_metrics(spec, X, simulate)
     results = []
     for i, lam in enumerate(spec.lambdas):
         J = objective(spec, mae, trig, lam)
