@@ -197,7 +197,9 @@ def _fake_hard(monkeypatch, f):
     """Replace the hard runs by ``f(X) -> mae`` (updates 0): the estimator's arithmetic alone."""
     from masctl.tune import smoothed
 
-    monkeypatch.setattr(smoothed, "hard_metrics", lambda spec, X: (f(X), np.zeros(len(X))))
+    monkeypatch.setattr(
+        smoothed, "hard_metrics", lambda spec, X, simulate=None: (f(X), np.zeros(len(X)))
+    )
 
 
 def test_smoothed_gradient_of_a_quadratic(monkeypatch):
