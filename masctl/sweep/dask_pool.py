@@ -45,17 +45,6 @@ IN_FLIGHT_PER_WORKER = 2
 
 #: The most workers ``local:N`` starts.
 MAX_LOCAL_WORKERS = 256
-#: Address schemes of a scheduler (Dask's TCP, TLS and websocket transports).
-SCHEMES = ("tcp", "tls", "ws", "wss")
-
-#: The largest scheduler file read (Dask writes a few hundred bytes).
-MAX_SCHEDULER_FILE = 1 << 20
-
-ALLOWED = (
-    "allowed: local:N (N worker processes here), tcp://HOST:PORT (a running scheduler) or a "
-    "scheduler file (dask scheduler --scheduler-file PATH)"
-)
-
 
 #: Address schemes of a scheduler (Dask's TCP, TLS and websocket transports).
 SCHEMES = ("tcp", "tls", "ws", "wss")
@@ -63,6 +52,7 @@ SCHEMES = ("tcp", "tls", "ws", "wss")
 #: The largest scheduler file read (Dask writes a few hundred bytes).
 MAX_SCHEDULER_FILE = 1 << 20
 
+#: What --dask accepts, for its refusals.
 ALLOWED = (
     "allowed: local:N (N worker processes here), tcp://HOST:PORT (a running scheduler) or a "
     "scheduler file (dask scheduler --scheduler-file PATH)"
@@ -162,9 +152,6 @@ def require_distributed() -> None:
         raise DaskError(f"--dask needs Dask's distributed scheduler: {INSTALL}") from None
 
 
-# --- the driver side ----------------------------------------------------------------------------
-
-
 class Pool:
     """A client of a Dask scheduler whose workers have masctl's `WorkerSetup` (`connect`);
     `map` runs tasks. ``owned``: what `close` closes (the client masctl opened, a local
@@ -190,7 +177,7 @@ class Pool:
         return max(1, len(self.client.scheduler_info(n_workers=-1)["workers"]))
 
     def describe(self) -> list[str]:
-        """One line per worker (address and host), for a session record."""
+        """One line per worker (its address), for a session record."""
         info = self.client.scheduler_info(n_workers=-1)["workers"]
         return [f"dask worker {addr}" for addr in sorted(info)]
 
@@ -314,7 +301,8 @@ def connect(
         return _ready(Pool(target), devices, timeout)
     target = target if isinstance(target, Target) else parse_target(target)
     if target.kind == "local":
-        return _ready(_local(target.workers, security), devices, timeout)
+        share = devices or max(1, (os.cpu_count() or 1) // target.workers)
+        return _ready(_local(target.workers, security), share, timeout)
     security = security if security is not None else Security()  # Dask's configuration
     _knock(target, security, timeout)
     try:
@@ -395,9 +383,6 @@ def _has_bokeh() -> bool:
 def _ready(pool: Pool, devices: int | None, timeout: float) -> Pool:
     """Register `WorkerSetup` (on the workers there are and every later one) and wait for a
     worker; `DaskError` when none comes within ``timeout``."""
-    local = pool.target.startswith("local:")
-    if devices is None and local:
-        devices = max(1, (os.cpu_count() or 1) // int(pool.target.partition(":")[2]))
     try:
         pool.client.wait_for_workers(1, timeout=timeout)
     except TimeoutError:
