@@ -86,6 +86,13 @@ def reference(files, tmp_path_factory) -> str:
     return (out / "results.csv").read_text()
 
 
+def _compiled_programs() -> int:
+    """On a worker: the programs its process has compiled for `masctl.simulate_batch`."""
+    from masctl import runner
+
+    return runner._compiled._cache_size()
+
+
 def _ran(stream, prefix: str) -> int:
     """How many tasks of a task stream had keys starting with ``prefix``."""
     return sum(str(item["key"]).startswith(prefix) for item in stream.data)
@@ -130,6 +137,8 @@ def test_sweep_and_search_are_the_local_bytes(pool, files, reference, tmp_path):
         outcome = run_sweep(files["sweep"], out, chunk_size=2, progress=False, dask=pool)
     assert outcome.chunks_run == 6 and (out / "results.csv").read_text() == reference
     assert _ran(stream, "masctl-chunk-") == 6
+    programs = pool.client.run(_compiled_programs)  # one shape: compiled once per worker
+    assert set(programs.values()) <= {0, 1} and sum(programs.values()) >= 1, programs
     here, there = tmp_path / "here", tmp_path / "there"
     run_search(files["search"], here, progress=False, plot=False)
     with distributed.get_task_stream(client=pool.client) as stream:
