@@ -1,12 +1,15 @@
-"""Chunked, sharded execution of a sweep, on one process or many (`jax.distributed`).
+"""Chunked, sharded execution of a sweep, on one process, many (`jax.distributed`) or a Dask
+cluster's workers (`masctl.sweep.dask_pool`).
 
 Runs are cut into chunks of ``chunk_size`` consecutive run ids; the last chunk is padded by
 repeating its last run, so every chunk has the same shape and one compilation serves the whole
 sweep. Each chunk is sharded over the local devices by `masctl.runner.simulate_batch`. With
 several processes, process ``i`` of ``P`` runs the chunks ``c`` with ``c % P == i`` and writes
 its own part files; the merge (process 0 after a barrier, or ``masctl sweep --merge DIR``) builds
-one table. A run's noise depends only on its seed, so results do not depend on the chunk size,
-the device count or the process count.
+one table. On a Dask cluster this process writes every part as one process does, and the
+workers compute the chunks (the same call, `chunk_inputs` and the padding). A run's noise
+depends only on its seed, so results do not depend on the chunk size, the device count, the
+process count or the workers.
 """
 
 from __future__ import annotations
