@@ -2,9 +2,9 @@
 plain sweep's, on the same sweep in the same process, and the overhead per chunk.
 
 1. **Throughput.** The paper scenario at ``--horizon`` seconds, ``--runs`` runs over a grid of
-   c1 in chunks of ``--chunk-size``: `masctl.sweep.run_sweep` in this process (every core one
-   XLA device), then on ``--dask local:N`` (each worker its share of the cores), each after one
-   warm-up chunk, so that compilation is excluded; ``--repeats`` alternations, medians. The
+   c1 in chunks of ``--chunk-size``: `masctl.experiments.sweep.run_sweep` in this process (every
+   core one XLA device), then on ``--dask local:N`` (each worker its share of the cores), each after
+   one warm-up chunk, so that compilation is excluded; ``--repeats`` alternations, medians. The
    ratio is the cluster's runs/s over the plain sweep's.
 2. **Overhead per chunk.** A sweep of ``--tiny-chunks`` chunks that compute almost nothing
    (0.02 s of Euler steps, 2 runs each): the wall time per chunk on the cluster minus the
@@ -52,7 +52,7 @@ seeds = 2
 
 def timed_sweep(path: Path, out: Path, chunk_size: int, dask=None) -> tuple[float, int]:
     """Seconds of one sweep into a fresh ``out`` (the merge included) and its runs."""
-    from masctl.sweep import run_sweep
+    from masctl.experiments.sweep import run_sweep
 
     start = time.perf_counter()
     outcome = run_sweep(path, out, chunk_size=chunk_size, progress=False, dask=dask)
@@ -82,7 +82,7 @@ def main() -> None:
     import masctl
 
     masctl.configure_cpu()
-    from masctl.sweep.dask_pool import connect
+    from masctl.experiments.sweep.dask_pool import connect
 
     seeds = 8
     points = max(2 * args.workers * args.chunk_size // seeds, args.runs // seeds)

@@ -1,6 +1,6 @@
-"""Sweeps and searches on a Dask cluster (masctl.sweep.dask_pool, the extra masctl[dask]): the
-same bytes as a local run, a worker killed mid-chunk, a chunk that kills every worker, a
-driver killed and resumed, and the refusals of --dask.
+"""Sweeps and searches on a Dask cluster (masctl.experiments.sweep.dask_pool, the extra
+masctl[dask]): the same bytes as a local run, a worker killed mid-chunk, a chunk that kills every
+worker, a driver killed and resumed, and the refusals of --dask.
 
 One local cluster of 2 worker processes (1 XLA device each) serves the file; the sweep and
 the search use the same tiny scenario, so each worker compiles one shape."""
@@ -23,9 +23,9 @@ import cloudpickle  # noqa: E402
 from distributed.diagnostics.plugin import WorkerPlugin  # noqa: E402
 
 from masctl.cli import main  # noqa: E402
-from masctl.search import run_search  # noqa: E402
-from masctl.sweep import run_sweep  # noqa: E402
-from masctl.sweep.dask_pool import DaskError, TaskFailed, connect, parse_target  # noqa: E402
+from masctl.experiments.search import run_search  # noqa: E402
+from masctl.experiments.sweep import run_sweep  # noqa: E402
+from masctl.experiments.sweep.dask_pool import DaskError, TaskFailed, connect, parse_target  # noqa: E402
 
 cloudpickle.register_pickle_by_value(sys.modules[__name__])  # the test plug-ins below
 
@@ -88,7 +88,7 @@ def reference(files, tmp_path_factory) -> str:
 
 def _compiled_programs() -> int:
     """On a worker: the programs its process has compiled for `masctl.simulate_batch`."""
-    from masctl import runner
+    from masctl.engine import runner
 
     return runner._compiled._cache_size()
 
@@ -289,8 +289,8 @@ def test_unreachable_scheduler_is_refused_within_the_timeout():
 def test_a_worker_in_another_environment_is_refused():
     """A worker whose environment differs from the driver's fails its task, naming what
     differs (checked on the worker, before its first run)."""
-    from masctl.store.identity import environment
-    from masctl.sweep.dask_worker import check_environment
+    from masctl.experiments.sweep.dask_worker import check_environment
+    from masctl.files.store.identity import environment
 
     check_environment(environment(False), False)
     with pytest.raises(TaskFailed, match=r"other numbers than the driver \(jax: .0\.0\.1. then"):
@@ -302,7 +302,7 @@ def test_tune_on_dask_is_the_local_tune(pool, tmp_path):
     workers: the same history and results as a local tune."""
     import copy
 
-    from masctl import tune
+    from masctl.experiments import tune
 
     doc = {
         "scenario": {"preset": "paper", "horizon": 0.02, "integrator": "euler"},

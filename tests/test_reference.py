@@ -7,8 +7,8 @@ import pytest
 from reference import reference_run
 
 import masctl
-from masctl.noise import draw_noise
-from masctl.topology import TopologyMode, switching_tables
+from masctl.engine.noise import draw_noise
+from masctl.model.topology import TopologyMode, switching_tables
 
 RECORD = ("tau1", "v", "w", "Delta", "triggered", "iota", "D_hat")
 
