@@ -1,21 +1,25 @@
-"""Chunked, sharded execution of a sweep, on one process or many (`jax.distributed`).
+"""Chunked, sharded execution of a sweep, on one process, many (`jax.distributed`) or a Dask
+cluster's workers (`masctl.experiments.sweep.dask_pool`).
 
 Runs are cut into chunks of ``chunk_size`` consecutive run ids; the last chunk is padded by
 repeating its last run, so every chunk has the same shape and one compilation serves the whole
 sweep. Each chunk is sharded over the local devices by `masctl.engine.runner.simulate_batch`. With
 several processes, process ``i`` of ``P`` runs the chunks ``c`` with ``c % P == i`` and writes
 its own part files; the merge (process 0 after a barrier, or ``masctl sweep --merge DIR``) builds
-one table. A run's noise depends only on its seed, so results do not depend on the chunk size,
-the device count or the process count.
+one table. On a Dask cluster this process writes every part as one process does, and the
+workers compute the chunks (the same call, `chunk_inputs` and the padding). A run's noise
+depends only on its seed, so results do not depend on the chunk size, the device count, the
+process count or the workers.
 """
 
 from __future__ import annotations
 
 import itertools
 import time
-from collections.abc import Iterator
+from collections.abc import Generator, Iterator
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -26,7 +30,7 @@ from masctl.experiments.sweep.cluster import barrier
 from masctl.experiments.sweep.parse import load_sweep
 from masctl.experiments.sweep.spec import SweepError, SweepSpec
 from masctl.experiments.sweep.store import SweepStore, sweep_identity
-from masctl.experiments.sweep.structure import simulate_chunk
+from masctl.experiments.sweep.structure import chunk_inputs, simulate_chunk
 from masctl.files.results import result_rows, results_header
 from masctl.files.store import names
 from masctl.files.store.folder import WorkError
@@ -151,6 +155,8 @@ def run_sweep(
     max_chunks: int | None = None,
     progress: bool = True,
     force: bool = False,
+    dask: Any = None,
+    security: Any = None,
 ) -> SweepOutcome:
     """Run a sweep into ``out_dir`` (part files, then ``results.csv`` and ``manifest.json``).
 
@@ -173,6 +179,13 @@ def run_sweep(
         max_chunks: stop after computing this many chunks (for tests of crash and resume).
         progress: draw a progress bar on stderr.
         force: write into an existing non-empty folder that is not a sweep folder.
+        dask: run the chunks on a Dask cluster (the extra ``masctl[dask]``, docs/cluster.md):
+            ``"local:N"`` (N worker processes here), a scheduler's ``"tcp://HOST:PORT"``, a
+            scheduler file's path, a ``distributed.Client`` or a
+            `masctl.experiments.sweep.dask_pool.Pool` (left open); this process plans and writes the
+            store, the table is the same bytes. Not with ``process_id``, ``num_processes`` or a
+            distributed runtime.
+        security: a ``distributed.security.Security`` (TLS) for the scheduler of ``dask``.
 
     Raises `SweepError` or `LimitError` before any work; Ctrl-C raises `SweepInterrupted`
     (a KeyboardInterrupt) saying what was kept. Only one process per share of ``out_dir`` works
@@ -193,6 +206,27 @@ def run_sweep(
     if not 0 <= pid < nproc:
         raise SweepError(f"process id {pid}: allowed 0..{nproc - 1} for {nproc} processes")
     identity = sweep_identity(spec, x64)
+    if dask is not None:
+        if runtime or nproc != 1:
+            raise SweepError(
+                "dask: not with process ids, --num-processes or jax.distributed; a Dask "
+                "cluster spreads the chunks itself"
+            )
+        return _run_on_dask(
+            spec,
+            store,
+            dask,
+            security,
+            chunk_size,
+            resume,
+            force,
+            identity,
+            x64,
+            devices,
+            max_chunks,
+            progress,
+            merge,
+        )
     if runtime and pid != 0:
         barrier("masctl-sweep-prepared")  # process 0 checks and records the directory first
         with store.lock(pid):
@@ -219,6 +253,41 @@ def run_sweep(
     return outcome
 
 
+def _run_on_dask(
+    spec: SweepSpec,
+    store: SweepStore,
+    dask: Any,
+    security: Any,
+    chunk_size: int,
+    resume: bool,
+    force: bool,
+    identity: dict,
+    x64: bool,
+    devices: int | None,
+    max_chunks: int | None,
+    progress: bool,
+    merge: bool | None,
+) -> SweepOutcome:
+    """`run_sweep` with the chunks computed on a Dask cluster: this process claims and writes
+    the store as one process of one does, and merges when every chunk is there."""
+    from masctl.experiments.sweep.dask_pool import Pool, connect
+
+    pool = connect(dask, security=security)  # before the folder is claimed: it may fail
+    try:
+        with store.lock(0):
+            chunk_size, note = store.prepare(spec, chunk_size, resume, identity, 1, force)
+            outcome = _run_share(
+                spec, store, chunk_size, 0, 1, x64, devices, max_chunks, progress, pool
+            )
+    finally:
+        if not isinstance(dask, Pool):
+            pool.close()
+    if merge is not False and store.kept(outcome.chunks_total) == outcome.chunks_total:
+        outcome.results = store.merge()
+    outcome.note = note
+    return outcome
+
+
 def _run_share(
     spec: SweepSpec,
     store: SweepStore,
@@ -229,6 +298,7 @@ def _run_share(
     devices: int | None,
     max_chunks: int | None,
     progress: bool,
+    pool: Any = None,
 ) -> SweepOutcome:
     """Compute this process's missing chunks (verifying the finished ones first)."""
     import jax
@@ -253,16 +323,15 @@ def _run_share(
     n_dev = max(1, min(devices or len(local), len(local)))
     start, t0, runs_run, chunks_run = timestamp(), time.perf_counter(), 0, 0
     label = f"sweep {Path(spec.source).name} " + (f"[{pid}/{nproc}] " if nproc > 1 else "")
+    if pool is None:
+        computed = _computed_here(spec, todo, chunk_size, x64, n_dev)
+    else:
+        from masctl.experiments.sweep.dask_pool import computed_on
+
+        computed = computed_on(pool, spec, todo, chunk_size, x64, devices, run_identity(x64))
     try:
         with Progress(runs_todo, "runs", label, enabled=progress) as bar:
-            for chunk in todo:
-                lo, hi = chunk * chunk_size, min((chunk + 1) * chunk_size, spec.n_runs)
-                run, point, seed = spec.runs(lo, hi)
-                design = spec.design(point)
-                metrics = simulate_chunk(  # one call per structure: one compiled shape
-                    spec, point, seed, design.batched, x64=x64, devices=n_dev, chunk_size=chunk_size
-                )
-                columns = design.columns
+            for chunk, (run, point, seed, columns), metrics in computed:
                 rows = result_rows(
                     run, point, seed, spec.columns(), columns, metrics, spec.scenario.n_agents
                 )
@@ -270,11 +339,15 @@ def _run_share(
                 runs_run += len(run)
                 chunks_run += 1
                 bar.update(len(run), extra=f"chunk {chunk + 1}/{n_chunks}")
-    except (KeyboardInterrupt, OSError) as err:
+    except (KeyboardInterrupt, OSError, WorkError) as err:
         kept = store.kept(n_chunks)
         again = f"masctl sweep {spec.source} --out {store.root} --resume" + (
             " --x64" if x64 else ""
         )
+        if isinstance(err, WorkError):
+            raise type(err)(
+                f"{err}; {kept} of {n_chunks} chunks are kept in {store.root}: resume with {again}"
+            ) from None
         if isinstance(err, OSError):
             raise WorkError(
                 f"{err.filename or store.root}: {err.strerror}; {kept} of {n_chunks} chunks are "
@@ -284,6 +357,8 @@ def _run_share(
         raise SweepInterrupted(
             f"interrupted: {kept} of {n_chunks} chunks kept in {store.root}; resume with {again}"
         ) from None
+    finally:
+        computed.close()  # a pool's tasks still in flight are cancelled
     seconds = time.perf_counter() - t0
     store.record_session(
         pid,
@@ -296,12 +371,27 @@ def _run_share(
             "runs": runs_run,
             "seconds": seconds,
             "runs_per_second": runs_run / seconds if seconds > 0 else 0.0,
-            "devices": [f"process {pid}: {d}" for d in local[:n_dev]],
+            "devices": (
+                [f"process {pid}: {d}" for d in local[:n_dev]] if pool is None else pool.describe()
+            ),
             "chunk_size": chunk_size,
             "x64": x64,
         },
     )
     return SweepOutcome(store.root, n_chunks, chunks_run, len(done), runs_run, seconds, None)
+
+
+def _computed_here(
+    spec: SweepSpec, todo: Iterator[int], chunk_size: int, x64: bool, n_dev: int
+) -> Generator[tuple[int, tuple, dict], None, None]:
+    """Each chunk of ``todo`` simulated in this process: (chunk, (run, point, seed, swept
+    columns), metrics)."""
+    for chunk in todo:
+        run, point, seed, design = chunk_inputs(spec, chunk, chunk_size)
+        metrics = simulate_chunk(  # one call per structure: one compiled shape
+            spec, point, seed, design.batched, x64=x64, devices=n_dev, chunk_size=chunk_size
+        )
+        yield chunk, (run, point, seed, design.columns), metrics
 
 
 def merge_sweep(out_dir: str | Path) -> Path:

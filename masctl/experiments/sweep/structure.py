@@ -409,6 +409,13 @@ class Call:
     params: dict
 
 
+def chunk_inputs(spec, chunk: int, chunk_size: int) -> tuple:
+    """A chunk's runs: (run ids, point ids, seeds, the design of its points)."""
+    lo, hi = chunk * chunk_size, min((chunk + 1) * chunk_size, spec.n_runs)
+    run, point, seed = spec.runs(lo, hi)
+    return run, point, seed, spec.design(point)
+
+
 def chunk_calls(spec, point: np.ndarray, seed: np.ndarray, batched: Mapping) -> list[Call]:
     """The calls of a chunk's runs (points ``point``, seeds ``seed``, swept ``batched``): one
     per structure it touches, in order (the sweep's one call without ``[structure]``)."""
@@ -445,14 +452,23 @@ def simulate_chunk(
     batched: Mapping,
     *,
     x64: bool,
-    devices: int,
+    devices: int | None,
     chunk_size: int,
 ) -> dict[str, np.ndarray]:
     """The metrics of a chunk's runs, call by call (`chunk_calls`), in the chunk's row order."""
+    calls = chunk_calls(spec, point, seed, batched)
+    return run_calls(
+        calls, len(point), x64=x64, devices=devices, pad_to=call_size(spec, chunk_size)
+    )
+
+
+def run_calls(
+    calls: Sequence[Call], n: int, *, x64: bool, devices: int | None, pad_to: int
+) -> dict[str, np.ndarray]:
+    """The metrics of ``n`` runs made by ``calls`` (each padded to ``pad_to`` runs), in row
+    order: what a chunk's process, or the Dask worker it went to, computes."""
     from masctl.engine.points import simulate_runs
 
-    calls = chunk_calls(spec, point, seed, batched)
-    pad = call_size(spec, chunk_size)
     out: dict[str, np.ndarray] = {}
     for call in calls:
         metrics = simulate_runs(
@@ -462,13 +478,13 @@ def simulate_chunk(
             params=call.params,
             x64=x64,
             devices=devices,
-            pad_to=pad,
+            pad_to=pad_to,
         )
         if len(calls) == 1:
             return metrics
         for name, value in metrics.items():
             if name not in out:
-                out[name] = np.empty((len(point), *value.shape[1:]), value.dtype)
+                out[name] = np.empty((n, *value.shape[1:]), value.dtype)
             out[name][call.rows] = value
     return out
 
