@@ -162,8 +162,9 @@ def fixed_run(spec) -> TuneRun:
     )
 
 
-def fixed_selection(spec, iterates, last):
-    """`BEST` as each lambda's selected result (step 1)."""
+def fixed_selection(spec, iterates, last, simulate=None):
+    """`BEST` as each lambda's selected result (step 1); ``simulate`` (a Dask pool's, or None)
+    is not called."""
     assert iterates.shape[:2] == (2, len(spec.lambdas)) and list(last) == [1] * len(BEST)
     return [
         {"step": 1, "parameters": copy.deepcopy(point), "J": 0.05, "start_J": 0.1} for point in BEST

@@ -58,7 +58,7 @@ class SweepStore(RunFolder):
     prefix = "part"
     unit = "chunks"
     merge_hint = ", then merge"
-    outputs = (names.RUN_FILE, names.NETWORKS, names.RESULTS, names.MANIFEST)
+    outputs = (names.RUN_FILE, names.RESULTS, names.MANIFEST)
     error = SweepError
 
     def lock_path(self, process_id: int) -> Path:
