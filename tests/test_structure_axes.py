@@ -190,6 +190,9 @@ def test_pareto_across_a_structure_column_pools_its_runs(tmp_path):
             assert report.points.y[k[0]] == pytest.approx(max(y) if worst else np.mean(y))
     with pytest.raises(ValueError, match="--across seed: not a swept column"):
         run_pareto(tmp_path / "out", across=["seed"], plot=False)
+    twice = run_pareto(tmp_path / "out", across=["sensor_agents"] * 2, plot=False)
+    first = twice.front_csv.read_text().splitlines()[0]
+    assert first == "# view: agent = 1, mean over seeds and sensor_agents"
 
 
 @pytest.mark.parametrize(
@@ -229,6 +232,17 @@ def test_a_bad_structure_axis_is_refused_naming_it(structure, message):
         spec_of(f"[structure]\n{structure}\n")
     assert message in str(info.value)
     assert "[structure]" in str(info.value)
+
+
+def test_across_takes_distinct_names_and_never_a_column_it_also_groups_by():
+    from masctl.experiments.fronts import across_columns
+
+    assert across_columns("network", None, None) == ("network",)
+    assert across_columns(["a", "b", "a"], "c", "d") == ("a", "b")
+    with pytest.raises(ValueError, match="--by a and --across a: a pooled column"):
+        across_columns(["a"], "a", None)
+    with pytest.raises(ValueError, match="--color-by b and --across b"):
+        across_columns(["a", "b"], None, "b")
 
 
 def test_a_structure_axis_needs_what_it_moves_and_a_shape_it_keeps(tmp_path):

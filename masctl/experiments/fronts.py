@@ -140,6 +140,23 @@ def pooled(table: dict[str, np.ndarray], across: Sequence[str]) -> dict[str, np.
     return out
 
 
+def across_columns(
+    across: str | Sequence[str], by: str | None, color_by: str | None
+) -> tuple[str, ...]:
+    """``across`` as a tuple of distinct names (one name alone may be a string); a column
+    pooled and also grouped (``by``) or coloured by (``color_by``) is a `ValueError`: a pooled
+    column has no value per point."""
+    names = (across,) if isinstance(across, str) else tuple(across)
+    names = tuple(dict.fromkeys(names))
+    for flag, name in (("--by", by), ("--color-by", color_by)):
+        if name is not None and name in names:
+            raise ValueError(
+                f"{flag} {name} and --across {name}: a pooled column has no value per point; "
+                f"choose one"
+            )
+    return names
+
+
 def paper_labels(spec, points: np.ndarray, columns: dict | None = None) -> dict[str, int]:
     """Point ids of the paper's FT / RT / ST settings among ``points`` (paper preset, every
     parameter at its paper value, observer on, H = 0 / inf / 0.6); absent ones are omitted.
@@ -266,7 +283,7 @@ def run_pareto(
     by: str | None = None,
     color_by: str | None = None,
     force: bool = False,
-    across: Sequence[str] = (),
+    across: str | Sequence[str] = (),
 ) -> ParetoReport:
     """Aggregate ``DIR/results.csv``, write ``DIR/front.csv`` and the figure (default
     ``DIR/front.png``; with ``out``, the figure there and the table beside it, ``out`` with the
@@ -293,6 +310,7 @@ def run_pareto(
             f"reference point (--ref) {tuple(ref)}: allowed: two finite numbers >= 0 "
             "(triggers, error)"
         )
+    across = across_columns(across, by, color_by if plot else None)
     front_csv, figure_file = output_files(out_dir, out, plot, force)
     unverified = check_table(out_dir)
     table = load_results(out_dir / names.RESULTS)
