@@ -225,6 +225,24 @@ def test_pareto_across_a_structure_column_pools_its_runs(tmp_path):
         ("initial = { low = [0.0, 0.0], high = [1.0, 1.0] }", "samples"),
         ("initial = [0.0, 1.0]", "initial"),
         ("faulty = [1]", "unknown"),
+        ('sensor_agents = "Each"', '"each", or a non-empty list of agent numbers 1..4'),
+        ("sensor_agents = [1, 1]", "sensor_agents[2]: the same value as sensor_agents[1]"),
+        ("actuator_agents = [[1, 2], [2, 1]]", "actuator_agents[2]: the same value"),
+        ("sensor_onset = [0.05, 0.05]", "sensor_onset[2]: the same value"),
+        ("mode_start = [0.05, [0.05]]", "mode_start[2]: the same value"),
+        ("sensor_onset = [0.2]", "onsets <= the horizon 0.1 s"),
+        ("actuator_onset = [1e308]", "actuator_onset[1]: 1e+308; allowed: onsets <= the horizon"),
+        ("mode_start = [1e308]", "starts <= the horizon 0.1 s"),
+        (
+            "initial = { low = [0.0, 0.0], high = [1e308, 1.0], samples = 2 }",
+            "initial.high: 1e+308",
+        ),
+        ("initial = { low = [-1e7, 0.0], high = [0.0, 1.0], samples = 2 }", "initial.low: -1"),
+        ("initial = { low = [0.0, 0.0], high = [1.0, 1.0] }", "initial.samples: missing"),
+        ('network = { generate = "digraph", extra_edges = 1000000 }', "network: extra_edges"),
+        ('network = { generate = "tree" }\nmode_start = [0.05]', "the networks have one mode"),
+        ('network = ["a\\u0000.toml"]', "network[1]: 'a\\x00.toml': not a usable path"),
+        ("network = [{ agents = 4, modes = 3 }]", "network[1] [initial]"),
     ],
 )
 def test_a_bad_structure_axis_is_refused_naming_it(structure, message):
@@ -232,6 +250,64 @@ def test_a_bad_structure_axis_is_refused_naming_it(structure, message):
         spec_of(f"[structure]\n{structure}\n")
     assert message in str(info.value)
     assert "[structure]" in str(info.value)
+
+
+def test_generators_that_draw_nothing_take_no_seed():
+    for kind in ("ring", "chain", "star"):
+        spec = spec_of(f'[structure]\nnetwork = {{ generate = "{kind}", weight = 2.0 }}\n')
+        expected = networks.with_magnitude(getattr(networks, kind)(4), 2.0)
+        assert spec.scenario_of(0).topology == (expected,)
+        with pytest.raises(SweepError, match="network.seed: not a parameter"):
+            spec_of(f'[structure]\nnetwork = {{ generate = "{kind}", seed = 1 }}\n')
+
+
+def test_a_results_column_names_every_start_time_to_the_last_digit(tmp_path):
+    three = "agents = 4\n[initial]\ndefault = [0.1, 0.1]\n" + "".join(
+        f'[[modes]]\nstart = {t}\ngenerate = "{kind}"\n'
+        for t, kind in ((0.0, "chain"), (5.0, "ring"), (9.0, "star"))
+    )
+    (tmp_path / "three.toml").write_text(three)
+    starts = "[[0.0123456781, 0.05], [0.0123456782, 0.05]]"
+    spec = spec_of(f'[structure]\nnetwork = ["three.toml"]\nmode_start = {starts}\n', tmp_path)
+    column = list(spec.design(np.arange(2)).columns["mode_start"])
+    assert column == ["0.0123456781+0.05", "0.0123456782+0.05"]
+
+
+def test_the_recorded_sweep_holds_its_network_files_and_reads_back_anywhere(tmp_path):
+    (tmp_path / "b.toml").write_text(
+        (ROOT / "scenarios" / "paper.toml")
+        .read_text()
+        .replace(
+            "[[1, 2, 1.0], [1, 3, -1.0], [1, 4, -1.0]]", "[[1, 2, 1.0], [2, 3, 1.0], [3, 4, -1.0]]"
+        )
+    )
+    (tmp_path / "sub").mkdir()
+    (tmp_path / "sub" / "a.toml").write_text((ROOT / "scenarios" / "paper.toml").read_text())
+    spec = spec_of('[structure]\nnetwork = ["sub/a.toml", "b.toml"]\n', tmp_path)
+    assert "a.toml" not in spec.text and "b.toml" not in spec.text  # no path left to resolve
+    elsewhere = parse_sweep(spec.text, str(tmp_path / "elsewhere" / "sweep.toml"))
+    assert elsewhere.structure == spec.structure
+    assert elsewhere.scenario == spec.scenario
+    assert elsewhere.text == spec.text  # read again, the record is kept as it is
+    from masctl.experiments.sweep.store import sweep_identity
+
+    assert digest(sweep_identity(elsewhere, False)) == digest(sweep_identity(spec, False))
+    with pytest.raises(SweepError, match=r"network\[2\]: the same value as network\[1\]"):
+        spec_of('[structure]\nnetwork = ["b.toml", "b.toml"]\n', tmp_path)
+
+
+def test_a_design_too_large_is_refused_by_its_counts_before_any_value_is_checked(monkeypatch):
+    from masctl.experiments.sweep import parse
+
+    def no_checks(*args):
+        raise AssertionError("values checked before the design's size")
+
+    monkeypatch.setattr(parse, "check_scenarios", no_checks)
+    with pytest.raises(SweepError, match=r"structures x 100,000 points x 1,000 seeds\)"):
+        spec_of(
+            "[structure]\ninitial = { low = [0.0, 0.0], high = [1.0, 1.0], samples = 100 }\n"
+            "[grid]\nc1 = { linspace = [5.0, 30.0, 100000] }\n[run]\nseeds = 1000\n"
+        )
 
 
 def test_across_takes_distinct_names_and_never_a_column_it_also_groups_by():

@@ -116,8 +116,8 @@ def generated_mode(
     file's (`ScenarioFileError` naming ``where``'s keys)."""
     reader = _Reader(source, Path("."), "")
     reader.M = n_agents
-    mode = reader.generated(where, dict(table), 0.0)
-    try:
+    try:  # a generator's own refusal (extra_edges beyond the agents' pairs) names no key
+        mode = reader.generated(where, dict(table), 0.0)
         mode.hierarchy()
     except TopologyError as err:
         reader.fail(where, str(err))

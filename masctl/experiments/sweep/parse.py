@@ -23,7 +23,13 @@ from masctl.experiments.sweep.spec import CATEGORICAL, Axis, RandomAxis, SweepEr
 from masctl.experiments.sweep.structure import StructureAxis, StructureReader, check_scenarios
 from masctl.mechanisms import check_timing
 from masctl.model.scenario import ScenarioError
-from masctl.model.scenario_file import PRESET_KEYS, Overrides, resolved_text, scenario_from_table
+from masctl.model.scenario_file import (
+    PRESET_KEYS,
+    Overrides,
+    resolved_text,
+    scenario_from_table,
+    toml_text,
+)
 from masctl.params import ParameterError, check_value, spec_of
 
 TABLES = ("scenario", "parameters", "structure", "grid", "random", "run", "search")
@@ -74,7 +80,8 @@ class SweepParser(Checker):
         try:
             table = self.table(doc, "scenario")
             scenario = scenario_from_table(table, self.source, Path(self.source).parent)
-            if self.overridden or not table.keys() <= PRESET_KEYS:
+            resolved = self.overridden or not table.keys() <= PRESET_KEYS
+            if resolved:
                 # a scenario file, an inline scenario or an override: the text recorded with
                 # the results (DIR/sweep.toml) holds the scenario and the overrides in full
                 text = resolved_text(doc, scenario)
@@ -148,7 +155,10 @@ class SweepParser(Checker):
         for key in run:
             if key not in RUN_KEYS:
                 self.fail(f"[run] {key}", f"unknown key; allowed: {', '.join(RUN_KEYS)}")
-        axes_of_structure = self.structure(doc, scenario, search is not None)
+        axes_of_structure, network = self.structure(doc, scenario, search is not None)
+        if network is not None:  # network files: DIR/sweep.toml holds their scenarios
+            doc = {**doc, "structure": {**doc["structure"], "network": network}}
+            text = resolved_text(doc, scenario) if resolved else toml_text(doc)
         seeds = self.integer("[run] seeds", run.get("seeds", 1), 1)
         base_seed = self.integer("[run] base_seed", run.get("base_seed", 0), 0)
         if base_seed + seeds > 2**32:
@@ -172,15 +182,25 @@ class SweepParser(Checker):
             tuple(fixed),
         )
         if spec.search is None and spec.n_runs > MAX_RUNS:
-            self.fail("[structure]", f"{spec.n_runs:,} runs; allowed: at most {MAX_RUNS:,}")
+            self.fail(
+                "[structure]",
+                f"{spec.n_runs:,} runs ({spec.n_structures:,} structures x "
+                f"{spec.n_gain_points:,} points x {spec.seeds:,} seeds); allowed: at most "
+                f"{MAX_RUNS:,} runs per sweep",
+            )
+        if axes_of_structure:  # every value on the scenario, once the design's size is known
+            check_scenarios(scenario, axes_of_structure, self.source, SweepError)
         self.check_timing(spec)
         return spec
 
-    def structure(self, doc: Mapping, scenario, search: bool) -> tuple[StructureAxis, ...]:
-        """The ``[structure]`` axes (`masctl.experiments.sweep.structure`), each value checked
-        on the scenario before any run."""
+    def structure(
+        self, doc: Mapping, scenario, search: bool
+    ) -> tuple[tuple[StructureAxis, ...], list[dict] | None]:
+        """The ``[structure]`` axes (`masctl.experiments.sweep.structure`; `check_scenarios`
+        checks each value on the scenario) and a ``network`` list of files as
+        ``DIR/sweep.toml`` records it (`StructureReader.recorded`; None without one)."""
         if "structure" not in doc:
-            return ()
+            return (), None
         if search:
             self.fail(
                 "[structure]", "not in a search file; a search varies gains (docs/studies.md)"
@@ -195,8 +215,7 @@ class SweepParser(Checker):
             if isinstance(err, SweepError):
                 raise
             raise SweepError(f"{self.source}: {err}") from None
-        check_scenarios(scenario, axes, self.source, SweepError)
-        return axes
+        return axes, reader.recorded
 
     def check_timing(self, spec: SweepSpec, chunk: int = 65536) -> None:
         """The checks that need dt (`masctl.mechanisms.check_timing`: whole-step periods, the

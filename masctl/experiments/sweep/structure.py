@@ -5,17 +5,23 @@ initial state; the structure axes are crossed with each other (file order, the l
 and, outermost, with the gain points of ``[grid]`` and ``[random]``, so that every structure
 runs every gain point: point ``p = s * G + g`` of structure ``s`` and gain point ``g``. Every
 axis keeps the shape of the scenario (agents, states, modes); one that would change it is
-refused, naming the axis.
+refused, naming the axis. A value given twice is refused too: it would run twice and weigh
+twice in ``pareto --across``.
 
 - ``network``: a list of scenario files (each gives its ``[[modes]]``, with the sweep
-  scenario's agents), or a generator ``{ generate = "tree", samples = N, seed = S, ... }``
-  (the keys of a generated ``[[modes]]`` table; sample ``j`` is drawn with seed ``S + j``, so a
-  network is reproduced from the file alone). A value replaces the scenario's modes.
+  scenario's agents; a path relative to the sweep file, or the file's content as a table,
+  which is how ``DIR/sweep.toml`` records them so that a run folder reads back anywhere), or a
+  generator ``{ generate = "tree", samples = N, seed = S, ... }`` (the keys of a generated
+  ``[[modes]]`` table; ``seed`` only for ``tree`` and ``digraph``, whose sample ``j`` is drawn
+  with seed ``S + j``, so a network is reproduced from the file alone). A value replaces the
+  scenario's modes.
 - ``sensor_agents`` / ``actuator_agents``: ``"each"`` (one point per agent) or a list of agent
   numbers or lists of them. The scenario's fault of that kind (its first faulty agent's onset,
   magnitude and bias) moves to those agents; every other agent is healthy.
-- ``sensor_onset`` / ``actuator_onset``: fault onsets [s] of every agent with that fault.
-- ``mode_start``: the start times [s] of modes 2..K: a list of numbers (K = 2) or of lists.
+- ``sensor_onset`` / ``actuator_onset``: fault onsets [s] of every agent with that fault, at
+  most the horizon (a later one never strikes).
+- ``mode_start``: the start times [s] of modes 2..K, increasing, at most the horizon: a list of
+  numbers (K = 2) or of lists (the results column ``"t2+t3"``, every digit kept).
 - ``initial``: ``{ low = [...], high = [...], samples = N, seed = S }``, every agent's initial
   state drawn uniformly in the box (NumPy's PCG64 from ``S``; sample ``j`` is the j-th draw).
 
@@ -39,7 +45,7 @@ import numpy as np
 from masctl.base.config import Checker, ConfigError, listed, shown_value
 from masctl.model.edgelist import file_edges
 from masctl.model.scenario import Faults, Scenario, ScenarioError
-from masctl.model.topology import TopologyError, TopologyMode
+from masctl.model.topology import MAGNITUDE_LIMIT, TopologyError, TopologyMode
 
 #: The keys of ``[structure]``, in the order their columns appear.
 KEYS = (
@@ -57,6 +63,8 @@ MAX_VALUES = 100_000
 #: ``samples``).
 GENERATOR_KEYS = ("generate", "samples", "seed", "camps", "weight", "extra_edges")
 INITIAL_KEYS = ("low", "high", "samples", "seed")
+#: The generators that draw at random: sample ``j`` of one is drawn with ``seed + j``.
+RANDOM_KINDS = ("tree", "digraph")
 #: Drawn values (generated networks, initial states) checked before any run: the first ones
 #: (a generator's recipe is checked by them; a draw is valid by construction).
 CHECKED_DRAWS = 100
@@ -76,7 +84,7 @@ class Generated:
         from masctl.model.scenario_file import generated_mode
 
         table = dict(self.table)
-        if table["generate"] in ("tree", "digraph"):
+        if table["generate"] in RANDOM_KINDS:
             table["seed"] = self.seed + j
         return generated_mode(table, self.agents, source, "[structure] network")
 
@@ -112,7 +120,7 @@ class StructureAxis:
         if self.key.endswith("_agents"):
             return "+".join(str(i + 1) for i in value)
         if self.key == "mode_start":
-            return float(value[0]) if len(value) == 1 else "+".join(f"{t:g}" for t in value)
+            return float(value[0]) if len(value) == 1 else "+".join(repr(t) for t in value)
         return float(value)
 
 
@@ -218,6 +226,9 @@ class StructureReader(Checker):
         super().__init__(source, error)
         self.scenario, self.base_dir = scenario, base_dir
         self.M = scenario.n_agents
+        #: The ``network`` list as ``DIR/sweep.toml`` records it: every file's scenario as a
+        #: table, so that the folder reads back wherever it is (None: no network files).
+        self.recorded: list[dict] | None = None
 
     def axes(self, table: Mapping[str, Any]) -> tuple[StructureAxis, ...]:
         self.known(table, KEYS, "[structure]")
@@ -230,7 +241,9 @@ class StructureReader(Checker):
             count = len(self.modes_of(out)) - 1
             given = len(starts.values[0])  # type: ignore[index]
             if count == 0:
-                self.fail("[structure] mode_start", "the scenario has one mode; nothing switches")
+                networks = any(a.key == "network" for a in out)
+                what = "the networks have" if networks else "the scenario has"
+                self.fail("[structure] mode_start", f"{what} one mode; nothing switches")
             if given != count:
                 self.fail(
                     "[structure] mode_start",
@@ -245,42 +258,70 @@ class StructureReader(Checker):
                 return axis.value(0, self.source)
         return self.scenario.topology
 
-    def _list(self, where: str, value: Any) -> list:
+    def _list(self, where: str, value: Any, allowed: str = "a non-empty list of values") -> list:
         if not isinstance(value, list) or not value:
-            self.fail(where, f"{shown_value(value)}; allowed: a non-empty list of values")
+            self.fail(where, f"{shown_value(value)}; allowed: {allowed}")
         if len(value) > MAX_VALUES:
             self.fail(where, f"{len(value):,} values; allowed: at most {MAX_VALUES:,}")
         return value
+
+    def distinct(self, where: str, values: Sequence[Any]) -> tuple[Any, ...]:
+        """``values`` unless one repeats: a repeated structure would run twice and weigh twice
+        in the mean of ``pareto --across``."""
+        first: dict[Any, int] = {}
+        for k, value in enumerate(values):
+            if value in first:
+                self.fail(
+                    f"{where}[{k + 1}]",
+                    f"the same value as {where.split()[-1]}[{first[value] + 1}]; allowed: each "
+                    f"value once",
+                )
+            first[value] = k
+        return tuple(values)
 
     def network(self, where: str, key: str, table: Mapping[str, Any]) -> StructureAxis:
         value = table[key]
         if isinstance(value, dict):
             return StructureAxis(key, self.generator(where, value))
-        files = self._list(where, value)
-        modes = []
-        for k, name in enumerate(files):
-            at = f"{where}[{k + 1}]"
-            if not isinstance(name, str) or not name:
-                self.fail(at, f"{shown_value(name)}; allowed: a scenario file's path")
-            modes.append(self.file_modes(at, name))
+        entries = self._list(where, value, "a non-empty list of scenario files")
+        self.recorded = []
+        modes = [self.file_modes(f"{where}[{k + 1}]", e) for k, e in enumerate(entries)]
         counts = {len(m) for m in modes}
         if len(counts) > 1:
             self.fail(where, f"the files have {sorted(counts)} modes; allowed: one count")
-        return StructureAxis(key, tuple(modes))
+        if all(isinstance(e, dict) for e in entries):
+            self.recorded = None  # the text holds every network already
+        return StructureAxis(key, self.distinct(where, modes))
 
-    def file_modes(self, where: str, name: str) -> tuple[TopologyMode, ...]:
-        from masctl.model.scenario_file import load_scenario
+    def file_modes(self, where: str, entry: Any) -> tuple[TopologyMode, ...]:
+        """The modes of one network: a scenario file's path (relative to the sweep file) or
+        a scenario file's content as a table (what ``DIR/sweep.toml`` records)."""
+        from masctl.model.scenario_file import load_scenario, parse_scenario, scenario_table
 
-        try:
-            other = load_scenario(self.base_dir / name)
-        except ConfigError as err:
-            self.fail(where, str(err))
+        if isinstance(entry, dict):
+            name = "the table"
+            try:
+                other = parse_scenario(entry, self.source, self.base_dir, f"{where} ")
+            except ConfigError as err:  # its message names the source and the key
+                raise self.error(str(err)) from None
+        else:
+            if not isinstance(entry, str) or not entry:
+                self.fail(where, f"{shown_value(entry)}; allowed: a scenario file's path")
+            name = entry
+            try:
+                other = load_scenario(self.base_dir / entry)
+            except ConfigError as err:
+                self.fail(where, str(err))
+            except (OSError, ValueError) as err:  # a NUL byte, a name too long
+                self.fail(where, f"{shown_value(entry)}: not a usable path ({err})")
         if other.n_agents != self.M:
             self.fail(
                 where,
                 f"{name}: {other.n_agents} agents; allowed: the sweep scenario's {self.M} (a "
                 f"network axis keeps the number of agents)",
             )
+        assert self.recorded is not None
+        self.recorded.append(entry if isinstance(entry, dict) else scenario_table(other))
         return other.topology
 
     def generator(self, where: str, table: dict) -> Generated:
@@ -289,14 +330,15 @@ class StructureReader(Checker):
             self.fail(f"{where}.generate", 'missing; e.g. generate = "tree"')
         samples = self.integer(f"{where}.samples", table.get("samples", 1), 1, MAX_VALUES)
         seed = self.integer(f"{where}.seed", table.get("seed", 0), 0, 2**32 - MAX_VALUES)
-        if table["generate"] not in ("tree", "digraph") and samples > 1:
+        if table["generate"] not in RANDOM_KINDS and samples > 1:
             self.fail(
                 f"{where}.samples",
                 f"{samples}: generate = {shown_value(table['generate'])} draws nothing at random; "
                 f"allowed: samples = 1 (samples of tree and digraph differ by their seed)",
             )
         recipe = {k: v for k, v in table.items() if k not in ("samples",)}
-        recipe["seed"] = seed
+        if table["generate"] in RANDOM_KINDS:  # the others take no seed (a scenario file's rule)
+            recipe["seed"] = seed
         items = tuple(sorted(recipe.items(), key=lambda kv: kv[0]))
         generated = Generated(items, samples, seed, self.M)
         try:
@@ -317,8 +359,9 @@ class StructureReader(Checker):
         value = table[key]
         if value == "each":
             return StructureAxis(key, tuple((i,) for i in range(self.M)))
+        allowed = f'"each", or a non-empty list of agent numbers 1..{self.M} (or lists of them)'
         out = []
-        for k, entry in enumerate(self._list(where, value)):
+        for k, entry in enumerate(self._list(where, value, allowed)):
             group = entry if isinstance(entry, list) else [entry]
             at = f"{where}[{k + 1}]"
             if not group:
@@ -331,33 +374,41 @@ class StructureReader(Checker):
             if len(set(agents)) != len(agents):
                 self.fail(at, f"agent {listed(sorted(a + 1 for a in agents))}: one agent twice")
             out.append(tuple(sorted(agents)))
-        return StructureAxis(key, tuple(out))
+        return StructureAxis(key, self.distinct(where, out))
 
     def onset(self, where: str, key: str, table: Mapping[str, Any]) -> StructureAxis:
         kind = key.removesuffix("_onset")
         if not any(math.isfinite(t) for t in getattr(self.scenario.faults, f"{kind}_onset")):
             self.fail(where, f"the scenario has no {kind} fault; give one in [[faults.{kind}]]")
+        horizon = self.scenario.horizon
         values = []
-        for k, v in enumerate(self._list(where, table[key])):
+        for k, v in enumerate(self._list(where, table[key], "a non-empty list of onsets [s]")):
             number = self.number(f"{where}[{k + 1}]", v, 0.0)
+            if number > horizon:
+                self.fail(
+                    f"{where}[{k + 1}]",
+                    f"{shown_value(v)}; allowed: onsets <= the horizon {horizon:g} s (a later "
+                    f"one never strikes)",
+                )
             values.append(number)
-        return StructureAxis(key, tuple(values))
+        return StructureAxis(key, self.distinct(where, values))
 
     def start(self, where: str, key: str, table: Mapping[str, Any]) -> StructureAxis:
+        horizon = self.scenario.horizon
         values = []
-        for k, v in enumerate(self._list(where, table[key])):
+        for k, v in enumerate(self._list(where, table[key], "a non-empty list of start times [s]")):
             at = f"{where}[{k + 1}]"
             starts = v if isinstance(v, list) else [v]
             times = tuple(self.number(at, t, 0.0, strict=True) for t in starts)
-            if any(t > self.scenario.horizon for t in times):
-                self.fail(at, f"{shown_value(v)}: allowed: starts <= the horizon")
+            if any(t > horizon for t in times):
+                self.fail(at, f"{shown_value(v)}; allowed: starts <= the horizon {horizon:g} s")
             if any(b <= a for a, b in zip(times, times[1:])):
                 self.fail(at, f"{shown_value(v)}: allowed: increasing start times")
             values.append(times)
         counts = {len(t) for t in values}
         if len(counts) > 1:
             self.fail(where, f"{sorted(counts)} start times; allowed: one count (modes 2..K)")
-        return StructureAxis(key, tuple(values))
+        return StructureAxis(key, self.distinct(where, values))
 
     def initial(self, where: str, key: str, table: Mapping[str, Any]) -> StructureAxis:
         box = table[key]
@@ -370,10 +421,19 @@ class StructureReader(Checker):
             value = box.get(name)
             if not isinstance(value, list) or len(value) != n:
                 self.fail(f"{where}.{name}", f"{shown_value(value)}; allowed: {n} numbers")
-            bounds.append(tuple(self.number(f"{where}.{name}", v) for v in value))
+            numbers = tuple(self.number(f"{where}.{name}", v) for v in value)
+            big = next((v for v in numbers if abs(v) > MAGNITUDE_LIMIT), None)
+            if big is not None:
+                self.fail(
+                    f"{where}.{name}",
+                    f"{shown_value(big)}; allowed: numbers of magnitude <= {MAGNITUDE_LIMIT:g}",
+                )
+            bounds.append(numbers)
         if any(h <= lo for lo, h in zip(*bounds)):
             self.fail(where, f"low {bounds[0]} and high {bounds[1]}: allowed: low < high")
-        samples = self.integer(f"{where}.samples", box.get("samples"), 1, MAX_VALUES)
+        if "samples" not in box:
+            self.fail(f"{where}.samples", "missing; allowed: an integer >= 1, the draws")
+        samples = self.integer(f"{where}.samples", box["samples"], 1, MAX_VALUES)
         seed = self.integer(f"{where}.seed", box.get("seed", 0), 0)
         return StructureAxis(key, InitialBox(bounds[0], bounds[1], samples, seed, self.M))
 
