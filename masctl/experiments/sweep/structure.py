@@ -1,12 +1,13 @@
 """Axes over a scenario's structure: the ``[structure]`` table of a sweep file (docs/studies.md).
 
 A structure point is one network, fault placement, fault onset, set of mode start times and
-initial state; the structure axes are crossed with each other (file order, the last fastest)
-and, outermost, with the gain points of ``[grid]`` and ``[random]``, so that every structure
-runs every gain point: point ``p = s * G + g`` of structure ``s`` and gain point ``g``. Every
-axis keeps the shape of the scenario (agents, states, modes); one that would change it is
-refused, naming the axis. A value given twice is refused too: it would run twice and weigh
-twice in ``pareto --across``.
+initial state; the structure axes are crossed with each other in the order of `KEYS`, whatever
+the file's order (network first, so that mode starts apply to its modes; the last fastest; the
+results columns in that order), and, outermost, with the gain points of ``[grid]`` and
+``[random]``, so that every structure runs every gain point: point ``p = s * G + g`` of
+structure ``s`` and gain point ``g``. Every axis keeps the shape of the scenario (agents,
+states, modes); one that would change it is refused, naming the axis. A value given twice is
+refused too: it would run twice and weigh twice in ``pareto --across``.
 
 - ``network``: a list of scenario files (each gives its ``[[modes]]``, with the sweep
   scenario's agents; a path relative to the sweep file, or the file's content as a table,
