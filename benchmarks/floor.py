@@ -89,7 +89,8 @@ def step_cost(horizon: float, batch: int, x64: bool = False) -> dict:
     scenario = masctl.paper_scenario(horizon=horizon)
     leaves = expand_params(scenario, scenario.default_params(), batch, dtype)
     keys = seed_keys(np.arange(batch))
-    closed = runner._compiled.trace(scenario, leaves, keys, LoopOptions(), 1).jaxpr
+    args = runner.compiled_args(scenario, leaves, keys, LoopOptions(), 1)
+    closed = runner._compiled.trace(*args).jaxpr
     raw_f, raw_t = _xla_cost(closed)
     flops, trans = true_cost(closed)
     run_steps = scenario.n_steps * batch

@@ -26,6 +26,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from masctl.scenario import Scenario, Sinusoid
+from masctl.structure import Structure, structure_of
 from masctl.topology import switching_tables
 
 
@@ -61,10 +62,11 @@ class Clock(NamedTuple):
     actuator_on: jnp.ndarray  # t > actuator onset, (M, 1) bool
     gains: jnp.ndarray  # hierarchical gains a_i of the mode in force, (M, 1)
     targets: jnp.ndarray  # target gains κ_i of the mode in force, (M, 1)
-    parents: Any  # parent index per agent (leader = M), (M,) int; None when no mode changes them
+    parents: Any  # parent index per agent (leader = M), (M,) int; None in the weighted form
     leader_weight: jnp.ndarray  # a_i where the leader is i's parent, else 0, (M, 1)
-    parent_weights: Any  # a_i where `parent_agents(scenario)[j]` is i's parent, (P, M, 1); None
-    # when the tree is read by a gather instead (more than `MAX_WEIGHTED_PARENTS` parents)
+    parent_weights: Any  # a_i where `parent_agents[j]` is i's parent, (P, M, 1); None when the
+    # tree is read by a gather instead (more than `MAX_WEIGHTED_PARENTS` parents)
+    parent_agents: Any  # the weighted form's parent agents, (P,) int; None in the copy form
 
 
 class SwitchSteps(NamedTuple):
@@ -74,12 +76,6 @@ class SwitchSteps(NamedTuple):
     sensor: np.ndarray  # (3, M): first s with t > sensor onset
     actuator: np.ndarray  # (3, M): first s with t > actuator onset
     modes: np.ndarray  # (3, modes): first s with t >= mode start
-
-
-def static_parents(scenario: Scenario) -> np.ndarray | None:
-    """The parents as host indices when every mode has the same tree (a static gather)."""
-    parents = switching_tables(scenario.topology).parents
-    return np.asarray(parents[0]) if bool((parents == parents[0]).all()) else None
 
 
 #: Up to this many distinct parent agents (over all modes), a reference ρ_{i,0} is assembled as
@@ -140,16 +136,22 @@ def switch_steps(scenario: Scenario, steps: int) -> SwitchSteps:
     )
 
 
-def step_clocks(scenario: Scenario, s, dtype, horizon_steps: int | None = None) -> Clock:
+def step_clocks(
+    scenario: Scenario,
+    s,
+    dtype,
+    horizon_steps: int | None = None,
+    structure: Structure | None = None,
+) -> Clock:
     """The clocks of step ``s`` at ``t_s + offset·dt`` for each of `STAGE_OFFSETS`, stacked on
-    a leading axis of 3 (continuous signals in ``dtype``, switches from `switch_steps`).
+    a leading axis of 3 (continuous signals in ``dtype``, switches and the tree of the mode in
+    force from ``structure``, `masctl.structure.Structure`; default: ``scenario``'s own, as
+    constants).
 
     ``horizon_steps`` bounds the step indices ``s`` may take (default: the scenario's steps
-    plus one block of padding)."""
-    if horizon_steps is None:
-        horizon_steps = scenario.n_steps + scenario.noise_block + 1
-    table = switch_steps(scenario, horizon_steps)
-    tables = switching_tables(scenario.topology)
+    plus one block of padding); it only applies to the default structure."""
+    if structure is None:
+        structure = structure_of(scenario, dtype, horizon_steps)
     s = jnp.asarray(s, jnp.int32)
     dt = scenario.dt
     t = jnp.stack([s.astype(dtype) * dt + offset * dt for offset in STAGE_OFFSETS])
@@ -159,17 +161,12 @@ def step_clocks(scenario: Scenario, s, dtype, horizon_steps: int | None = None) 
         axis=-1,
     )
     omega = scenario.faults.bias_frequency
-    mode = jnp.sum(s >= jnp.asarray(table.modes), axis=1) - 1  # (3,)
-    parents = static_parents(scenario)
-    tree = np.asarray(tables.parents)  # (modes, M), leader = M
-    gains_table = np.asarray(tables.gains, np.float64)
-    leader_weight = np.where(tree == scenario.n_agents, gains_table, 0.0)[..., None]
-    sources = parent_agents(scenario)
-    weighted = len(sources) <= MAX_WEIGHTED_PARENTS
+    mode = jnp.sum(s >= jnp.asarray(structure.mode_steps), axis=1) - 1  # (3,)
+    weighted = structure.layout.weighted is not None
+    sources = None
     if weighted:
-        parent_weights = np.zeros((tree.shape[0], 0, tree.shape[1]))  # (modes, P, M)
-        if sources:  # P = 0: every agent follows the leader
-            parent_weights = np.stack([np.where(tree == j, gains_table, 0.0) for j in sources], 1)
+        index = jnp.asarray(structure.parent_agents)
+        sources = jnp.broadcast_to(index, (len(STAGE_OFFSETS),) + index.shape)
     return Clock(
         t=t,
         y_d=jnp.asarray(y_d, dtype) + jnp.zeros_like(t),
@@ -177,19 +174,26 @@ def step_clocks(scenario: Scenario, s, dtype, horizon_steps: int | None = None) 
         disturbance=jnp.asarray(disturbance, dtype) + jnp.zeros_like(t)[:, None],
         bias_sin=jnp.sin(omega * t).astype(dtype),
         bias_cos=jnp.cos(omega * t).astype(dtype),
-        sensor_on=(s >= jnp.asarray(table.sensor))[..., None],
-        actuator_on=(s >= jnp.asarray(table.actuator))[..., None],
-        gains=jnp.asarray(np.asarray(tables.gains)[..., None], dtype)[mode],
-        targets=jnp.asarray(np.asarray(tables.targets)[..., None], dtype)[mode],
-        parents=None if parents is not None else jnp.asarray(tables.parents)[mode],
-        leader_weight=jnp.asarray(leader_weight, dtype)[mode],
-        parent_weights=jnp.asarray(parent_weights[..., None], dtype)[mode] if weighted else None,
+        sensor_on=(s >= jnp.asarray(structure.sensor_steps))[..., None],
+        actuator_on=(s >= jnp.asarray(structure.actuator_steps))[..., None],
+        gains=jnp.asarray(structure.gains, dtype)[mode],
+        targets=jnp.asarray(structure.targets, dtype)[mode],
+        parents=None if weighted else jnp.asarray(structure.parents)[mode],
+        leader_weight=jnp.asarray(structure.leader_weight, dtype)[mode],
+        parent_weights=jnp.asarray(structure.parent_weights, dtype)[mode] if weighted else None,
+        parent_agents=sources,
     )
 
 
-def block_clocks(scenario: Scenario, steps, dtype, horizon_steps: int | None = None) -> Clock:
+def block_clocks(
+    scenario: Scenario,
+    steps,
+    dtype,
+    horizon_steps: int | None = None,
+    structure: Structure | None = None,
+) -> Clock:
     """`step_clocks` for every step of ``steps`` ``(K,)``: leaves ``(K, 3, ...)``."""
-    return jax.vmap(lambda s: step_clocks(scenario, s, dtype, horizon_steps))(steps)
+    return jax.vmap(lambda s: step_clocks(scenario, s, dtype, horizon_steps, structure))(steps)
 
 
 def stage(clocks: Clock, index: int) -> Clock:

@@ -12,8 +12,8 @@ from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
+from jax import lax
 
-from masctl import clock as clock_mod
 from masctl import plant, plants
 from masctl.clock import Clock
 from masctl.controller import backstepping, filter, observer, rbf
@@ -76,11 +76,11 @@ def _from_parents(scenario: Scenario, clock: Clock, agents, leader):
     leader is the parent, for the mode in force (see `masctl.clock.MAX_WEIGHTED_PARENTS`)."""
     if clock.parent_weights is not None:
         out = clock.leader_weight * leader
-        for j, agent in enumerate(clock_mod.parent_agents(scenario)):
-            out = out + clock.parent_weights[j] * agents[agent : agent + 1]
+        for j in range(clock.parent_weights.shape[0]):
+            row = lax.dynamic_slice_in_dim(agents, clock.parent_agents[j], 1, axis=0)
+            out = out + clock.parent_weights[j] * row
         return out
-    parents = clock_mod.static_parents(scenario) if clock.parents is None else clock.parents
-    return clock.gains * parent_rows(jnp.concatenate([agents, leader], axis=0), parents)
+    return clock.gains * parent_rows(jnp.concatenate([agents, leader], axis=0), clock.parents)
 
 
 def parent_rows(rows, parents):

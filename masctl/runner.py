@@ -34,6 +34,7 @@ from masctl.params import (
 )
 from masctl.scenario import Scenario, ScenarioError
 from masctl.simulation import RECORDABLE, LoopOptions, simulate_core
+from masctl.structure import shape_of, structure_of
 
 #: Runs per device are padded to a multiple of this, so every run sits in full SIMD vectors
 #: and gets bit-identical arithmetic whatever the batch size or its position in the batch:
@@ -101,19 +102,33 @@ def run(
 
 
 @functools.partial(jax.jit, static_argnames=("scenario", "options", "n_devices"))
-def _compiled(scenario, leaves, key_data, options, n_devices):
-    core = functools.partial(simulate_core, scenario, options=options)
+def _compiled(scenario, leaves, key_data, structure, options, n_devices):
+    """The compiled batch: ``scenario`` is a shape (`masctl.structure.shape_of`), ``structure``
+    the traced tree, switch steps and initial state every run of the call shares."""
+
+    def core(leaves, key_data, structure):
+        return simulate_core(scenario, leaves, key_data, options, structure)
+
     if n_devices == 1:
-        return core(leaves, key_data)
+        return core(leaves, key_data, structure)
     mesh = Mesh(np.asarray(jax.local_devices()[:n_devices]), ("batch",))
     sharded = jax.shard_map(
         core,
         mesh=mesh,
-        in_specs=(PartitionSpec("batch"), PartitionSpec("batch")),
+        in_specs=(PartitionSpec("batch"), PartitionSpec("batch"), PartitionSpec()),
         out_specs=(PartitionSpec("batch"), PartitionSpec(None, "batch")),
         check_vma=False,
     )
-    return sharded(leaves, key_data)
+    return sharded(leaves, key_data, structure)
+
+
+def compiled_args(scenario: Scenario, leaves, key_data, options: LoopOptions, n_devices: int):
+    """The arguments of `_compiled` for one call of `simulate_batch` on ``scenario``: its shape
+    (`masctl.structure.shape_of`) is the static argument and its structure a traced one, so
+    every scenario of one shape and layout runs one program (``_compiled.lower(*args)`` gives
+    that program)."""
+    structure = structure_of(scenario, next(iter(leaves.values())).dtype)
+    return shape_of(scenario), leaves, key_data, structure, options, n_devices
 
 
 @dataclass
@@ -286,7 +301,7 @@ def simulate_batch(
         rows = slice(start, start + call)
         call_leaves = {k: v[rows] for k, v in leaves.items()}
         keys = seed_keys(seeds_padded[rows])
-        parts.append(_compiled(scenario, call_leaves, keys, options, n_dev))
+        parts.append(_compiled(*compiled_args(scenario, call_leaves, keys, options, n_dev)))
     result = {k: np.concatenate([np.asarray(p[0][k]) for p in parts])[:size] for k in parts[0][0]}
     trajectory = {
         k: np.concatenate([np.asarray(p[1][k]) for p in parts], axis=1)[:, :size]

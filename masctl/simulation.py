@@ -20,7 +20,6 @@ from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 from jax import lax
 
 from masctl import dynamics, metrics, trigger
@@ -31,6 +30,7 @@ from masctl.integrators import INTEGRATORS
 from masctl.loop_params import LoopParams, loop_params
 from masctl.noise import noise_block
 from masctl.scenario import Scenario
+from masctl.structure import Structure, structure_of
 
 #: Signals a trajectory run can record (each per step start, after the trigger decision).
 #: The values per agent each holds: 1, or "n" (one per state k).
@@ -65,12 +65,17 @@ class Carry(NamedTuple):
     acc: metrics.Accumulators
 
 
-def initial_state(scenario: Scenario, p: LoopParams, batch: int, dtype):
+def initial_state(
+    scenario: Scenario, p: LoopParams, batch: int, dtype, structure: Structure | None = None
+):
     """x(0), v(0), Δ(0) and η_d(0) (docs/model.md §5): ρ(0) = α(0) in order k = 1..n-1,
-    then v(0) = w(0) evaluated with v = 0."""
+    then v(0) = w(0) evaluated with v = 0; ι(0) and the tree from ``structure`` (default:
+    ``scenario``'s own)."""
     M, n, N = scenario.n_agents, scenario.n_states, len(scenario.rbf_centers)
     shape = (M, batch)
-    iota0 = jnp.asarray(np.asarray(scenario.initial_state).T[:, :, None], dtype)
+    if structure is None:
+        structure = structure_of(scenario, dtype)
+    iota0 = jnp.asarray(structure.initial_state, dtype)
     x = ContinuousState(
         iota=jnp.broadcast_to(iota0, (n,) + shape),
         q_hat=jnp.zeros((n,) + shape, dtype),
@@ -81,7 +86,7 @@ def initial_state(scenario: Scenario, p: LoopParams, batch: int, dtype):
         rho=jnp.zeros((n - 1,) + shape, dtype),
         rho_prime=jnp.zeros((n - 1,) + shape, dtype),
     )
-    clock0 = stage(step_clocks(scenario, 0, dtype), 0)
+    clock0 = stage(step_clocks(scenario, 0, dtype, structure=structure), 0)
     for k in range(n - 1):  # α_k(0) depends on ρ_{k-1}(0): fill the filter outputs in order
         sig = dynamics.evaluate(scenario, p, x, clock0)
         x = x._replace(rho=x.rho.at[k].set(sig.alpha[k]))
@@ -224,7 +229,10 @@ def _record(scenario, p, x, sig, trig, w, fired, clock, noise, record, held):
 
 
 def initial_carry(
-    scenario: Scenario, leaves: Mapping[str, jnp.ndarray], relaxed: bool = False
+    scenario: Scenario,
+    leaves: Mapping[str, jnp.ndarray],
+    relaxed: bool = False,
+    structure: Structure | None = None,
 ) -> tuple[LoopParams, Carry]:
     """The loop's parameters (batch last) and its carry at step 0 for ``(B, M)`` leaves (what
     `masctl.limits` sizes with `jax.eval_shape`)."""
@@ -232,7 +240,7 @@ def initial_carry(
     dtype, batch = first.dtype, first.shape[0]
     temperature = leaves["temperature"].T if relaxed else None
     p = loop_params({k: v.T for k, v in leaves.items()}, scenario.n_states, temperature)
-    x, trig = initial_state(scenario, p, batch, dtype)
+    x, trig = initial_state(scenario, p, batch, dtype, structure)
     return p, Carry(x, trig, metrics.initial((scenario.n_agents, batch), dtype))
 
 
@@ -241,13 +249,17 @@ def simulate_core(
     leaves: Mapping[str, jnp.ndarray],
     key_data,
     options: LoopOptions = LoopOptions(),
+    structure: Structure | None = None,
 ):
     """Simulate a batch; ``leaves`` are ``(B, M)`` arrays, ``key_data`` the ``(B, ...)`` raw
-    PRNG key data, ``options`` the loop's static choices (`LoopOptions`). Returns metrics
-    ``(B, M)`` (``diverged`` ``(B,)``) and the recorded signals with time first and batch
-    second.
+    PRNG key data, ``options`` the loop's static choices (`LoopOptions`), ``structure`` the
+    tree, switch steps and initial state shared by the batch (`masctl.structure`; default:
+    ``scenario``'s own, as constants of the program). Returns metrics ``(B, M)``
+    (``diverged`` ``(B,)``) and the recorded signals with time first and batch second.
     """
-    p, carry0 = initial_carry(scenario, leaves, options.law == "relaxed")
+    if structure is None:
+        structure = structure_of(scenario, next(iter(leaves.values())).dtype)
+    p, carry0 = initial_carry(scenario, leaves, options.law == "relaxed", structure)
     dtype = carry0.trig.v.dtype
     K = scenario.noise_block
     n_blocks = -(-scenario.n_steps // K)
@@ -255,7 +267,7 @@ def simulate_core(
     def block(carry: Carry, b):
         steps = b * K + jnp.arange(K, dtype=jnp.int32)
         noise = noise_block(scenario, key_data, b * K, K, dtype) * _loop_fence(b, dtype)
-        clocks = block_clocks(scenario, steps, dtype)  # once per block, shared by the batch
+        clocks = block_clocks(scenario, steps, dtype, structure=structure)  # shared by the batch
         body = functools.partial(_scan_step, scenario, p, options)
         inner = carry._replace(acc=metrics.clear_sums(carry.acc))
         inner, out = lax.scan(body, inner, (steps, noise, clocks))

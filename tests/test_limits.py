@@ -253,7 +253,7 @@ def test_estimates_bound_xlas_memory_analysis(noise_block, runs, record):
 
     from masctl.noise import seed_keys
     from masctl.params import expand_params
-    from masctl.runner import _compiled
+    from masctl.runner import _compiled, compiled_args
     from masctl.simulation import LoopOptions
 
     scn = paper_scenario(
@@ -261,7 +261,8 @@ def test_estimates_bound_xlas_memory_analysis(noise_block, runs, record):
     )
     leaves = expand_params(scn, scn.default_params(), runs, jnp.float32, xp=np)
     keys = seed_keys(np.arange(runs))
-    compiled = _compiled.lower(scn, leaves, keys, LoopOptions(record=tuple(record)), 1).compile()
+    args = compiled_args(scn, leaves, keys, LoopOptions(record=tuple(record)), 1)
+    compiled = _compiled.lower(*args).compile()
     analysis = compiled.memory_analysis()
     xla = analysis.temp_size_in_bytes + analysis.output_size_in_bytes
     estimate = sum(limits.call_bytes(scn, runs, 4, record).values())

@@ -104,13 +104,14 @@ def test_step_loop_is_one_function_and_the_block_loop_is_not():
     """The speed of `masctl.cpu`'s small-loop option and the fence that keeps results
     independent of the device count, read from the compiled program."""
     from masctl.noise import seed_keys
-    from masctl.runner import RUNS_PER_DEVICE, _compiled
+    from masctl.runner import RUNS_PER_DEVICE, _compiled, compiled_args
     from masctl.simulation import LoopOptions
 
     scenario = SHORT.replace(noise_block=40)  # three blocks: a block loop XLA keeps as a loop
     leaves = expand_params(scenario, scenario.default_params(), RUNS_PER_DEVICE, jnp.float32)
     keys = seed_keys(np.arange(RUNS_PER_DEVICE))
-    text = _compiled.lower(scenario, leaves, keys, LoopOptions(), 1).compile().as_text()
+    args = compiled_args(scenario, leaves, keys, LoopOptions(), 1)
+    text = _compiled.lower(*args).compile().as_text()
     loops = len(re.findall(r"\bwhile\(", text))
     one_function = len(re.findall(r"\bcall\(.*xla_cpu_small_call", text))
     assert one_function == 1  # the step loop (the noise hash is straight-line code)

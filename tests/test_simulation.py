@@ -118,7 +118,8 @@ def test_weighted_parent_sums_equal_the_gather_of_parent_rows(monkeypatch):
     base = SHORT.topology[0]
     modes = (base, TopologyMode.from_arrays(0.06, chain, (1.0, 0.0, 0.0, 0.0)))
     scenario = SHORT.replace(topology=modes)
-    assert clock.static_parents(scenario) is None  # the switch changes the tree
+    parents = masctl.switching_tables(scenario.topology).parents
+    assert (parents[0] != parents[1]).any()  # the switch changes the tree
     assert len(clock.parent_agents(scenario)) == 3
     monkeypatch.setattr(clock, "MAX_WEIGHTED_PARENTS", 3)  # force the weighted sums
     weighted = masctl.simulate(scenario, seed=2, x64=True, record=("tau1", "w"))
@@ -196,7 +197,7 @@ def test_parent_rows_are_copied_in_a_kernel_of_their_own():
     from masctl import networks
     from masctl.noise import seed_keys
     from masctl.params import expand_params
-    from masctl.runner import LANES, _compiled
+    from masctl.runner import LANES, _compiled, compiled_args
     from masctl.simulation import LoopOptions
 
     mode = networks.with_magnitude(networks.tree(6, 2), 1.0)
@@ -209,7 +210,8 @@ def test_parent_rows_are_copied_in_a_kernel_of_their_own():
     ).validated()
     assert len(clock.parent_agents(scenario)) > clock.MAX_WEIGHTED_PARENTS
     leaves = expand_params(scenario, scenario.default_params(), LANES, np.float32, xp=np)
-    text = _compiled.lower(scenario, leaves, seed_keys(np.arange(LANES)), LoopOptions(), 1)
+    args = compiled_args(scenario, leaves, seed_keys(np.arange(LANES)), LoopOptions(), 1)
+    text = _compiled.lower(*args)
     program = text.compile().as_text()
     assert " gather(" in program
     fused = [c for c in program.split("\n\n") if c.startswith("%fused")]
