@@ -152,6 +152,11 @@ def step_clocks(
     plus one block of padding); it only applies to the default structure."""
     if structure is None:
         structure = structure_of(scenario, dtype, horizon_steps)
+    return with_tree(_clocks(scenario, s, dtype, structure), structure)
+
+
+def _clocks(scenario: Scenario, s, dtype, structure: Structure) -> Clock:
+    """`step_clocks` but the parents of a tree every mode shares (`with_tree`)."""
     s = jnp.asarray(s, jnp.int32)
     dt = scenario.dt
     t = jnp.stack([s.astype(dtype) * dt + offset * dt for offset in STAGE_OFFSETS])
@@ -178,7 +183,9 @@ def step_clocks(
         actuator_on=(s >= jnp.asarray(structure.actuator_steps))[..., None],
         gains=jnp.asarray(structure.gains, dtype)[mode],
         targets=jnp.asarray(structure.targets, dtype)[mode],
-        parents=None if weighted else jnp.asarray(structure.parents)[mode],
+        parents=None
+        if weighted or structure.layout.shared_tree
+        else jnp.asarray(structure.parents)[mode],
         leader_weight=jnp.asarray(structure.leader_weight, dtype)[mode],
         parent_weights=jnp.asarray(structure.parent_weights, dtype)[mode] if weighted else None,
         parent_agents=sources,
@@ -191,9 +198,27 @@ def block_clocks(
     dtype,
     horizon_steps: int | None = None,
     structure: Structure | None = None,
+    shared: bool = False,
 ) -> Clock:
-    """`step_clocks` for every step of ``steps`` ``(K,)``: leaves ``(K, 3, ...)``."""
-    return jax.vmap(lambda s: step_clocks(scenario, s, dtype, horizon_steps, structure))(steps)
+    """`step_clocks` for every step of ``steps`` ``(K,)``: leaves ``(K, 3, ...)``; with
+    ``shared``, without the parents of a tree every mode shares (the step adds them,
+    `with_tree`)."""
+    if structure is None:
+        structure = structure_of(scenario, dtype, horizon_steps)
+    clocks = jax.vmap(lambda s: _clocks(scenario, s, dtype, structure))(steps)
+    if shared:
+        return clocks
+    return jax.vmap(lambda clock: with_tree(clock, structure))(clocks)
+
+
+def with_tree(clocks: Clock, structure: Structure) -> Clock:
+    """``clocks`` (one step's, leaves ``(3, ...)``) with the parents of a tree every mode
+    shares: loop-invariant data, read by the step rather than sliced per step from the block's
+    clocks (a gather whose indices are the same at every step)."""
+    if structure.layout.weighted is not None or not structure.layout.shared_tree:
+        return clocks
+    parents = jnp.asarray(structure.parents)[0]
+    return clocks._replace(parents=jnp.broadcast_to(parents, (len(STAGE_OFFSETS),) + parents.shape))
 
 
 def stage(clocks: Clock, index: int) -> Clock:

@@ -24,7 +24,7 @@ from jax import lax
 
 from masctl import dynamics, metrics, trigger
 from masctl import relaxed as soft
-from masctl.clock import Clock, block_clocks, stage, step_clocks
+from masctl.clock import Clock, block_clocks, stage, step_clocks, with_tree
 from masctl.dynamics import ContinuousState
 from masctl.integrators import INTEGRATORS
 from masctl.loop_params import LoopParams, loop_params
@@ -267,8 +267,8 @@ def simulate_core(
     def block(carry: Carry, b):
         steps = b * K + jnp.arange(K, dtype=jnp.int32)
         noise = noise_block(scenario, key_data, b * K, K, dtype) * _loop_fence(b, dtype)
-        clocks = block_clocks(scenario, steps, dtype, structure=structure)  # shared by the batch
-        body = functools.partial(_scan_step, scenario, p, options)
+        clocks = block_clocks(scenario, steps, dtype, structure=structure, shared=True)
+        body = functools.partial(_scan_step, scenario, p, options, structure)
         inner = carry._replace(acc=metrics.clear_sums(carry.acc))
         inner, out = lax.scan(body, inner, (steps, noise, clocks))
         return inner._replace(acc=metrics.merge_sums(carry.acc, inner.acc)), out
@@ -299,8 +299,9 @@ def _loop_fence(b, dtype):
     return lax.linalg.cholesky(jnp.full((1, 1), one, dtype))[0, 0]
 
 
-def _scan_step(scenario, p, options, carry, inputs):
+def _scan_step(scenario, p, options, structure, carry, inputs):
     s, noise, clocks = inputs
+    clocks = with_tree(clocks, structure)  # the block's clocks are shared by the batch
     if options.grad_window > 0:
         cut = s % options.grad_window == 0
         x, trig = jax.tree_util.tree_map(

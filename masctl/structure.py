@@ -35,18 +35,25 @@ from masctl.topology import TopologyMode, switching_tables
 class Layout:
     """What of a structure shapes the program: ``modes`` (K); ``weighted``: the number of
     parent agents P of the weighted reference (0 or 1), or None for the copy of parent rows;
-    ``splats``: the leaves of `Structure` that hold one value throughout, as
-    ``(leaf, shape, dtype, value)`` (`splats`), constants of the program."""
+    ``shared_tree``: every mode has the same parents (read once, not per step); ``splats``:
+    the leaves of `Structure` that hold one value throughout, as ``(leaf, shape, dtype,
+    value)`` (`splats`), constants of the program."""
 
     modes: int
     weighted: int | None
+    shared_tree: bool
     splats: tuple[tuple[int, tuple[int, ...], str, float], ...] = ()
 
 
-def splats(leaves: tuple[Any, ...]) -> tuple[tuple[int, tuple[int, ...], str, float], ...]:
-    """The leaves that hold one value throughout (the gains of a network whose weights are all
-    1, a fault schedule that never switches within the run), as ``(leaf, shape, dtype,
-    value)``.
+#: Leaves that only address data (which row a weighted reference copies): never a constant,
+#: since an index moves values without rounding them, so the network's parent agent is data.
+ADDRESSES = ("parent_agents",)
+
+
+def splats(leaves: dict[str, Any]) -> tuple[tuple[int, tuple[int, ...], str, float], ...]:
+    """The leaves (but `ADDRESSES`) that hold one value throughout (the gains of a network
+    whose weights are all 1, a fault schedule that never switches within the run), as
+    ``(leaf, shape, dtype, value)``, by position in ``leaves``.
 
     XLA simplifies an operation with such a constant (a product with all ones is dropped), and
     the kernels around it then contract their multiply-adds differently, so a program that read
@@ -54,8 +61,10 @@ def splats(leaves: tuple[Any, ...]) -> tuple[tuple[int, tuple[int, ...], str, fl
     a leaf is part of the program's shape, a constant as when every table was one; every other
     leaf is data."""
     out = []
-    for i, leaf in enumerate(leaves):
-        if leaf is not None and leaf.size and bool((leaf == leaf.flat[0]).all()):
+    for i, (name, leaf) in enumerate(leaves.items()):
+        if name in ADDRESSES or leaf is None or not leaf.size:
+            continue
+        if bool((leaf == leaf.flat[0]).all()):
             out.append((i, tuple(leaf.shape), leaf.dtype.name, leaf.flat[0].item()))
     return tuple(out)
 
@@ -149,20 +158,22 @@ def _structure_of(
         parent_index = np.asarray(sources, np.int32)
     else:
         parents = tree.astype(np.int32)
-    leaves = (
-        np.asarray(table.modes, np.int32),
-        np.asarray(table.sensor, np.int32),
-        np.asarray(table.actuator, np.int32),
-        gains[..., None].astype(dtype),
-        np.asarray(tables.targets)[..., None].astype(dtype),
-        leader_weight.astype(dtype),
-        parent_weights,
-        parent_index,
-        parents,
-        np.asarray(scenario.initial_state).T[:, :, None].astype(dtype),
-    )
-    layout = Layout(len(scenario.topology), weighted, splats(leaves))
-    return Structure(layout, *(None if x is None else _frozen(x) for x in leaves))
+    leaves = {
+        "mode_steps": np.asarray(table.modes, np.int32),
+        "sensor_steps": np.asarray(table.sensor, np.int32),
+        "actuator_steps": np.asarray(table.actuator, np.int32),
+        "gains": gains[..., None].astype(dtype),
+        "targets": np.asarray(tables.targets)[..., None].astype(dtype),
+        "leader_weight": leader_weight.astype(dtype),
+        "parent_weights": parent_weights,
+        "parent_agents": parent_index,
+        "parents": parents,
+        "initial_state": np.asarray(scenario.initial_state).T[:, :, None].astype(dtype),
+    }
+    assert tuple(leaves) == Structure._LEAVES
+    shared_tree = bool((tree == tree[0]).all())
+    layout = Layout(len(scenario.topology), weighted, shared_tree, splats(leaves))
+    return Structure(layout, *(None if x is None else _frozen(x) for x in leaves.values()))
 
 
 def _frozen(x: np.ndarray) -> np.ndarray:

@@ -1,0 +1,116 @@
+"""Structure as data (masctl/structure.py): one compiled program per shape, the structure traced."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+import masctl
+from masctl import networks
+from masctl.scenario import Faults
+from masctl.structure import Layout, same_shape, shape_of, structure_of
+from masctl.topology import TopologyMode
+
+#: The paper's network with its faults and switch inside a 0.12 s horizon, so that no fault
+#: table is one value throughout (`masctl.structure.splats`): its variants below share a program.
+EARLY = masctl.paper_scenario(horizon=0.12).replace(
+    faults=dataclasses.replace(
+        Faults.paper(4), sensor_onset=(0.05, 9.0, 9.0, 9.0), actuator_onset=(0.04,) * 4
+    ),
+    topology=tuple(
+        TopologyMode(start, mode.edges, mode.leader_weights)
+        for start, mode in zip((0.0, 0.08), masctl.paper_scenario().topology)
+    ),
+)
+
+
+def _variants():
+    """Scenarios of EARLY's shape and layout that differ in each part of the structure."""
+    f = EARLY.faults
+    yield (
+        "fault on agent 3",
+        EARLY.replace(faults=dataclasses.replace(f, sensor_onset=(9.0, 9.0, 0.03, 9.0))),
+    )
+    yield (
+        "actuator onsets",
+        EARLY.replace(faults=dataclasses.replace(f, actuator_onset=(0.02, 0.05, 0.07, 0.1))),
+    )
+    yield "initial state", EARLY.replace(initial_state=((0.3, 0.1),) * 2 + ((0.1, 0.0),) * 2)
+    modes = EARLY.topology
+    yield (
+        "switch instant",
+        EARLY.replace(
+            topology=(modes[0], TopologyMode(0.05, modes[1].edges, modes[1].leader_weights))
+        ),
+    )
+    weights = ((1, 0, 2.0), (2, 0, -1.0), (3, 0, 3.0))  # other gains, agent 1 still the parent
+    yield "gains", EARLY.replace(topology=(modes[0], TopologyMode(0.08, weights, (1.0, 0, 0, 0))))
+    via_two = ((0, 1, 1.0), (2, 1, -1.0), (3, 1, 1.0))  # agent 2 follows the leader, the rest it
+    yield (
+        "parent agent",
+        EARLY.replace(topology=(TopologyMode(0.0, via_two, (0, 1.0, 0, 0)), modes[1])),
+    )
+
+
+def test_scenarios_of_one_shape_share_the_static_argument():
+    """Host side: every variant has EARLY's shape and layout, so the same static argument and
+    the same pytree structure, while its traced leaves differ."""
+    base = structure_of(EARLY, np.float32)
+    assert base.layout == Layout(2, 1, False, splats=base.layout.splats)
+    for label, scenario in _variants():
+        assert same_shape(EARLY, scenario) is None, label
+        assert shape_of(scenario) == shape_of(EARLY), label
+        other = structure_of(scenario, np.float32)
+        assert other.layout == base.layout, label
+        leaves = zip(base.tree_flatten()[0], other.tree_flatten()[0])
+        assert any(not np.array_equal(a, b) for a, b in leaves), label
+
+
+def test_a_shape_change_is_named():
+    assert same_shape(EARLY, EARLY.replace(horizon=0.2)) == "horizon"
+    star = networks.star(4)
+    assert same_shape(EARLY, EARLY.replace(topology=(star,))) == "topology modes"
+    tree = EARLY.replace(topology=(networks.tree(4, 2),))  # parents: two agents, a copy
+    assert same_shape(tree, EARLY.replace(topology=(star,))) == "parent form"
+    wide = EARLY.replace(initial_state=((0.1, 0.2, 0.3),) * 4)
+    assert same_shape(EARLY, wide) == "states"
+
+
+def test_a_table_of_one_value_stays_a_constant():
+    """Fault schedules that never switch within the run are one value throughout: they stay
+    constants of the program (as every table was before structure became data)."""
+    late = structure_of(masctl.paper_scenario(horizon=0.12), np.float32)
+    constant = {entry[0] for entry in late.layout.splats}
+    assert {1, 2} <= constant  # sensor_steps, actuator_steps
+    assert len(late.tree_flatten()[0]) == 10 - len(constant) - 1  # and no copy-form parents
+    early = structure_of(EARLY, np.float32)
+    assert not {1, 2} & {entry[0] for entry in early.layout.splats}
+
+
+def test_a_second_scenario_of_one_shape_compiles_nothing():
+    """simulate_batch on scenarios that differ in network, fault placement, onsets, switch
+    instant and initial state: one compiled program (JAX's own cache count), and each
+    variant's own numbers."""
+    from masctl.runner import _compiled
+
+    c1 = {"c1": [10.0, 20.0]}
+    base = masctl.simulate_batch(EARLY, c1, seeds=[0, 1]).metrics
+    before = _compiled._cache_size()
+    for label, scenario in _variants():
+        out = masctl.simulate_batch(scenario, c1, seeds=[0, 1]).metrics
+        assert _compiled._cache_size() == before, label
+        assert not np.array_equal(out["mae"], base["mae"]), label
+
+
+@pytest.mark.parametrize("label", [label for label, _ in _variants()][:2])
+def test_a_variant_gives_the_numbers_of_its_own_program(label):
+    """The shared program gives a variant the bits of the program that had its structure as
+    constants (`masctl.run`, the reference semantics of the batch API)."""
+    import jax
+
+    scenario = dict(_variants())[label]
+    params = scenario.default_params()
+    shared = masctl.simulate_batch(scenario, seeds=[3]).metrics
+    alone = jax.jit(lambda key: masctl.run(scenario, params, key)[0])(jax.random.key(3))
+    for name in ("mae", "triggers", "mae_true"):
+        np.testing.assert_array_equal(shared[name][0], np.asarray(alone[name]), err_msg=name)
