@@ -56,6 +56,7 @@ _EXPORTS = {
     "paper_scenario": "masctl.scenario",
     "preset": "masctl.scenario",
     "RECORDABLE": "masctl.simulation",
+    "simulate_structures": "masctl.structures",
     "TopologyError": "masctl.topology",
     "TopologyMode": "masctl.topology",
     "hierarchy": "masctl.topology",
@@ -102,4 +103,5 @@ if TYPE_CHECKING:  # the names as mypy and editors see them
     from masctl.scenario import Faults, Scenario, ScenarioError, paper_scenario, preset
     from masctl.scenario_file import load_scenario
     from masctl.simulation import RECORDABLE
+    from masctl.structures import simulate_structures
     from masctl.topology import TopologyError, TopologyMode, hierarchy, switching_tables

@@ -11,7 +11,7 @@ from __future__ import annotations
 import functools
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -104,10 +104,12 @@ def run(
 @functools.partial(jax.jit, static_argnames=("scenario", "options", "n_devices"))
 def _compiled(scenario, leaves, key_data, structure, options, n_devices):
     """The compiled batch: ``scenario`` is a shape (`masctl.structure.shape_of`), ``structure``
-    the traced tree, switch steps and initial state every run of the call shares."""
+    the traced tree, switch steps and initial state, one per device (a leading axis of
+    ``n_devices``), shared by that device's runs."""
 
     def core(leaves, key_data, structure):
-        return simulate_core(scenario, leaves, key_data, options, structure)
+        own = jax.tree_util.tree_map(lambda leaf: leaf[0], structure)  # this device's
+        return simulate_core(scenario, leaves, key_data, options, own)
 
     if n_devices == 1:
         return core(leaves, key_data, structure)
@@ -115,7 +117,7 @@ def _compiled(scenario, leaves, key_data, structure, options, n_devices):
     sharded = jax.shard_map(
         core,
         mesh=mesh,
-        in_specs=(PartitionSpec("batch"), PartitionSpec("batch"), PartitionSpec()),
+        in_specs=(PartitionSpec("batch"),) * 3,
         out_specs=(PartitionSpec("batch"), PartitionSpec(None, "batch")),
         check_vma=False,
     )
@@ -128,7 +130,19 @@ def compiled_args(scenario: Scenario, leaves, key_data, options: LoopOptions, n_
     every scenario of one shape and layout runs one program (``_compiled.lower(*args)`` gives
     that program)."""
     structure = structure_of(scenario, next(iter(leaves.values())).dtype)
-    return shape_of(scenario), leaves, key_data, structure, options, n_devices
+    return (
+        shape_of(scenario),
+        leaves,
+        key_data,
+        stacked([structure] * n_devices),
+        options,
+        n_devices,
+    )
+
+
+def stacked(structures: Sequence[Any]) -> Any:
+    """Structures of one layout stacked on a leading axis, one per device (host arrays)."""
+    return jax.tree_util.tree_map(lambda *leaves: np.stack(leaves), *structures)
 
 
 @dataclass
@@ -253,6 +267,51 @@ def simulate_batch(
             up to 65,536 on an accelerator, `batch_layout`); a larger batch runs as a sequence
             of such calls. Results do not depend on it.
     """
+    runs = prepare_runs(scenario, batched, params, seeds, x64, record, every, devices, max_batch)
+    parts = []
+    for start in range(0, runs.padded, runs.call):  # same shape every call: one compilation
+        rows = slice(start, start + runs.call)
+        call_leaves = {k: v[rows] for k, v in runs.leaves.items()}
+        keys = seed_keys(runs.seeds[rows])
+        args = compiled_args(scenario, call_leaves, keys, runs.options, runs.devices)
+        parts.append(_compiled(*args))
+    size = runs.size
+    result = {k: np.concatenate([np.asarray(p[0][k]) for p in parts])[:size] for k in parts[0][0]}
+    trajectory = {
+        k: np.concatenate([np.asarray(p[1][k]) for p in parts], axis=1)[:, :size]
+        for k in parts[0][1]
+    }
+    time = (np.arange(0, scenario.n_steps, every) * scenario.dt) if record else None
+    return BatchResult(result, trajectory, time)
+
+
+class PreparedRuns(NamedTuple):
+    """A checked batch laid out for compiled calls (`prepare_runs`): parameter ``leaves`` and
+    ``seeds`` of ``padded`` runs (the first ``size`` are the batch's), ``call`` runs per call
+    over ``devices`` devices, the loop's ``options``."""
+
+    leaves: dict[str, np.ndarray]
+    seeds: np.ndarray
+    size: int
+    padded: int
+    call: int
+    devices: int
+    options: LoopOptions
+
+
+def prepare_runs(
+    scenario: Scenario,
+    batched: Mapping[str, Any] | None,
+    params: Mapping[str, Any] | None,
+    seeds: Any,
+    x64: bool,
+    record: Sequence[str],
+    every: int,
+    devices: int | None,
+    max_batch: int | None,
+) -> PreparedRuns:
+    """`simulate_batch`'s checks (each refusal names its argument) and its host-side layout:
+    padded NumPy leaves, built once and sliced per call."""
     _check_arguments(scenario, batched, record, every, x64, devices, max_batch)
     warn_if_unconfigured()
     defaults = scenario.default_params()
@@ -296,19 +355,7 @@ def simulate_batch(
     # they would compile anew for every batch size). Keys per call: one shape, one compile.
     leaves = expand_params(scenario, base, padded, dtype, batched_padded, xp=np)
     options = LoopOptions(record=tuple(record), every=every)
-    parts = []
-    for start in range(0, padded, call):  # same shape every call: one compilation
-        rows = slice(start, start + call)
-        call_leaves = {k: v[rows] for k, v in leaves.items()}
-        keys = seed_keys(seeds_padded[rows])
-        parts.append(_compiled(*compiled_args(scenario, call_leaves, keys, options, n_dev)))
-    result = {k: np.concatenate([np.asarray(p[0][k]) for p in parts])[:size] for k in parts[0][0]}
-    trajectory = {
-        k: np.concatenate([np.asarray(p[1][k]) for p in parts], axis=1)[:, :size]
-        for k in parts[0][1]
-    }
-    time = (np.arange(0, scenario.n_steps, every) * scenario.dt) if record else None
-    return BatchResult(result, trajectory, time)
+    return PreparedRuns(leaves, seeds_padded, size, padded, call, n_dev, options)
 
 
 def _check_scenario(scenario: Any) -> None:

@@ -212,18 +212,28 @@ def _shape_of(bare: Scenario, M: int, n: int) -> Scenario:
 
 
 def same_shape(a: Scenario, b: Scenario) -> str | None:
-    """None when ``a`` and ``b`` share one compiled program, else the first field (or
-    ``layout``) in which their shapes differ."""
+    """None when ``a`` and ``b`` run as one compiled program, else what differs: a field of
+    the shape (``agents``, ``states``, ``horizon``, ...), ``topology modes`` (K), ``parent
+    form`` (`Layout.weighted`), ``shared tree`` or the leaves that hold one value in only one
+    of them (``one-valued sensor_steps``, ...)."""
     if a.n_agents != b.n_agents:
         return "agents"
     if a.n_states != b.n_states:
         return "states"
-    if layout_of(a) != layout_of(b):
-        return "topology modes" if len(a.topology) != len(b.topology) else "parent form"
     sa, sb = shape_of(a), shape_of(b)
     for f in dataclasses.fields(Scenario):
         if f.compare and getattr(sa, f.name) != getattr(sb, f.name):
             return f.name
+    la, lb = layout_of(a), layout_of(b)
+    if la.modes != lb.modes:
+        return "topology modes"
+    if la.weighted != lb.weighted:
+        return "parent form"
+    if la.shared_tree != lb.shared_tree:
+        return "shared tree"
+    if la.splats != lb.splats:
+        names = {Structure._LEAVES[entry[0]] for entry in set(la.splats) ^ set(lb.splats)}
+        return "one-valued " + ", ".join(sorted(names))
     return None
 
 

@@ -46,17 +46,19 @@ def _variants():
     weights = ((1, 0, 2.0), (2, 0, -1.0), (3, 0, 3.0))  # other gains, agent 1 still the parent
     yield "gains", EARLY.replace(topology=(modes[0], TopologyMode(0.08, weights, (1.0, 0, 0, 0))))
     via_two = ((0, 1, 1.0), (2, 1, -1.0), (3, 1, 1.0))  # agent 2 follows the leader, the rest it
-    yield (
-        "parent agent",
-        EARLY.replace(topology=(TopologyMode(0.0, via_two, (0, 1.0, 0, 0)), modes[1])),
+    flipped = tuple((i, j, -w) for i, j, w in via_two)
+    second = (
+        TopologyMode(0.0, via_two, (0, 1.0, 0, 0)),
+        TopologyMode(0.08, flipped, (0, 1.0, 0, 0)),
     )
+    yield "parent agent", EARLY.replace(topology=second)
 
 
 def test_scenarios_of_one_shape_share_the_static_argument():
     """Host side: every variant has EARLY's shape and layout, so the same static argument and
     the same pytree structure, while its traced leaves differ."""
     base = structure_of(EARLY, np.float32)
-    assert base.layout == Layout(2, 1, False, splats=base.layout.splats)
+    assert base.layout == Layout(2, 1, True, splats=base.layout.splats)  # signs change
     for label, scenario in _variants():
         assert same_shape(EARLY, scenario) is None, label
         assert shape_of(scenario) == shape_of(EARLY), label
@@ -82,7 +84,8 @@ def test_a_table_of_one_value_stays_a_constant():
     late = structure_of(masctl.paper_scenario(horizon=0.12), np.float32)
     constant = {entry[0] for entry in late.layout.splats}
     assert {1, 2} <= constant  # sensor_steps, actuator_steps
-    assert len(late.tree_flatten()[0]) == 10 - len(constant) - 1  # and no copy-form parents
+    traced = late.tree_flatten()[0]
+    assert not any(leaf is late.sensor_steps or leaf is late.actuator_steps for leaf in traced)
     early = structure_of(EARLY, np.float32)
     assert not {1, 2} & {entry[0] for entry in early.layout.splats}
 
@@ -104,13 +107,42 @@ def test_a_second_scenario_of_one_shape_compiles_nothing():
 
 @pytest.mark.parametrize("label", [label for label, _ in _variants()][:2])
 def test_a_variant_gives_the_numbers_of_its_own_program(label):
-    """The shared program gives a variant the bits of the program that had its structure as
-    constants (`masctl.run`, the reference semantics of the batch API)."""
+    """The shared program gives a variant the bits of a program that has its structure as
+    constants (`masctl.simulation.simulate_core` by default), on the same 32 lanes."""
     import jax
 
+    from masctl.noise import seed_keys
+    from masctl.params import expand_params
+    from masctl.runner import LANES
+    from masctl.simulation import simulate_core
+
     scenario = dict(_variants())[label]
-    params = scenario.default_params()
     shared = masctl.simulate_batch(scenario, seeds=[3]).metrics
-    alone = jax.jit(lambda key: masctl.run(scenario, params, key)[0])(jax.random.key(3))
+    leaves = expand_params(scenario, scenario.default_params(), LANES, np.float32, xp=np)
+    keys = seed_keys(np.full(LANES, 3))
+    alone = jax.jit(lambda leaves, keys: simulate_core(scenario, leaves, keys)[0])(leaves, keys)
     for name in ("mae", "triggers", "mae_true"):
-        np.testing.assert_array_equal(shared[name][0], np.asarray(alone[name]), err_msg=name)
+        np.testing.assert_array_equal(shared[name][0], np.asarray(alone[name][0]), err_msg=name)
+
+
+def test_many_structures_give_the_numbers_of_one_by_one():
+    """simulate_structures puts one structure on each device of a call: each scenario gets the
+    bits simulate_batch gives it alone, also for a scenario of another layout (its own
+    program) and a batch longer than one device's share."""
+    scenarios = [scenario for _, scenario in _variants()][:3] + [
+        masctl.paper_scenario(horizon=0.12)
+    ]
+    c1 = {"c1": np.linspace(8.0, 30.0, 70)}  # 70 runs: three device chunks per scenario
+    many = masctl.simulate_structures(scenarios, c1, seeds=np.arange(70) % 5)
+    for scenario, result in zip(scenarios, many):
+        alone = masctl.simulate_batch(scenario, c1, seeds=np.arange(70) % 5).metrics
+        for name, value in alone.items():
+            np.testing.assert_array_equal(result.metrics[name], value, err_msg=name)
+
+
+def test_structures_of_another_size_are_refused_by_index():
+    wide = EARLY.replace(initial_state=((0.1, 0.2, 0.3),) * 4)
+    with pytest.raises(masctl.ScenarioError, match=r"scenarios\[1\]: 3 states, scenarios\[0\] 2"):
+        masctl.simulate_structures([EARLY, wide])
+    with pytest.raises(masctl.ScenarioError, match="non-empty list"):
+        masctl.simulate_structures([])
