@@ -12,7 +12,7 @@ compilation cache off, so each side pays its own compile):
 
 It prints both wall times (compile included), their ratio (target 1.5, moonshot 1.1), how many
 programs each side compiled (JAX's backend compile events: once per precision is the target),
-and, for the structures side, the first call on a second network against a warm call.
+and, for the structures side, the first call on two new networks against a warm call on them.
 
     python benchmarks/structure_batch.py            # the workload above
     python benchmarks/structure_batch.py --quick    # smoke test (4 networks x 8 points, 0.2 s)
@@ -86,7 +86,10 @@ class Compiles:
 
 
 def run(n_networks: int, n_points: int, horizon: float) -> dict:
+    import jax
+
     import masctl
+    from masctl.runner import _compiled
     from masctl.structures import simulate_structures
 
     scenarios = [s.replace(horizon=horizon) for s in networks_of(n_networks)]
@@ -95,15 +98,16 @@ def run(n_networks: int, n_points: int, horizon: float) -> dict:
         start = time.perf_counter()
         many = simulate_structures(scenarios, points, seeds=0)
         many_seconds = time.perf_counter() - start
-    # first call on a network the process has not seen, against a warm call on it
-    fresh = networks_of(2, seed=10_000)
-    fresh = [s.replace(horizon=horizon) for s in fresh]
+    many_programs = _compiled._cache_size()
+    # the first call on networks the process has not seen, against a warm call on them
+    fresh = [s.replace(horizon=horizon) for s in networks_of(2, seed=10_000)]
     start = time.perf_counter()
-    simulate_structures(fresh[:1], points, seeds=0)
+    simulate_structures(fresh, points, seeds=0)
     first = time.perf_counter() - start
     start = time.perf_counter()
-    simulate_structures(fresh[:1], points, seeds=0)
+    simulate_structures(fresh, points, seeds=0)
     warm = time.perf_counter() - start
+    jax.clear_caches()  # the one-network side compiles its own program, as in a fresh process
     tiled = {name: np.tile(value, n_networks) for name, value in points.items()}
     with Compiles() as one_compiles:
         start = time.perf_counter()
@@ -118,13 +122,62 @@ def run(n_networks: int, n_points: int, horizon: float) -> dict:
         "structures_seconds": many_seconds,
         "one_network_seconds": one_seconds,
         "ratio": many_seconds / one_seconds,
+        "structures_programs": many_programs,
+        "one_network_programs": _compiled._cache_size(),
         "structures_compiles": many_compiles.count,
         "one_network_compiles": one_compiles.count,
-        "first_call_on_new_network_seconds": first,
+        "first_call_on_new_networks_seconds": first,
         "warm_call_seconds": warm,
         "first_over_warm": first / warm,
         "first_network_same_bits": bool(same),
     }
+
+
+def gather_rates(n_agents: int, batch: int, steps: int = 2000, repeats: int = 3) -> dict:
+    """Agent-steps/s of a loop whose step copies each agent's parent row (the reference
+    ρ_{i,0}, `masctl.dynamics.parent_rows`) and does a few elementwise operations on it, with
+    the parents *shared* by the batch (``(M,)`` indices, a structure per call or device) and
+    *per run* (``(M, B)`` indices, per-run structure leaves, `jnp.take_along_axis`)."""
+    import jax
+    import jax.numpy as jnp
+
+    from masctl.dynamics import parent_rows
+
+    rng = np.random.default_rng(0)
+    shared = np.asarray([rng.integers(0, i + 1) if i else 0 for i in range(n_agents)], np.int32)
+    shared = np.where(shared == 0, n_agents, shared - 1).astype(np.int32)  # leader = M
+    per_run = np.stack([np.roll(shared, k % 3) for k in range(batch)], 1).astype(np.int32)
+    gains = jnp.asarray(rng.choice([-1.0, 1.0], (n_agents, 1)), jnp.float32)
+    x0 = jnp.asarray(rng.uniform(0.1, 0.3, (n_agents, batch)), jnp.float32)
+
+    def loop(copy):
+        def run(x, index):  # the parents are traced data, as a structure is
+            def step(x, _):
+                rows = jnp.concatenate([jnp.tanh(x), jnp.ones((1, batch), x.dtype)], axis=0)
+                ref = gains * copy(rows, index)
+                return x + 1e-3 * (ref - x) * (1.0 + 0.1 * x * x), None
+
+            return jax.lax.scan(step, x, None, length=steps)[0]
+
+        return jax.jit(run)
+
+    def per_run_copy(rows, index):
+        return jnp.take_along_axis(rows, index, axis=0)
+
+    out = {}
+    for label, fn, index in (
+        ("shared", loop(parent_rows), jnp.asarray(shared)),
+        ("per_run", loop(per_run_copy), jnp.asarray(per_run)),
+    ):
+        fn(x0, index).block_until_ready()
+        times = []
+        for _ in range(repeats):
+            start = time.perf_counter()
+            fn(x0, index).block_until_ready()
+            times.append(time.perf_counter() - start)
+        out[label] = steps * n_agents * batch / float(np.median(times))
+    out["per_run_over_shared"] = out["per_run"] / out["shared"]
+    return out
 
 
 def main() -> None:
@@ -134,10 +187,24 @@ def main() -> None:
     parser.add_argument("--horizon", type=float, default=2.0)
     parser.add_argument("--quick", action="store_true", help="4 networks x 8 points, T = 0.2 s")
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    parser.add_argument(
+        "--gather",
+        default="",
+        help="instead: agent-steps/s of the parents' copy, shared against per run, at these "
+        "M (comma-separated), 64 runs",
+    )
     args = parser.parse_args()
     import masctl
 
     masctl.configure_cpu()
+    if args.gather:
+        for m in (int(v) for v in args.gather.split(",")):
+            rates = gather_rates(m, 64)
+            print(
+                f"M = {m:5d}: shared {rates['shared']:.3e}, per run {rates['per_run']:.3e} "
+                f"agent-steps/s: per run / shared = {rates['per_run_over_shared']:.2f}"
+            )
+        return
     if args.quick:
         args.networks, args.points, args.horizon = 4, 8, 0.2
     out = run(args.networks, args.points, args.horizon)
@@ -148,12 +215,14 @@ def main() -> None:
         f"{out['runs']:,} runs of {out['horizon']:g} s ({out['networks']} networks x "
         f"{out['points']} points, 1 seed), float32, compile cache off\n"
         f"  across networks: {out['structures_seconds']:8.2f} s, "
-        f"{out['structures_compiles']} program(s) compiled\n"
+        f"{out['structures_programs']} simulation program(s) compiled "
+        f"({out['structures_compiles']} XLA compiles in all)\n"
         f"  one network:     {out['one_network_seconds']:8.2f} s, "
-        f"{out['one_network_compiles']} program(s) compiled\n"
+        f"{out['one_network_programs']} simulation program(s) compiled "
+        f"({out['one_network_compiles']} XLA compiles in all)\n"
         f"  ratio:           {out['ratio']:8.3f} (target 1.5, moonshot 1.1)\n"
-        f"  a new network's first call {out['first_call_on_new_network_seconds']:.3f} s against "
-        f"a warm call {out['warm_call_seconds']:.3f} s: {out['first_over_warm']:.2f}x\n"
+        f"  two new networks' first call {out['first_call_on_new_networks_seconds']:.3f} s "
+        f"against a warm call {out['warm_call_seconds']:.3f} s: {out['first_over_warm']:.2f}x\n"
         f"  network 1 gives the same bits both ways: {out['first_network_same_bits']}"
     )
 

@@ -177,3 +177,49 @@ def test_reference_is_sensitive_to_a_structural_slip():
     b = reference_run(slipped, None, scenario.n_steps)["metrics"]["mae"]
     assert not np.allclose(a, b, rtol=1e-3)
     assert math.isfinite(a[0])
+
+
+def sampled_structure(seed):
+    """A random signed 5-agent tree (`networks.tree`; seeds 2, 3 and 7 have two or more parent
+    agents and mixed signs: one program for all), a sensor fault on a sampled agent at a
+    sampled instant, actuator faults at sampled onsets per agent, a sampled initial state."""
+    from masctl import networks
+
+    rng = np.random.default_rng(seed)
+    agent = int(rng.integers(5))
+    one = np.eye(5)[agent]
+    faults = masctl.Faults(
+        sensor_onset=tuple(np.where(one > 0, rng.uniform(0.03, 0.1), 9.0)),
+        actuator_onset=tuple(rng.uniform(0.02, 0.14, 5)),
+        sensor_gain=tuple(1.0 - 0.66 * one),
+        sensor_bias=tuple(0.28 * one),
+        actuator_efficiency=(0.5,) * 5,
+        actuator_bias=(0.5,) * 5,
+    )
+    return masctl.Scenario(
+        topology=(networks.tree(5, seed),),
+        initial_state=tuple(map(tuple, rng.uniform(0.05, 0.3, (5, 2)))),
+        faults=faults,
+        horizon=0.15,
+    ).validated()
+
+
+def test_sampled_networks_and_fault_placements_match_reference():
+    """Three sampled networks with sampled fault placements, onsets and initial states run as
+    one compiled program (their structure is traced data), and each matches the float64
+    reference: every trigger decision, the tracking error and the metrics as in the test of
+    faults and the switch above."""
+    from masctl.runner import _compiled
+
+    sizes = []
+    for seed in (2, 3, 7):
+        scenario = sampled_structure(seed)
+        ours, ref = compare(scenario)
+        sizes.append(_compiled._cache_size())
+        np.testing.assert_array_equal(ours.trajectory["triggered"], ref["triggered"])
+        np.testing.assert_allclose(ours.trajectory["tau1"], ref["tau1"], rtol=0, atol=1e-5)
+        m, r = ours.metrics, ref["metrics"]
+        for name in ("mae", "mae_true", "mean_inter_event", "min_inter_event"):
+            np.testing.assert_allclose(m[name], r[name], rtol=1e-5, err_msg=f"{seed}: {name}")
+        np.testing.assert_array_equal(m["triggers"], r["triggers"])
+    assert sizes[1:] == sizes[:1] * 2  # the second and third compiled nothing
