@@ -1,8 +1,9 @@
-"""Static structure of a simulation: shapes, schedules, topology, horizon (jit-static, hashable).
+"""A simulation's scenario: shapes, schedules, topology, horizon (frozen, hashable).
 
-Everything here changes the compiled program; every sweepable number lives in the parameter
-pytree instead (`masctl.params`). A `Scenario` is a frozen dataclass of tuples so that it can be a
-static argument of `jax.jit`.
+Its shape (M, n, horizon, dt, integrator, plant, RBF layout, noise, leader and disturbance) is
+the static argument of the compiled program; its structure (topology, fault onsets, initial
+state) is traced data of the call (`masctl.structure`); every sweepable number lives in the
+parameter pytree (`masctl.params`). A `Scenario` is a frozen dataclass of tuples, hashable.
 """
 
 from __future__ import annotations

@@ -27,7 +27,7 @@ from typing import Any
 import jax
 import numpy as np
 
-from masctl.scenario import Faults, Scenario
+from masctl.scenario import Faults, Scenario, ScenarioError
 from masctl.topology import TopologyMode, switching_tables
 
 
@@ -130,7 +130,13 @@ def structure_of(scenario: Scenario, dtype, horizon_steps: int | None = None) ->
     padding, as `masctl.clock.step_clocks`)."""
     from masctl import clock
 
-    return _structure_of(scenario, np.dtype(dtype).name, horizon_steps, clock.MAX_WEIGHTED_PARENTS)
+    try:
+        kind = np.dtype(dtype)
+    except TypeError:
+        kind = None
+    if kind is None or kind.kind != "f":
+        raise ScenarioError(f"dtype = {dtype!r}: allowed: a float dtype (float32, float64)")
+    return _structure_of(scenario, kind.name, horizon_steps, clock.MAX_WEIGHTED_PARENTS)
 
 
 @functools.lru_cache(maxsize=64)

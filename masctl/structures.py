@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from masctl.config import shown_value
 from masctl.noise import seed_keys
 from masctl.params import ParameterError
 from masctl.runner import BatchResult, _compiled, prepare_runs, stacked
@@ -49,14 +50,18 @@ def simulate_structures(
         ScenarioError: a scenario of another number of agents or states, or no scenario.
     """
     scenarios = _checked(scenarios)
+    if devices is not None and (
+        isinstance(devices, bool) or not isinstance(devices, int | np.integer) or devices < 1
+    ):
+        raise ParameterError(
+            f"devices = {shown_value(devices)}: allowed: an integer >= 1 (or None: all)"
+        )
     import jax
 
     local = len(jax.local_devices())
-    if devices is not None and (isinstance(devices, bool) or not isinstance(devices, int)):
-        raise ParameterError(f"devices = {devices!r}: allowed: an integer >= 1 (or None)")
     runs = [prepare_runs(s, batched, params, seeds, x64, (), 1, 1, None) for s in scenarios]
     chunks = [(k, start) for k, r in enumerate(runs) for start in range(0, r.padded, r.call)]
-    n_dev = max(1, min(devices or local, local, len(chunks)))
+    n_dev = min(int(devices or local), local, len(chunks))
     dtype = next(iter(runs[0].leaves.values())).dtype
     structures = [structure_of(s, dtype) for s in scenarios]
     groups: dict[Any, list[tuple[int, int]]] = {}
@@ -94,7 +99,11 @@ def _call(shape, part, runs, structures, n_dev) -> dict[str, np.ndarray]:
 
 def _checked(scenarios: Any) -> list[Scenario]:
     """``scenarios`` as a non-empty list of valid scenarios of one number of agents and states."""
-    if isinstance(scenarios, Scenario) or not isinstance(scenarios, Sequence) or not scenarios:
+    if (
+        isinstance(scenarios, Scenario | str | bytes)
+        or not isinstance(scenarios, Sequence)
+        or not scenarios
+    ):
         raise ScenarioError(
             f"scenarios: {type(scenarios).__name__}; allowed: a non-empty list of "
             f"masctl.Scenario of one number of agents and states"

@@ -146,3 +146,44 @@ def test_structures_of_another_size_are_refused_by_index():
         masctl.simulate_structures([EARLY, wide])
     with pytest.raises(masctl.ScenarioError, match="non-empty list"):
         masctl.simulate_structures([])
+
+
+@pytest.mark.parametrize(
+    "call, error, match",
+    [
+        (
+            lambda: masctl.simulate_structures([EARLY], devices=0),
+            masctl.ParameterError,
+            "devices = 0",
+        ),
+        (lambda: masctl.simulate_structures([EARLY], devices=-1), masctl.ParameterError, "-1"),
+        (lambda: masctl.simulate_structures([EARLY], devices=True), masctl.ParameterError, "True"),
+        (lambda: masctl.simulate_structures("paper"), masctl.ScenarioError, "scenarios: str"),
+        (lambda: masctl.simulate_structures(b"x"), masctl.ScenarioError, "scenarios: bytes"),
+        (
+            lambda: masctl.simulate_structures([EARLY, 5]),
+            masctl.ScenarioError,
+            r"scenarios\[1\]: int",
+        ),
+        (lambda: structure_of(EARLY, "text"), masctl.ScenarioError, "dtype = 'text'"),
+        (lambda: structure_of(EARLY, np.int32), masctl.ScenarioError, "a float dtype"),
+    ],
+)
+def test_bad_structure_arguments_are_refused_by_name(call, error, match):
+    """Host side, before any work: each refusal names the argument, the value and what is
+    allowed (devices below 1 were once taken as all devices)."""
+    with pytest.raises(error, match=match):
+        call()
+
+
+def test_two_networks_of_one_shape_are_two_identities():
+    """A run folder's identity holds the whole scenario, structure included: two networks of one
+    shape share a program but never a folder."""
+    from masctl.store import identity
+
+    a = masctl.Scenario(
+        topology=(networks.tree(20, 1),), initial_state=((0.1, 0.2),) * 20, faults=Faults.none(20)
+    )
+    b = a.replace(topology=(networks.tree(20, 2),))
+    assert same_shape(a, b) is None
+    assert identity.differences(identity.canonical(a), identity.canonical(b))
