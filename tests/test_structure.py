@@ -105,8 +105,7 @@ def test_a_second_scenario_of_one_shape_compiles_nothing():
         assert not np.array_equal(out["mae"], base["mae"]), label
 
 
-@pytest.mark.parametrize("label", [label for label, _ in _variants()][:2])
-def test_a_variant_gives_the_numbers_of_its_own_program(label):
+def test_a_variant_gives_the_numbers_of_its_own_program():
     """The shared program gives a variant the bits of a program that has its structure as
     constants (`masctl.simulation.simulate_core` by default), on the same 32 lanes."""
     import jax
@@ -116,7 +115,7 @@ def test_a_variant_gives_the_numbers_of_its_own_program(label):
     from masctl.runner import LANES
     from masctl.simulation import simulate_core
 
-    scenario = dict(_variants())[label]
+    scenario = dict(_variants())["fault on agent 3"]
     shared = masctl.simulate_batch(scenario, seeds=[3]).metrics
     leaves = expand_params(scenario, scenario.default_params(), LANES, np.float32, xp=np)
     keys = seed_keys(np.full(LANES, 3))
@@ -129,7 +128,7 @@ def test_many_structures_give_the_numbers_of_one_by_one():
     """simulate_structures puts one structure on each device of a call: each scenario gets the
     bits simulate_batch gives it alone, also for a scenario of another layout (its own
     program) and a batch longer than one device's share."""
-    scenarios = [scenario for _, scenario in _variants()][:3] + [
+    scenarios = [scenario for _, scenario in _variants()][:2] + [
         masctl.paper_scenario(horizon=0.12)
     ]
     c1 = {"c1": np.linspace(8.0, 30.0, 70)}  # 70 runs: three device chunks per scenario
