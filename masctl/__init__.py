@@ -57,6 +57,8 @@ _EXPORTS = {
     "preset": "masctl.scenario",
     "RECORDABLE": "masctl.simulation",
     "simulate_structures": "masctl.structures",
+    "network_family": "masctl.structures",
+    "fault_placements": "masctl.structures",
     "TopologyError": "masctl.topology",
     "TopologyMode": "masctl.topology",
     "hierarchy": "masctl.topology",
@@ -103,5 +105,5 @@ if TYPE_CHECKING:  # the names as mypy and editors see them
     from masctl.scenario import Faults, Scenario, ScenarioError, paper_scenario, preset
     from masctl.scenario_file import load_scenario
     from masctl.simulation import RECORDABLE
-    from masctl.structures import simulate_structures
+    from masctl.structures import fault_placements, network_family, simulate_structures
     from masctl.topology import TopologyError, TopologyMode, hierarchy, switching_tables

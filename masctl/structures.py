@@ -83,6 +83,85 @@ def simulate_structures(
     return results
 
 
+def network_family(
+    base: Scenario,
+    count: int,
+    seed: int = 0,
+    *,
+    camps: Sequence[Sequence[int]] | None = None,
+    extra_edges: int = 0,
+    mixed: bool = False,
+) -> list[Scenario]:
+    """``count`` scenarios like ``base`` (its M agents, faults, initial state, every other
+    field) on random signed networks: network k is `masctl.networks.digraph` (a random tree
+    plus ``extra_edges`` edges; ``mixed``: weights ±{1, 2, 3}) drawn with seed ``seed + k``, so
+    that each is reproduced from its seed and named ``network-<seed>``; with ``camps`` (two
+    lists of 1-based agents) each is re-signed so that its groups are those camps."""
+    from masctl import networks
+
+    for label, value, low in (("count", count, 1), ("seed", seed, 0)):
+        if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < low:
+            raise ScenarioError(f"{label} = {shown_value(value)}: allowed: an integer >= {low}")
+    M = base.n_agents
+    signs = None if camps is None else networks.camp_signs(camps, M)
+    out = []
+    for k in range(int(count)):
+        mode = networks.digraph(M, int(seed) + k, extra_edges, mixed=mixed)
+        if signs is not None:
+            mode = networks.with_camps(mode, signs)
+        out.append(base.replace(topology=(mode,), name=f"network-{int(seed) + k}"))
+    return out
+
+
+def fault_placements(
+    base: Scenario,
+    onset: float,
+    *,
+    kind: str = "sensor",
+    agents: Sequence[int] | None = None,
+) -> list[Scenario]:
+    """One scenario per agent of ``agents`` (1-based; default: every agent): ``base`` with a
+    ``kind`` (``"sensor"`` or ``"actuator"``) fault on that agent alone, from ``onset`` (s), and
+    none of that kind on the others. The fault's magnitudes (gain and bias, or efficiency and
+    bias) are those of ``base``'s first agent with a fault of that kind (the paper's when it
+    has none); the other agents are healthy in that kind, the other kind is ``base``'s. Named
+    ``<kind>-fault-<agent>``."""
+    import dataclasses
+    import math
+
+    from masctl.scenario import Faults
+
+    if kind not in ("sensor", "actuator"):
+        raise ScenarioError(f"kind = {shown_value(kind)}: allowed: 'sensor', 'actuator'")
+    M = base.n_agents
+    chosen = list(range(1, M + 1)) if agents is None else list(agents)
+    for agent in chosen:
+        if (
+            isinstance(agent, bool)
+            or not isinstance(agent, int | np.integer)
+            or not 1 <= agent <= M
+        ):
+            raise ScenarioError(f"agents: {shown_value(agent)}; allowed: agents 1 .. {M}")
+    gain_field = "sensor_gain" if kind == "sensor" else "actuator_efficiency"
+    bias_field = f"{kind}_bias"
+    source = next(
+        (i for i, t in enumerate(getattr(base.faults, f"{kind}_onset")) if t < math.inf), None
+    )
+    origin, row = (base.faults, source) if source is not None else (Faults.paper(1), 0)
+    gain, bias = getattr(origin, gain_field)[row], getattr(origin, bias_field)[row]
+    out = []
+    for agent in chosen:
+        mine = [i == agent - 1 for i in range(M)]
+        changes = {
+            f"{kind}_onset": tuple(float(onset) if on else math.inf for on in mine),
+            gain_field: tuple(gain if on else 1.0 for on in mine),
+            bias_field: tuple(bias if on else 0.0 for on in mine),
+        }
+        faults = dataclasses.replace(base.faults, **changes)
+        out.append(base.replace(faults=faults, name=f"{kind}-fault-{agent}"))
+    return out
+
+
 def _call(shape, part, runs, structures, n_dev) -> dict[str, np.ndarray]:
     """One compiled call: ``part`` holds one chunk ``(scenario, first run)`` per device; the
     metrics come back per chunk, ``(n_dev, call, ...)``."""
@@ -127,4 +206,4 @@ def _checked(scenarios: Any) -> list[Scenario]:
     return list(scenarios)
 
 
-__all__ = ["simulate_structures"]
+__all__ = ["fault_placements", "network_family", "simulate_structures"]

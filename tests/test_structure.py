@@ -186,3 +186,38 @@ def test_two_networks_of_one_shape_are_two_identities():
     b = a.replace(topology=(networks.tree(20, 2),))
     assert same_shape(a, b) is None
     assert identity.differences(identity.canonical(a), identity.canonical(b))
+
+
+def test_a_network_family_is_reproduced_from_its_seed():
+    """Host side: network k of a family is drawn with seed + k, so a family is reproduced from
+    its seed; camps re-sign every network so that its groups are the camps."""
+    camps = [[1, 2], [3, 4]]
+    family = masctl.network_family(EARLY, 3, seed=7, camps=camps)
+    assert [s.name for s in family] == ["network-7", "network-8", "network-9"]
+    again = masctl.network_family(EARLY, 1, seed=8, camps=camps)[0]
+    assert again.topology == family[1].topology
+    for scenario in family:
+        signs = masctl.switching_tables(scenario.topology).signs[0]
+        assert list(signs) == [1, 1, -1, -1]
+        assert scenario.faults == EARLY.faults and scenario.initial_state == EARLY.initial_state
+    with pytest.raises(masctl.ScenarioError, match="count = 0"):
+        masctl.network_family(EARLY, 0)
+
+
+def test_fault_placements_move_one_fault_and_share_one_program():
+    """Host side: a sensor fault on each agent in turn, with the magnitudes of the base's
+    faulty agent and the known bound Γ̄ following it; every placement has one shape and
+    layout, so the study compiles once."""
+    placements = masctl.fault_placements(EARLY, 0.06)
+    assert [s.name for s in placements] == [f"sensor-fault-{i}" for i in range(1, 5)]
+    for i, scenario in enumerate(placements):
+        f = scenario.faults
+        assert [t < 1 for t in f.sensor_onset] == [j == i for j in range(4)]
+        assert f.sensor_gain[i] == 0.34 and f.sensor_bias[i] == 0.28
+        assert scenario.default_params()["Gamma_bar"][i] == pytest.approx(0.34)
+        assert f.actuator_onset == EARLY.faults.actuator_onset
+        assert same_shape(placements[0], scenario) is None
+    with pytest.raises(masctl.ScenarioError, match="agents: 5"):
+        masctl.fault_placements(EARLY, 1.0, agents=[5])
+    with pytest.raises(masctl.ScenarioError, match="kind = 'motor'"):
+        masctl.fault_placements(EARLY, 1.0, kind="motor")
