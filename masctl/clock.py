@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import functools
 from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import Any, NamedTuple
 
 import jax
@@ -66,7 +67,16 @@ class Clock(NamedTuple):
     leader_weight: jnp.ndarray  # a_i where the leader is i's parent, else 0, (M, 1)
     parent_weights: Any  # a_i where `parent_agents[j]` is i's parent, (P, M, 1); None when the
     # tree is read by a gather instead (more than `MAX_WEIGHTED_PARENTS` parents)
-    parent_agents: Any  # the weighted form's parent agents, (P,) int; None in the copy form
+    parent_agents: Any  # the weighted form's `ParentAgents` (static); None in the copy form
+
+
+@jax.tree_util.register_static
+@dataclass(frozen=True)
+class ParentAgents:
+    """The weighted reference's parent agents (0-based): static, so that each is read as a
+    row at a fixed place, a slice, and every vmap, scan and stage passes it through."""
+
+    indices: tuple[int, ...]
 
 
 class SwitchSteps(NamedTuple):
@@ -168,10 +178,7 @@ def _clocks(scenario: Scenario, s, dtype, structure: Structure) -> Clock:
     omega = scenario.faults.bias_frequency
     mode = jnp.sum(s >= jnp.asarray(structure.mode_steps), axis=1) - 1  # (3,)
     weighted = structure.layout.weighted is not None
-    sources = None
-    if weighted:
-        index = jnp.asarray(structure.parent_agents)
-        sources = jnp.broadcast_to(index, (len(STAGE_OFFSETS),) + index.shape)
+    sources = ParentAgents(structure.layout.weighted) if weighted else None
     return Clock(
         t=t,
         y_d=jnp.asarray(y_d, dtype) + jnp.zeros_like(t),

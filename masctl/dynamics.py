@@ -12,7 +12,6 @@ from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
-from jax import lax
 
 from masctl import plant, plants
 from masctl.clock import Clock
@@ -76,9 +75,8 @@ def _from_parents(scenario: Scenario, clock: Clock, agents, leader):
     leader is the parent, for the mode in force (see `masctl.clock.MAX_WEIGHTED_PARENTS`)."""
     if clock.parent_weights is not None:
         out = clock.leader_weight * leader
-        for j in range(clock.parent_weights.shape[0]):
-            row = lax.dynamic_slice_in_dim(agents, clock.parent_agents[j], 1, axis=0)
-            out = out + clock.parent_weights[j] * row
+        for j, agent in enumerate(clock.parent_agents.indices):
+            out = out + clock.parent_weights[j] * agents[agent : agent + 1]
         return out
     return clock.gains * parent_rows(jnp.concatenate([agents, leader], axis=0), clock.parents)
 

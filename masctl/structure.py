@@ -11,10 +11,11 @@ them into integer step indices (`masctl.clock.switch_steps`), which the program 
 the step counter; they are data of the call, not constants of the program.
 
 The reference from the parent has two forms (`masctl.clock.MAX_WEIGHTED_PARENTS`): a weighted
-sum over at most one parent agent (the paper's network), or the copy of parent rows; the form,
-the number of modes and the weighted parent count are the `Layout`, part of the program's
-shape. Verdict: a network sweep over random trees shares the copy form, so it compiles once;
-a star and a tree of one size are two programs (docs/performance.md, "Structure as data").
+sum over at most one parent agent (the paper's network), or the copy of parent rows. The form
+(with the weighted form's parent agent), the number of modes, a tree shared by every mode and
+the tables of one value are the `Layout`, part of the program's shape. Verdict: a study over
+random trees shares the copy form, so it compiles once; a star and a tree of one size are two
+programs (docs/performance.md, "Structure as data").
 """
 
 from __future__ import annotations
@@ -33,25 +34,21 @@ from masctl.topology import TopologyMode, switching_tables
 
 @dataclass(frozen=True)
 class Layout:
-    """What of a structure shapes the program: ``modes`` (K); ``weighted``: the number of
-    parent agents P of the weighted reference (0 or 1), or None for the copy of parent rows;
+    """What of a structure shapes the program: ``modes`` (K); ``weighted``: the parent agents
+    (0-based) of the weighted reference, at most `masctl.clock.MAX_WEIGHTED_PARENTS` of them,
+    whose rows it reads at fixed places, or None for the copy of parent rows;
     ``shared_tree``: every mode has the same parents (read once, not per step); ``splats``:
     the leaves of `Structure` that hold one value throughout, as ``(leaf, shape, dtype,
     value)`` (`splats`), constants of the program."""
 
     modes: int
-    weighted: int | None
+    weighted: tuple[int, ...] | None
     shared_tree: bool
     splats: tuple[tuple[int, tuple[int, ...], str, float], ...] = ()
 
 
-#: Leaves that only address data (which row a weighted reference copies): never a constant,
-#: since an index moves values without rounding them, so the network's parent agent is data.
-ADDRESSES = ("parent_agents",)
-
-
 def splats(leaves: dict[str, Any]) -> tuple[tuple[int, tuple[int, ...], str, float], ...]:
-    """The leaves (but `ADDRESSES`) that hold one value throughout (the gains of a network
+    """The leaves that hold one value throughout (the gains of a network
     whose weights are all 1, a fault schedule that never switches within the run), as
     ``(leaf, shape, dtype, value)``, by position in ``leaves``.
 
@@ -61,8 +58,8 @@ def splats(leaves: dict[str, Any]) -> tuple[tuple[int, tuple[int, ...], str, flo
     a leaf is part of the program's shape, a constant as when every table was one; every other
     leaf is data."""
     out = []
-    for i, (name, leaf) in enumerate(leaves.items()):
-        if name in ADDRESSES or leaf is None or not leaf.size:
+    for i, leaf in enumerate(leaves.values()):
+        if leaf is None or not leaf.size:
             continue
         if bool((leaf == leaf.flat[0]).all()):
             out.append((i, tuple(leaf.shape), leaf.dtype.name, leaf.flat[0].item()))
@@ -77,8 +74,8 @@ class Structure:
     offset (rows of `masctl.clock.STAGE_OFFSETS`): ``mode_steps`` (3, K), ``sensor_steps`` and
     ``actuator_steps`` (3, M), int32. Per mode, in the loop's dtype: ``gains`` a_i, ``targets``
     κ_i and ``leader_weight`` (a_i where the leader is i's parent, else 0), each (K, M, 1). The
-    weighted form: ``parent_weights`` (K, P, M, 1) and ``parent_agents`` (P,) int32; the copy
-    form: ``parents`` (K, M) int32, leader = M. ``initial_state`` ι(0), (n, M, 1)."""
+    weighted form: ``parent_weights`` (K, P, M, 1), P = len(`Layout.weighted`); the copy form:
+    ``parents`` (K, M) int32, leader = M. ``initial_state`` ι(0), (n, M, 1)."""
 
     layout: Layout
     mode_steps: Any
@@ -88,7 +85,6 @@ class Structure:
     targets: Any
     leader_weight: Any
     parent_weights: Any
-    parent_agents: Any
     parents: Any
     initial_state: Any
 
@@ -100,7 +96,6 @@ class Structure:
         "targets",
         "leader_weight",
         "parent_weights",
-        "parent_agents",
         "parents",
         "initial_state",
     )
@@ -150,18 +145,17 @@ def _structure_of(
     table = switch_steps(scenario, horizon_steps)
     tables = switching_tables(scenario.topology)
     sources = parent_agents(scenario)
-    weighted = len(sources) if len(sources) <= most_weighted else None
+    weighted = sources if len(sources) <= most_weighted else None
     M = scenario.n_agents
     tree = np.asarray(tables.parents)  # (K, M), leader = M
     gains = np.asarray(tables.gains, np.float64)
     leader_weight = np.where(tree == M, gains, 0.0)[..., None]
-    parent_weights = parent_index = parents = None
+    parent_weights = parents = None
     if weighted is not None:
         parent_weights = np.zeros((tree.shape[0], 0, M))  # (K, P, M)
         if sources:  # P = 0: every agent follows the leader
             parent_weights = np.stack([np.where(tree == j, gains, 0.0) for j in sources], 1)
         parent_weights = parent_weights[..., None].astype(dtype)
-        parent_index = np.asarray(sources, np.int32)
     else:
         parents = tree.astype(np.int32)
     leaves = {
@@ -172,7 +166,6 @@ def _structure_of(
         "targets": np.asarray(tables.targets)[..., None].astype(dtype),
         "leader_weight": leader_weight.astype(dtype),
         "parent_weights": parent_weights,
-        "parent_agents": parent_index,
         "parents": parents,
         "initial_state": np.asarray(scenario.initial_state).T[:, :, None].astype(dtype),
     }

@@ -45,20 +45,25 @@ def _variants():
     )
     weights = ((1, 0, 2.0), (2, 0, -1.0), (3, 0, 3.0))  # other gains, agent 1 still the parent
     yield "gains", EARLY.replace(topology=(modes[0], TopologyMode(0.08, weights, (1.0, 0, 0, 0))))
+
+
+def _via_agent_two():
+    """EARLY with agent 2 as the parent agent in both modes: another layout (the weighted
+    reference reads the parent's row at a fixed place)."""
     via_two = ((0, 1, 1.0), (2, 1, -1.0), (3, 1, 1.0))  # agent 2 follows the leader, the rest it
     flipped = tuple((i, j, -w) for i, j, w in via_two)
     second = (
         TopologyMode(0.0, via_two, (0, 1.0, 0, 0)),
         TopologyMode(0.08, flipped, (0, 1.0, 0, 0)),
     )
-    yield "parent agent", EARLY.replace(topology=second)
+    return EARLY.replace(topology=second)
 
 
 def test_scenarios_of_one_shape_share_the_static_argument():
     """Host side: every variant has EARLY's shape and layout, so the same static argument and
     the same pytree structure, while its traced leaves differ."""
     base = structure_of(EARLY, np.float32)
-    assert base.layout == Layout(2, 1, True, splats=base.layout.splats)  # signs change
+    assert base.layout == Layout(2, (0,), True, splats=base.layout.splats)  # signs change
     for label, scenario in _variants():
         assert same_shape(EARLY, scenario) is None, label
         assert shape_of(scenario) == shape_of(EARLY), label
@@ -76,6 +81,7 @@ def test_a_shape_change_is_named():
     assert same_shape(tree, EARLY.replace(topology=(star,))) == "parent form"
     wide = EARLY.replace(initial_state=((0.1, 0.2, 0.3),) * 4)
     assert same_shape(EARLY, wide) == "states"
+    assert same_shape(EARLY, _via_agent_two()) == "parent form"
 
 
 def test_a_table_of_one_value_stays_a_constant():
@@ -128,9 +134,7 @@ def test_many_structures_give_the_numbers_of_one_by_one():
     """simulate_structures puts one structure on each device of a call: each scenario gets the
     bits simulate_batch gives it alone, also for a scenario of another layout (its own
     program) and a batch longer than one device's share."""
-    scenarios = [scenario for _, scenario in _variants()][:2] + [
-        masctl.paper_scenario(horizon=0.12)
-    ]
+    scenarios = [scenario for _, scenario in _variants()][:2] + [_via_agent_two()]
     c1 = {"c1": np.linspace(8.0, 30.0, 70)}  # 70 runs: three device chunks per scenario
     many = masctl.simulate_structures(scenarios, c1, seeds=np.arange(70) % 5)
     for scenario, result in zip(scenarios, many):
