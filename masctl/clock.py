@@ -177,8 +177,9 @@ def _clocks(scenario: Scenario, s, dtype, structure: Structure) -> Clock:
     )
     omega = scenario.faults.bias_frequency
     mode = jnp.sum(s >= jnp.asarray(structure.mode_steps), axis=1) - 1  # (3,)
-    weighted = structure.layout.weighted is not None
-    sources = ParentAgents(structure.layout.weighted) if weighted else None
+    agents = structure.layout.weighted
+    weighted = agents is not None
+    sources = None if agents is None else ParentAgents(agents)
     return Clock(
         t=t,
         y_d=jnp.asarray(y_d, dtype) + jnp.zeros_like(t),

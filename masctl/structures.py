@@ -152,7 +152,7 @@ def fault_placements(
     out = []
     for agent in chosen:
         mine = [i == agent - 1 for i in range(M)]
-        changes = {
+        changes: dict[str, Any] = {
             f"{kind}_onset": tuple(float(onset) if on else math.inf for on in mine),
             gain_field: tuple(gain if on else 1.0 for on in mine),
             bias_field: tuple(bias if on else 0.0 for on in mine),
