@@ -136,9 +136,9 @@ def devices_info() -> dict[str, Any]:
     import jax
     import jaxlib
 
-    from masctl.bench import device_description
-    from masctl.cpu import configured
-    from masctl.runner import runs_per_device
+    from masctl.base.cpu import configured
+    from masctl.engine.runner import runs_per_device
+    from masctl.experiments.bench import device_description
 
     local = jax.local_devices()
     plugins = {}
@@ -189,9 +189,9 @@ def correctness(precision: str, case: str) -> dict[str, Any]:
     """The reference case's runs on this device, compared with the stored CPU results."""
     import numpy as np
 
-    from masctl.bench import compile_timer
-    from masctl.runner import simulate_batch
-    from masctl.scenario import paper_scenario
+    from masctl.engine.runner import simulate_batch
+    from masctl.experiments.bench import compile_timer
+    from masctl.model.scenario import paper_scenario
 
     reference = json.loads(REFERENCE.read_text())["cases"][case]
     scenario = paper_scenario(horizon=reference["horizon"])
@@ -220,10 +220,10 @@ def throughput(
     import jax
     import numpy as np
 
-    from masctl import limits
-    from masctl.bench import measure_throughput, sweep_params
-    from masctl.runner import batch_layout, check_batch
-    from masctl.scenario import paper_scenario
+    from masctl.engine import limits
+    from masctl.engine.runner import batch_layout, check_batch
+    from masctl.experiments.bench import measure_throughput, sweep_params
+    from masctl.model.scenario import paper_scenario
 
     x64 = precision == "float64"
     scenario = paper_scenario(horizon=plan.horizon)
@@ -591,9 +591,9 @@ def write_reference(path: Path = REFERENCE) -> dict:
     """The reference cases on this machine's CPU backend, float32 first (before x64 mode)."""
     import numpy as np
 
-    from masctl.bench import machine_description
-    from masctl.runner import simulate_batch
-    from masctl.scenario import paper_scenario
+    from masctl.engine.runner import simulate_batch
+    from masctl.experiments.bench import machine_description
+    from masctl.model.scenario import paper_scenario
 
     cases: dict[str, dict] = {c: {"horizon": h, "seeds": list(SEEDS)} for c, h in CASES.items()}
     for precision in PRECISIONS:
@@ -618,7 +618,7 @@ def write_reference(path: Path = REFERENCE) -> dict:
 
 
 def _write(path: Path, document: Any) -> None:
-    from masctl.jsonutil import dumps
+    from masctl.base.jsonutil import dumps
 
     tmp = path.with_name(path.name + ".tmp")
     tmp.write_text(dumps(document, indent=1) + "\n")

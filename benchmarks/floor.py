@@ -78,10 +78,10 @@ def step_cost(horizon: float, batch: int, x64: bool = False) -> dict:
     import jax.numpy as jnp
 
     import masctl
-    from masctl import runner
-    from masctl.noise import seed_keys
+    from masctl.engine import runner
+    from masctl.engine.noise import seed_keys
+    from masctl.engine.simulation import LoopOptions
     from masctl.params import expand_params
-    from masctl.simulation import LoopOptions
 
     if x64:
         jax.config.update("jax_enable_x64", True)
@@ -189,7 +189,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.quick:
         args.batch, args.horizon, args.matmul, args.repeats = 64, 0.5, 512, 1
 
-    from masctl.bench import machine_description, measure_throughput
+    from masctl.experiments.bench import machine_description, measure_throughput
 
     cost = step_cost(args.horizon, args.analysis_batch, args.x64)
     speed = measure_throughput(args.batch, args.horizon, x64=args.x64, repeats=args.repeats)

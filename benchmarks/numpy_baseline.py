@@ -595,7 +595,10 @@ def main(argv: list[str] | None = None) -> int:
     batches = [int(b) for b in args.batches.split(",")]
 
     import masctl
-    from masctl.bench import compile_timer, sweep_params  # the same parameter sets as masctl bench
+    from masctl.experiments.bench import (  # the same parameter sets as masctl bench
+        compile_timer,
+        sweep_params,
+    )
 
     noise = not args.no_noise
     scenario = masctl.paper_scenario(

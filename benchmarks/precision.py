@@ -26,7 +26,7 @@ def worker(
     x64: bool, integrator: str, seeds: int, horizon: float, batch: int, repeats: int
 ) -> dict:
     import masctl
-    from masctl.bench import measure_throughput
+    from masctl.experiments.bench import measure_throughput
 
     scenario = masctl.paper_scenario(horizon=horizon, integrator=integrator)
     result = masctl.simulate_batch(scenario, {}, seeds=np.arange(seeds), x64=x64)

@@ -86,7 +86,7 @@ def _table(title: str, rows: list[tuple], extra=None) -> None:
 
 
 def vs_batch(batches, horizon, repeats):
-    from masctl.bench import measure_throughput
+    from masctl.experiments.bench import measure_throughput
 
     rows = []
     for batch in batches:
@@ -104,7 +104,7 @@ def vs_batch(batches, horizon, repeats):
 
 
 def vs_agents(agents, agent_runs, horizon, repeats):
-    from masctl.bench import measure_throughput
+    from masctl.experiments.bench import measure_throughput
 
     rows = []
     for m in agents:
@@ -196,7 +196,7 @@ def main(argv: list[str] | None = None) -> int:
         args.horizon, args.batch, args.repeats = 0.2, 16, 1
 
     if args.worker:  # one horizon: metrics-only run, then this process's peak RSS
-        from masctl.bench import measure_throughput
+        from masctl.experiments.bench import measure_throughput
 
         r = measure_throughput(args.batch, args.horizon, repeats=args.repeats)
         r.pop("times")
@@ -217,7 +217,7 @@ def main(argv: list[str] | None = None) -> int:
         horizons = [float(x) for x in args.horizons.split(",")]
         results["horizon"] = vs_horizon(horizons, args.batch, args.repeats)
 
-    from masctl.bench import machine_description
+    from masctl.experiments.bench import machine_description
 
     machine = machine_description()
     if args.json:

@@ -34,7 +34,7 @@ HELD_OUT = 4
 
 def objectives(table: dict, spec) -> tuple[np.ndarray, np.ndarray, dict]:
     """Aggregated (x, y) per point of a results table, as masctl pareto computes them."""
-    from masctl.fronts import aggregate
+    from masctl.analysis.fronts import aggregate
 
     points = aggregate(table, spec.agent, spec.x, spec.y)
     return points.x, points.y, points.columns
@@ -42,7 +42,7 @@ def objectives(table: dict, spec) -> tuple[np.ndarray, np.ndarray, dict]:
 
 def prefix_curve(table: dict, spec, marks: list[int], reference) -> list[float]:
     """Hypervolume of the front of the first ``m`` runs, for each ``m`` of ``marks``."""
-    from masctl.pareto import hypervolume
+    from masctl.analysis.pareto import hypervolume
 
     out = []
     for m in marks:
@@ -54,8 +54,8 @@ def prefix_curve(table: dict, spec, marks: list[int], reference) -> list[float]:
 def sobol_table(spec, n: int) -> dict:
     """Results of the first ``n`` unscrambled Sobol points on the search's box (one seed each
     is the sweep's [run] seeds), through masctl's sweep runner."""
-    from masctl.results import load_results
-    from masctl.sweep import run_sweep
+    from masctl.experiments.sweep import run_sweep
+    from masctl.files.results import load_results
 
     sweep = dataclasses.replace(
         spec.sweep, samples=n // spec.sweep.seeds, method="sobol", skip=0, search=None
@@ -68,10 +68,10 @@ def sobol_table(spec, n: int) -> dict:
 def held_out(spec, table: dict, reference) -> dict:
     """The front of ``table`` re-simulated on `HELD_OUT` unseen seeds: hypervolume of the
     seed-mean objectives, and the smallest over the single seeds, each / the searched one."""
-    from masctl.fronts import aggregate
-    from masctl.pareto import hypervolume, pareto_front
-    from masctl.results import result_rows, results_header, table_from_rows
-    from masctl.runner import simulate_batch
+    from masctl.analysis.fronts import aggregate
+    from masctl.analysis.pareto import hypervolume, pareto_front
+    from masctl.engine.runner import simulate_batch
+    from masctl.files.results import result_rows, results_header, table_from_rows
 
     x, y, columns = objectives(table, spec)
     front = pareto_front(x, y)
@@ -110,8 +110,8 @@ def jitter(spec, table: dict, n: int = 64, step: float = 0.002) -> dict:
     """The front point with the median update count, moved ``n`` times by a Gaussian step of
     ``step`` (unit-cube units) on every axis and simulated on the searched seed: how much the
     update count and the MAE change under changes too small to matter for design."""
-    from masctl.pareto import pareto_front
-    from masctl.runner import simulate_batch
+    from masctl.analysis.pareto import pareto_front
+    from masctl.engine.runner import simulate_batch
 
     x, y, columns = objectives(table, spec)
     front = pareto_front(x, y)
@@ -143,8 +143,8 @@ def jitter(spec, table: dict, n: int = 64, step: float = 0.002) -> dict:
 
 
 def search_once(spec, method: str, seed: int, budget: int, root: Path):
-    from masctl.results import load_results
-    from masctl.search import run_search
+    from masctl.experiments.search import run_search
+    from masctl.files.results import load_results
 
     s = dataclasses.replace(spec, method=method, seed=seed, budget=budget)
     out_dir = root / f"{method}-{seed}"
@@ -171,12 +171,12 @@ def main(argv: list[str] | None = None) -> int:
     import masctl
 
     masctl.configure_cpu()  # the command line's XLA CPU settings, before JAX starts
-    from masctl.bench import machine_description
-    from masctl.pareto import hypervolume
-    from masctl.results import load_results
-    from masctl.scenario import preset
-    from masctl.search import METHODS, load_search, run_search
-    from masctl.search.report import format_bounds, front_at_bounds
+    from masctl.analysis.pareto import hypervolume
+    from masctl.experiments.bench import machine_description
+    from masctl.experiments.search import METHODS, load_search, run_search
+    from masctl.experiments.search.report import format_bounds, front_at_bounds
+    from masctl.files.results import load_results
+    from masctl.model.scenario import preset
 
     spec = load_search(args.file)
     if args.quick:
@@ -270,7 +270,7 @@ def main(argv: list[str] | None = None) -> int:
     else:
         print_report(report, methods, seeds, args)
     if args.plot:
-        from masctl.plots import plot_search
+        from masctl.analysis.plots import plot_search
 
         shown = {"Sobol (unscrambled)": (sobol_marks, curves["sobol"])}
         for method in methods:

@@ -5,8 +5,8 @@ Workload (float32, RK4, dt = 1e-3, T = 2 s, one seed, in one process with the pe
 compilation cache off, so each side pays its own compile):
 
 - *structures*: ``--networks`` random signed trees of 20 agents in two camps
-  (`masctl.networks.tree` re-signed by `masctl.networks.with_camps`) x ``--points`` gain points
-  (c1, c2), through `masctl.simulate_structures` (one structure per device of a call);
+  (`masctl.model.networks.tree` re-signed by `masctl.model.networks.with_camps`) x ``--points`` gain
+  points (c1, c2), through `masctl.simulate_structures` (one structure per device of a call);
 - *one network*: the first of those networks x networks x points gain points, through
   `masctl.simulate_batch`.
 
@@ -33,7 +33,7 @@ def networks_of(count: int, seed: int = 0) -> list:
     """``count`` scenarios on random signed 20-agent trees in two camps (agents 1-10, 11-20),
     the paper's initial state pattern and fault schedule."""
     import masctl
-    from masctl import networks
+    from masctl.model import networks
 
     signs = networks.camp_signs(
         [list(range(1, AGENTS // 2 + 1)), list(range(AGENTS // 2 + 1, AGENTS + 1))], AGENTS
@@ -89,7 +89,7 @@ def run(n_networks: int, n_points: int, horizon: float) -> dict:
     import jax
 
     import masctl
-    from masctl.runner import _compiled
+    from masctl.engine.runner import _compiled
     from masctl.structures import simulate_structures
 
     scenarios = [s.replace(horizon=horizon) for s in networks_of(n_networks)]
@@ -135,13 +135,13 @@ def run(n_networks: int, n_points: int, horizon: float) -> dict:
 
 def gather_rates(n_agents: int, batch: int, steps: int = 2000, repeats: int = 3) -> dict:
     """Agent-steps/s of a loop whose step copies each agent's parent row (the reference
-    ρ_{i,0}, `masctl.dynamics.parent_rows`) and does a few elementwise operations on it, with
+    ρ_{i,0}, `masctl.model.dynamics.parent_rows`) and does a few elementwise operations on it, with
     the parents *shared* by the batch (``(M,)`` indices, a structure per call or device) and
     *per run* (``(M, B)`` indices, per-run structure leaves, `jnp.take_along_axis`)."""
     import jax
     import jax.numpy as jnp
 
-    from masctl.dynamics import parent_rows
+    from masctl.model.dynamics import parent_rows
 
     rng = np.random.default_rng(0)
     shared = np.asarray([rng.integers(0, i + 1) if i else 0 for i in range(n_agents)], np.int32)

@@ -1,9 +1,10 @@
 """Simulations per second of the paper scenario at batch 1, 64, 512, 2048, float32 and float64.
 
-Each batch holds distinct parameter sets (`masctl.bench.sweep_params`) and seeds; RK4, dt = 1e-3,
-T = 30 s unless --horizon says otherwise. runs/s is the median over --repeats steady calls;
-compile time (what JAX reports compiling in the first call, `masctl.bench.compile_timer`) is
-reported separately. float64 runs in a child process (JAX's x64 mode is a global switch)::
+Each batch holds distinct parameter sets (`masctl.experiments.bench.sweep_params`) and seeds; RK4,
+dt = 1e-3, T = 30 s unless --horizon says otherwise. runs/s is the median over --repeats steady
+calls; compile time (what JAX reports compiling in the first call,
+`masctl.experiments.bench.compile_timer`) is reported separately. float64 runs in a child process
+(JAX's x64 mode is a global switch)::
 
     python benchmarks/throughput.py                  # the full table (minutes)
     python benchmarks/throughput.py --quick          # smoke test
@@ -23,7 +24,7 @@ BATCHES = "1,64,512,2048"
 def measure(
     batches: list[int], horizon: float, x64: bool, repeats: int, integrator: str
 ) -> list[dict]:
-    from masctl.bench import measure_throughput
+    from masctl.experiments.bench import measure_throughput
 
     rows = []
     for batch in batches:
@@ -112,7 +113,7 @@ def main(argv: list[str] | None = None) -> int:
         print(json.dumps(rows))
         return 0
 
-    from masctl.bench import machine_description
+    from masctl.experiments.bench import machine_description
 
     dtypes = args.dtypes.split(",")
     rows = []

@@ -6,7 +6,7 @@ re-simulates the start and each lambda's result with the hard trigger on ``--see
 child with the same settings. The settings change the generated code and so the rounding of
 every run, as another CPU does:
 
-* ``default``: the command line's XLA flags (`masctl.cpu`);
+* ``default``: the command line's XLA flags (`masctl.base.cpu`);
 * ``vector256``: ``XLA_FLAGS=--xla_cpu_prefer_vector_width=256`` set first (kept by
   `masctl.configure_cpu`; on a CPU without AVX-512 it is also what ``default`` generates);
 * ``xla-default``: ``MASCTL_NO_XLA_FLAGS=1``, XLA's own code generation;
@@ -42,7 +42,7 @@ def evaluate_worker(tune_file: str, out_dir: str, seeds: list[int], horizon: flo
     import dataclasses
 
     import masctl
-    from masctl import tune
+    from masctl.experiments import tune
 
     masctl.configure_cpu()
     doc = json.loads((Path(out_dir) / "tuned.json").read_text())

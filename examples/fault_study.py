@@ -44,7 +44,7 @@ def study(horizon: float, points: int, seeds: int) -> dict:
 
 
 def figure(out: dict, path: str) -> None:
-    from masctl.plots.canvas import DPI, new_figure
+    from masctl.analysis.plots.canvas import DPI, new_figure
 
     fig = new_figure(figsize=(8.0, 4.2))
     ax_mae, ax_up = fig.subplots(1, 2)

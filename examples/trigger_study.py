@@ -90,7 +90,7 @@ def study(n_networks: int, horizon: float) -> dict:
 
 
 def figure(out: dict, path: str) -> None:
-    from masctl.plots.canvas import DPI, new_figure
+    from masctl.analysis.plots.canvas import DPI, new_figure
 
     fig = new_figure(figsize=(7.5, 4.8))
     ax = fig.subplots()

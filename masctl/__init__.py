@@ -5,7 +5,7 @@ Importing masctl changes nothing in the process and imports no JAX: each public 
 imported from its module on first use (so ``masctl --help`` and ``masctl pareto`` start without
 JAX). For the speed and the rounding of the command line, call `masctl.configure_cpu()` before
 the first JAX computation (one XLA device per core and masctl's code-generation flags; see
-`masctl.cpu`).
+`masctl.base.cpu`).
 """
 
 from __future__ import annotations
@@ -36,38 +36,38 @@ __version__ = _version()
 
 #: Public name -> the module that defines it (imported on first use, PEP 562).
 _EXPORTS = {
-    "configure_cpu": "masctl.cpu",
-    "enable_compilation_cache": "masctl.compilation_cache",
-    "mechanism_H": "masctl.paper",
+    "configure_cpu": "masctl.base.cpu",
+    "enable_compilation_cache": "masctl.base.compilation_cache",
+    "mechanism_H": "masctl.model.paper",
     "PARAMETERS": "masctl.params",
-    "MasctlError": "masctl.errors",
+    "MasctlError": "masctl.base.errors",
     "ParameterError": "masctl.params",
     "default_params": "masctl.params",
     "parameter_names": "masctl.params",
     "with_overrides": "masctl.params",
-    "BatchResult": "masctl.runner",
-    "RunResult": "masctl.runner",
-    "run": "masctl.runner",
-    "simulate": "masctl.runner",
-    "simulate_batch": "masctl.runner",
-    "Faults": "masctl.scenario",
-    "Scenario": "masctl.scenario",
-    "ScenarioError": "masctl.scenario",
-    "paper_scenario": "masctl.scenario",
-    "preset": "masctl.scenario",
-    "RECORDABLE": "masctl.simulation",
+    "BatchResult": "masctl.engine.runner",
+    "RunResult": "masctl.engine.runner",
+    "run": "masctl.engine.runner",
+    "simulate": "masctl.engine.runner",
+    "simulate_batch": "masctl.engine.runner",
+    "Faults": "masctl.model.scenario",
+    "Scenario": "masctl.model.scenario",
+    "ScenarioError": "masctl.model.scenario",
+    "paper_scenario": "masctl.model.scenario",
+    "preset": "masctl.model.scenario",
+    "RECORDABLE": "masctl.engine.simulation",
     "simulate_structures": "masctl.structures",
     "network_family": "masctl.structures",
     "fault_placements": "masctl.structures",
-    "TopologyError": "masctl.topology",
-    "TopologyMode": "masctl.topology",
-    "hierarchy": "masctl.topology",
-    "random_signed_topology": "masctl.networks",
-    "switching_tables": "masctl.topology",
-    "load_results": "masctl.frames",
-    "load_scenario": "masctl.scenario_file",
-    "from_networkx": "masctl.netx",
-    "to_networkx": "masctl.netx",
+    "TopologyError": "masctl.model.topology",
+    "TopologyMode": "masctl.model.topology",
+    "hierarchy": "masctl.model.topology",
+    "random_signed_topology": "masctl.model.networks",
+    "switching_tables": "masctl.model.topology",
+    "load_results": "masctl.files.frames",
+    "load_scenario": "masctl.model.scenario_file",
+    "from_networkx": "masctl.model.netx",
+    "to_networkx": "masctl.model.netx",
 }
 
 __all__ = [*_EXPORTS, "__version__"]
@@ -87,13 +87,18 @@ def __dir__() -> list[str]:
 
 
 if TYPE_CHECKING:  # the names as mypy and editors see them
-    from masctl.compilation_cache import enable_compilation_cache
-    from masctl.cpu import configure_cpu
-    from masctl.errors import MasctlError
-    from masctl.frames import load_results
-    from masctl.networks import random_signed_topology
-    from masctl.netx import from_networkx, to_networkx
-    from masctl.paper import mechanism_H
+    from masctl.base.compilation_cache import enable_compilation_cache
+    from masctl.base.cpu import configure_cpu
+    from masctl.base.errors import MasctlError
+    from masctl.engine.runner import BatchResult, RunResult, run, simulate, simulate_batch
+    from masctl.engine.simulation import RECORDABLE
+    from masctl.files.frames import load_results
+    from masctl.model.networks import random_signed_topology
+    from masctl.model.netx import from_networkx, to_networkx
+    from masctl.model.paper import mechanism_H
+    from masctl.model.scenario import Faults, Scenario, ScenarioError, paper_scenario, preset
+    from masctl.model.scenario_file import load_scenario
+    from masctl.model.topology import TopologyError, TopologyMode, hierarchy, switching_tables
     from masctl.params import (
         PARAMETERS,
         ParameterError,
@@ -101,9 +106,4 @@ if TYPE_CHECKING:  # the names as mypy and editors see them
         parameter_names,
         with_overrides,
     )
-    from masctl.runner import BatchResult, RunResult, run, simulate, simulate_batch
-    from masctl.scenario import Faults, Scenario, ScenarioError, paper_scenario, preset
-    from masctl.scenario_file import load_scenario
-    from masctl.simulation import RECORDABLE
     from masctl.structures import fault_placements, network_family, simulate_structures
-    from masctl.topology import TopologyError, TopologyMode, hierarchy, switching_tables

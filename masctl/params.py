@@ -4,7 +4,7 @@ At the boundary (CLI ``--set``, sweep and tuning files, `masctl.simulate_batch`)
 is a flat ``dict[str, array]`` of canonical names; each leaf is a scalar (shared by all agents)
 or a per-agent vector of length M, and per-state gains have one name per state (``c1``, ``c2``,
 ..., ``cn``). For a batch every leaf is broadcast to ``(B, M)`` (`expand_params`). Inside the
-compiled loop the same numbers travel as one typed `masctl.loop_params.LoopParams` (per-state
+compiled loop the same numbers travel as one typed `masctl.model.loop_params.LoopParams` (per-state
 gains as tuples over k, every array batch-last). `PARAMETERS` is the registry (symbol, equation,
 default, domain) that drives validation, help text and docs/model.md's parameter table. This
 module imports no JAX (`masctl.lazy`), so reading a sweep file or a results folder starts none.
@@ -19,9 +19,9 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from masctl.config import DECIMAL, shown_value
-from masctl.errors import MasctlError
-from masctl.registry import MAX_NAME, Live
+from masctl.base.config import DECIMAL, shown_value
+from masctl.base.errors import MasctlError
+from masctl.base.registry import MAX_NAME, Live
 
 
 class ParameterError(MasctlError, ValueError):
@@ -136,10 +136,11 @@ DOMAIN_TEXT = {
 
 
 #: Names a plug-in's parameter may not take: the results table's own columns and categorical
-#: axes (`masctl.results.results_header`, the sweep's ``trigger`` and ``observer``) and the
+#: axes (`masctl.files.results.results_header`, the sweep's ``trigger`` and ``observer``) and the
 #: loop's extra field ``temperature``. Metric columns (``mae_1``, ...) are refused by pattern.
 RESERVED = ("run", "point", "seed", "diverged", "trigger", "observer", "temperature")
-#: The methods of the loop's `masctl.loop_params.LoopParams`, which an attribute would not reach.
+#: The methods of the loop's `masctl.model.loop_params.LoopParams`, which an attribute would not
+#: reach.
 LOOP_ATTRIBUTES = ("tree_flatten", "tree_unflatten")
 
 
@@ -147,7 +148,7 @@ def check_new_spec(spec: ParamSpec) -> str | None:
     """Why a plug-in's parameter ``spec`` is refused (None: accepted): a name that equals or
     expands to an existing name (``c1`` of the per-state ``c``, a results column such as
     ``seed`` or ``mae_1``), a domain not in `DOMAIN_TEXT`, or a default outside its domain."""
-    from masctl.metrics import METRIC_NAMES
+    from masctl.model.metrics import METRIC_NAMES
 
     name = spec.name
     if not isinstance(name, str) or not name.isidentifier() or name.startswith("_"):
@@ -370,7 +371,7 @@ def _mechanism_count() -> int:
     return len(mechanisms.registered())
 
 
-# --- the parameter set inside the compiled loop: `masctl.loop_params` (a JAX pytree) -----------
+# --- the parameter set inside the compiled loop: `masctl.model.loop_params` (a JAX pytree) --------
 
 
 class Shape(Protocol):

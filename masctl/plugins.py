@@ -31,7 +31,7 @@ from types import ModuleType
 from typing import Any
 
 from masctl import mechanisms, plants
-from masctl.config import ConfigError
+from masctl.base.config import ConfigError
 
 #: The entry-point group installed packages register plug-ins under.
 ENTRY_POINT_GROUP = "masctl.plugins"

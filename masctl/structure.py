@@ -7,10 +7,10 @@ its *structure* (`structure_of`: arrays, a traced argument). Two scenarios of on
 `Layout` share one compiled program, whatever their networks, fault onsets and initial states.
 
 Switching instants stay host decisions in float64 (docs/model.md §5.3): `structure_of` turns
-them into integer step indices (`masctl.clock.switch_steps`), which the program compares with
+them into integer step indices (`masctl.model.clock.switch_steps`), which the program compares with
 the step counter; they are data of the call, not constants of the program.
 
-The reference from the parent has two forms (`masctl.clock.MAX_WEIGHTED_PARENTS`): a weighted
+The reference from the parent has two forms (`masctl.model.clock.MAX_WEIGHTED_PARENTS`): a weighted
 sum over at most one parent agent (the paper's network), or the copy of parent rows. The form
 (with the weighted form's parent agent), the number of modes, a tree shared by every mode and
 the tables of one value are the `Layout`, part of the program's shape. Verdict: a study over
@@ -28,14 +28,14 @@ from typing import Any
 import jax
 import numpy as np
 
-from masctl.scenario import Faults, Scenario, ScenarioError
-from masctl.topology import TopologyMode, switching_tables
+from masctl.model.scenario import Faults, Scenario, ScenarioError
+from masctl.model.topology import TopologyMode, switching_tables
 
 
 @dataclass(frozen=True)
 class Layout:
     """What of a structure shapes the program: ``modes`` (K); ``weighted``: the parent agents
-    (0-based) of the weighted reference, at most `masctl.clock.MAX_WEIGHTED_PARENTS` of them,
+    (0-based) of the weighted reference, at most `masctl.model.clock.MAX_WEIGHTED_PARENTS` of them,
     whose rows it reads at fixed places, or None for the copy of parent rows;
     ``shared_tree``: every mode has the same parents (read once, not per step); ``splats``:
     the leaves of `Structure` that hold one value throughout, as ``(leaf, shape, dtype,
@@ -71,7 +71,7 @@ def splats(leaves: dict[str, Any]) -> tuple[tuple[int, tuple[int, ...], str, flo
 class Structure:
     """The traced structure of one call (shared by its runs; `layout` is static, in the
     pytree's aux data, and so are the leaves it lists as splats). Switch steps per stage
-    offset (rows of `masctl.clock.STAGE_OFFSETS`): ``mode_steps`` (3, K), ``sensor_steps`` and
+    offset (rows of `masctl.model.clock.STAGE_OFFSETS`): ``mode_steps`` (3, K), ``sensor_steps`` and
     ``actuator_steps`` (3, M), int32. Per mode, in the loop's dtype: ``gains`` a_i, ``targets``
     κ_i and ``leader_weight`` (a_i where the leader is i's parent, else 0), each (K, M, 1). The
     weighted form: ``parent_weights`` (K, P, M, 1), P = len(`Layout.weighted`); the copy form:
@@ -122,8 +122,8 @@ def structure_of(scenario: Scenario, dtype, horizon_steps: int | None = None) ->
     """``scenario``'s structure as NumPy arrays in ``dtype`` (host side, float64 decisions).
 
     ``horizon_steps`` bounds the step indices (default: the scenario's steps plus one block of
-    padding, as `masctl.clock.step_clocks`)."""
-    from masctl import clock
+    padding, as `masctl.model.clock.step_clocks`)."""
+    from masctl.model import clock
 
     try:
         kind = np.dtype(dtype)
@@ -138,7 +138,7 @@ def structure_of(scenario: Scenario, dtype, horizon_steps: int | None = None) ->
 def _structure_of(
     scenario: Scenario, dtype: str, horizon_steps: int | None, most_weighted: int
 ) -> Structure:
-    from masctl.clock import parent_agents, switch_steps
+    from masctl.model.clock import parent_agents, switch_steps
 
     if horizon_steps is None:
         horizon_steps = scenario.n_steps + scenario.noise_block + 1

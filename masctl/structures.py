@@ -1,7 +1,7 @@
 """The same runs on many structures (networks, fault schedules, switch instants, initial states)
 of one shape: `simulate_structures`.
 
-Each device of a compiled call holds one structure and its runs (`masctl.runner._compiled`
+Each device of a compiled call holds one structure and its runs (`masctl.engine.runner._compiled`
 takes one `masctl.structure.Structure` per device), so the parents' gather reads indices that
 are the same across that device's runs, and a call of ``devices`` chunks serves ``devices``
 structures at once. Structures of another `masctl.structure.Layout` (a star against a tree, a
@@ -17,11 +17,11 @@ from typing import Any
 
 import numpy as np
 
-from masctl.config import shown_value
-from masctl.noise import seed_keys
+from masctl.base.config import shown_value
+from masctl.engine.noise import seed_keys
+from masctl.engine.runner import BatchResult, _compiled, prepare_runs, stacked
+from masctl.model.scenario import Scenario, ScenarioError
 from masctl.params import ParameterError
-from masctl.runner import BatchResult, _compiled, prepare_runs, stacked
-from masctl.scenario import Scenario, ScenarioError
 from masctl.structure import shape_of, structure_of
 
 
@@ -93,11 +93,11 @@ def network_family(
     mixed: bool = False,
 ) -> list[Scenario]:
     """``count`` scenarios like ``base`` (its M agents, faults, initial state, every other
-    field) on random signed networks: network k is `masctl.networks.digraph` (a random tree
+    field) on random signed networks: network k is `masctl.model.networks.digraph` (a random tree
     plus ``extra_edges`` edges; ``mixed``: weights ±{1, 2, 3}) drawn with seed ``seed + k``, so
     that each is reproduced from its seed and named ``network-<seed>``; with ``camps`` (two
     lists of 1-based agents) each is re-signed so that its groups are those camps."""
-    from masctl import networks
+    from masctl.model import networks
 
     for label, value, low in (("count", count, 1), ("seed", seed, 0)):
         if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < low:
@@ -129,7 +129,7 @@ def fault_placements(
     import dataclasses
     import math
 
-    from masctl.scenario import Faults
+    from masctl.model.scenario import Faults
 
     if kind not in ("sensor", "actuator"):
         raise ScenarioError(f"kind = {shown_value(kind)}: allowed: 'sensor', 'actuator'")

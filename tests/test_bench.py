@@ -1,4 +1,4 @@
-"""``masctl bench``, `masctl.bench.measure_throughput` and the dry run of
+"""``masctl bench``, `masctl.experiments.bench.measure_throughput` and the dry run of
 benchmarks/device_check.py (no timing thresholds: CI is noisy)."""
 
 import jax
@@ -7,7 +7,7 @@ from benchmark_scripts import load_benchmark
 from strict_json import loads
 
 from masctl import cli
-from masctl.bench import measure_throughput
+from masctl.experiments.bench import measure_throughput
 
 KEYS = {"runs_per_second", "compile_seconds", "batch", "horizon", "dtype", "device"}
 

@@ -79,7 +79,7 @@ def test_bad_scenario_value_is_refused(capsys):
 
 
 def test_cache_directory_follows_the_environment(tmp_path):
-    from masctl.compilation_cache import cache_dir
+    from masctl.base.compilation_cache import cache_dir
 
     assert cache_dir({"MASCTL_CACHE_DIR": "off", "JAX_COMPILATION_CACHE_DIR": "/j"}) is None
     assert cache_dir({"MASCTL_CACHE_DIR": str(tmp_path)}) == tmp_path
@@ -126,7 +126,7 @@ def test_compiled_programs_are_written_once_and_read_back(tmp_path):
 def test_an_uncreatable_cache_directory_leaves_the_cache_off(tmp_path, capsys):
     import jax
 
-    from masctl.compilation_cache import enable_compilation_cache
+    from masctl.base.compilation_cache import enable_compilation_cache
 
     blocker = tmp_path / "file"
     blocker.write_text("")

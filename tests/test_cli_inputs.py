@@ -12,8 +12,8 @@ import pytest
 from strict_json import loads as strict_loads
 
 from masctl.cli import build_parser, main
+from masctl.files.results import metric_columns, results_header
 from masctl.params import ParameterError
-from masctl.results import metric_columns, results_header
 
 TINY = '[scenario]\nhorizon = 0.02\nintegrator = "euler"\n[grid]\ntrigger = { values = ["FT"] }\n'
 
@@ -53,12 +53,12 @@ def test_diverged_run_prints_null_json_and_draws_its_figures(capsys, tmp_path):
 
 
 def test_a_failing_figure_keeps_the_printed_result(capsys, tmp_path, monkeypatch):
-    import masctl.plots
+    import masctl.analysis.plots
 
     def broken(result, folder):
         raise RuntimeError("disk full")
 
-    monkeypatch.setattr(masctl.plots, "run_figures", broken)
+    monkeypatch.setattr(masctl.analysis.plots, "run_figures", broken)
     code, out, err = run(
         capsys, "simulate", "--horizon", "0.02", "--integrator", "euler", "--json",
         "--plot", tmp_path / "fig",
@@ -85,7 +85,7 @@ def test_plot_folders_are_checked_before_the_run(capsys, tmp_path):
 
 
 def test_claimed_folders_are_reused_only_by_their_command(tmp_path, capsys):
-    from masctl.outputs import OutputError, claim_folder
+    from masctl.files.outputs import OutputError, claim_folder
 
     folder = tmp_path / "repro"
     claim_folder(folder, "masctl reproduce")
@@ -165,7 +165,7 @@ def test_tune_with_a_diverging_start_writes_strict_json(tmp_path, capsys):
 
 
 def test_sweep_refuses_a_foreign_folder_unless_forced(tmp_path, capsys):
-    from masctl.sweep import run_sweep
+    from masctl.experiments.sweep import run_sweep
 
     sweep = tmp_path / "s.toml"
     sweep.write_text(TINY)
@@ -205,7 +205,7 @@ def test_sweep_counts_must_be_positive(tmp_path, capsys, argv, message):
 
 
 def test_library_sweep_counts_are_checked(tmp_path):
-    from masctl.sweep import SweepError, load_sweep, run_sweep
+    from masctl.experiments.sweep import SweepError, load_sweep, run_sweep
 
     (tmp_path / "s.toml").write_text(TINY)
     spec = load_sweep(tmp_path / "s.toml")
@@ -258,7 +258,7 @@ def test_a_non_utf8_sweep_file_is_refused(tmp_path, capsys):
 
 
 def test_a_public_coordinator_needs_the_explicit_flag(tmp_path, capsys):
-    from masctl.sweep.cluster import coordinator_bind_address
+    from masctl.experiments.sweep.cluster import coordinator_bind_address
 
     path = tmp_path / "s.toml"
     path.write_text(TINY)
@@ -289,8 +289,8 @@ def test_seeds_beyond_32_bits_are_refused(capsys, seed):
 
 
 def test_library_seeds_beyond_32_bits_are_refused():
-    from masctl.runner import simulate_batch
-    from masctl.scenario import paper_scenario
+    from masctl.engine.runner import simulate_batch
+    from masctl.model.scenario import paper_scenario
 
     for seeds in (2**32, [0, 2**70], -3):
         with pytest.raises(ParameterError, match=r"allowed: integers 0 .. 4294967295"):
@@ -311,7 +311,7 @@ def test_values_float32_cannot_hold_are_refused(capsys):
 
 
 def test_set_accepts_one_agents_entry_as_sweep_files_do(capsys):
-    from masctl.commands.common import params_from_args, scenario_from_args
+    from masctl.cli.common import params_from_args, scenario_from_args
 
     args = build_parser().parse_args(["simulate", "--set", "c1[2]=3", "--set", "Gamma_bar[1]=0.5"])
     scenario = scenario_from_args(args)
@@ -410,9 +410,9 @@ def test_a_damaged_results_table_is_refused_by_line(tmp_path, capsys):
 def test_one_seed_has_no_standard_deviation():
     """With one seed the sample standard deviation is undefined: NaN in the tables (nan in the
     CSV), no ± in the Markdown."""
-    from masctl.paper import DESIGNS
-    from masctl.reproduce.tables import markdown, ratio_rows, table_rows
-    from masctl.scenario import paper_scenario
+    from masctl.experiments.reproduce.tables import markdown, ratio_rows, table_rows
+    from masctl.model.paper import DESIGNS
+    from masctl.model.scenario import paper_scenario
 
     metrics = {
         d.name: {

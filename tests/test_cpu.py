@@ -1,8 +1,8 @@
-"""`masctl.cpu`: XLA flags only where the installed jaxlib knows them (host side, no JAX)."""
+"""`masctl.base.cpu`: XLA flags only where the installed jaxlib knows them (host side, no JAX)."""
 
 import pytest
 
-from masctl import cpu
+from masctl.base import cpu
 
 
 def test_the_installed_jaxlib_knows_every_setting():

@@ -14,8 +14,8 @@ import jax
 import pytest
 from benchmark_scripts import load_benchmark
 
-from masctl import limits, runner
-from masctl.scenario import paper_scenario
+from masctl.engine import limits, runner
+from masctl.model.scenario import paper_scenario
 
 device_check = load_benchmark("device_check")
 
@@ -155,7 +155,7 @@ def test_check_batch_fits_the_call_to_device_memory(on_devices):
 
 
 def test_bench_names_the_device(on_devices):
-    from masctl.bench import device_description
+    from masctl.experiments.bench import device_description
 
     on_devices(FakeDevice(), FakeDevice(index=1))
     assert device_description() == "2 x NVIDIA H100 80GB HBM3 (gpu)"

@@ -9,7 +9,7 @@ import inspect
 import pkgutil
 
 import masctl
-from masctl.errors import MasctlError
+from masctl.base.errors import MasctlError
 
 
 def package_exceptions() -> list[type[BaseException]]:
@@ -34,7 +34,7 @@ def test_every_error_of_the_package_is_a_masctl_error():
 
 
 def test_input_errors_stay_value_errors_and_work_errors_runtime_errors():
-    from masctl.store.folder import WorkError
+    from masctl.files.store.folder import WorkError
 
     for error in package_exceptions():
         if error is MasctlError:

@@ -12,11 +12,11 @@ import numpy as np
 import pytest
 
 import masctl
-from masctl import plots
-from masctl.paper import DESIGNS
-from masctl.reproduce.figures import FIGURES, TRAJECTORY_SIGNALS, figures
-from masctl.runner import BatchResult, RunResult
-from masctl.topology import LEADER, TopologyMode
+from masctl.analysis import plots
+from masctl.engine.runner import BatchResult, RunResult
+from masctl.experiments.reproduce.figures import FIGURES, TRAJECTORY_SIGNALS, figures
+from masctl.model.paper import DESIGNS
+from masctl.model.topology import LEADER, TopologyMode
 
 STEPS = 60
 
@@ -84,7 +84,8 @@ def assert_stems(ax, instants, gaps):
 
 @pytest.fixture(scope="module")
 def paper_figures(tmp_path_factory):
-    """`masctl.reproduce.figures` on a synthetic seed-0 batch (designs in `DESIGNS` order)."""
+    """`masctl.experiments.reproduce.figures` on a synthetic seed-0 batch (designs in `DESIGNS`
+    order)."""
     scenario = _scenario()
     M, n = scenario.n_agents, scenario.n_states
     rng = np.random.default_rng(7)

@@ -8,10 +8,10 @@ import matplotlib.colors
 import numpy as np
 import pytest
 
-from masctl.fronts import Points
-from masctl.plots import plot_front, plot_search, plot_tuning
-from masctl.plots.canvas import figure_title, set_figure_options
-from masctl.plots.front import FRONT_TITLE
+from masctl.analysis.fronts import Points
+from masctl.analysis.plots import plot_front, plot_search, plot_tuning
+from masctl.analysis.plots.canvas import figure_title, set_figure_options
+from masctl.analysis.plots.front import FRONT_TITLE
 
 
 @pytest.fixture

@@ -1,4 +1,4 @@
-"""Results as pandas DataFrames (`masctl.frames`): the docs' notebook snippet against
+"""Results as pandas DataFrames (`masctl.files.frames`): the docs' notebook snippet against
 results.csv, the tidy form, tune folders, old column names, the frames and reprs of results."""
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 import masctl
-from masctl.metrics import METRIC_NAMES
+from masctl.model.metrics import METRIC_NAMES
 
 pd = pytest.importorskip("pandas")
 
@@ -113,7 +113,7 @@ def test_missing_results_and_missing_pandas(tmp_path, monkeypatch):
 
 def test_result_frames_and_short_reprs():
     """Host side: results built by hand (no simulation)."""
-    from masctl.runner import BatchResult, RunResult
+    from masctl.engine.runner import BatchResult, RunResult
 
     metrics = {m: np.arange(6, dtype=float).reshape(3, 2) + k for k, m in enumerate(METRIC_NAMES)}
     metrics["diverged"] = np.array([False, True, False])

@@ -9,8 +9,8 @@ import itertools
 import numpy as np
 import pytest
 
-from masctl.fronts import run_pareto
-from masctl.results import read_csv
+from masctl.analysis.fronts import run_pareto
+from masctl.files.results import read_csv
 
 METRICS = ("mae", "mae_true", "triggers", "min_inter_event", "mean_inter_event")
 SEEDS = 3
@@ -122,7 +122,7 @@ def test_front_csv_is_the_brute_force_front(table, case):
 def test_front_csv_records_its_agent_view(table):
     """The default view (agent 1, mean) writes plain CSV; any other names itself on a first
     comment line, which `read_front` returns; an old ``updates`` column reads as triggers."""
-    from masctl.results import DEFAULT_VIEW, read_front
+    from masctl.files.results import DEFAULT_VIEW, read_front
 
     out, _ = table
     run_pareto(out, plot=False)

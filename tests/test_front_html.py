@@ -10,10 +10,10 @@ import re
 import numpy as np
 import pytest
 
+from masctl.analysis.fronts import run_pareto
+from masctl.analysis.plots.html import embedded_rows
 from masctl.cli import main
-from masctl.fronts import run_pareto
-from masctl.plots.html import embedded_rows
-from masctl.results import read_csv, results_header, write_csv
+from masctl.files.results import read_csv, results_header, write_csv
 
 
 def write_results(out, columns: dict, x, y, seeds: int = 2, diverged=()) -> None:
@@ -76,8 +76,8 @@ def test_embedded_rows_equal_front_csv(sweep, tmp_path):
 
 
 def test_page_shows_groups_colours_and_hover(sweep, tmp_path):
-    from masctl.plots.html import front_page
-    from masctl.results import load_results
+    from masctl.analysis.plots.html import front_page
+    from masctl.files.results import load_results
 
     report = run_pareto(sweep, by="trigger", color_by="trigger", plot=False)
     table = load_results(sweep / "results.csv")
@@ -121,7 +121,7 @@ def test_cli_html_no_replaced_file_and_refusals(sweep, tmp_path, capsys):
 
 
 def test_without_plotly_the_page_is_refused_before_any_file(sweep, tmp_path, capsys, monkeypatch):
-    monkeypatch.setattr("masctl.plots.html._plotly", lambda: None)
+    monkeypatch.setattr("masctl.analysis.plots.html._plotly", lambda: None)
     code, _, err = run(capsys, "pareto", sweep, "--out", tmp_path / "f.html")
     assert code == 2 and "pip install 'masctl[html]'" in err
     assert not (tmp_path / "f.csv").exists()

@@ -4,8 +4,8 @@ of the same truncated objective, in float64.
 With a window W the state's gradient is cut at every step s with s % W == 0 (docs/tuning.md):
 the gradient is that of J_W(p') = Σ over windows [c, c + W) of the window's error and update
 terms, each window re-simulated with p' from the *nominal* state at c (the state of the run at
-p, held fixed). That function is written out below with `masctl.simulation.step`, one scan per
-window, and differentiated by central differences; its value at p is the run's J.
+p, held fixed). That function is written out below with `masctl.engine.simulation.step`, one scan
+per window, and differentiated by central differences; its value at p is the run's J.
 """
 
 from __future__ import annotations
@@ -15,13 +15,14 @@ import jax.numpy as jnp
 import numpy as np
 from jax import lax
 
-from masctl import metrics, tune
-from masctl.clock import block_clocks
-from masctl.loop_params import loop_params
-from masctl.noise import noise_block, seed_keys
+from masctl.engine.noise import noise_block, seed_keys
+from masctl.engine.simulation import Carry, LoopOptions, initial_state, step
+from masctl.experiments import tune
+from masctl.model import metrics
+from masctl.model.clock import block_clocks
+from masctl.model.loop_params import loop_params
+from masctl.model.scenario import paper_scenario
 from masctl.params import expand_params
-from masctl.scenario import paper_scenario
-from masctl.simulation import Carry, LoopOptions, initial_state, step
 
 WINDOW = 50  # the shipped tuning's window (sweeps/paper.tune.toml, TuneSpec default)
 STEPS = 120  # windows [0, 50), [50, 100), [100, 120)

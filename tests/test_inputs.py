@@ -1,4 +1,4 @@
-"""Hostile input at the boundary (masctl/config.py, scenario_file.py, scenario.py, topology.py,
+"""Hostile input at the boundary (masctl/base/config.py, scenario_file.py, scenario.py, topology.py,
 networks.py, runner.py): every case ends in a valid `Scenario` or in one masctl error whose
 message is one line, before any work. Host side: nothing here compiles a run."""
 
@@ -16,18 +16,19 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import masctl
-from masctl import config, networks
-from masctl.config import ConfigError, read_toml
-from masctl.params import ParameterError
-from masctl.scenario import OVERRIDES, ScenarioError, paper_scenario
-from masctl.scenario_file import (
+from masctl.base import config
+from masctl.base.config import ConfigError, read_toml
+from masctl.model import networks
+from masctl.model.scenario import OVERRIDES, ScenarioError, paper_scenario
+from masctl.model.scenario_file import (
     PRESET_KEYS,
     ScenarioFileError,
     load_scenario,
     scenario_from_table,
     toml_text,
 )
-from masctl.topology import TopologyError, TopologyMode
+from masctl.model.topology import TopologyError, TopologyMode
+from masctl.params import ParameterError
 
 ROOT = Path(__file__).parent.parent
 

@@ -1,4 +1,4 @@
-"""Resource limits (masctl.limits): huge runs and sweeps are refused before anything is
+"""Resource limits (masctl.engine.limits): huge runs and sweeps are refused before anything is
 allocated, with the size, the limit and the flag; the switching table and the random design do
 not grow with the step count or the design size. Nothing here compiles a program."""
 
@@ -10,12 +10,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from masctl import limits
 from masctl.cli import main
-from masctl.clock import STAGE_OFFSETS, switch_steps
-from masctl.scenario import paper_scenario
-from masctl.sweep import SweepError, parse_sweep, sobol
-from masctl.topology import switching_tables
+from masctl.engine import limits
+from masctl.experiments.sweep import SweepError, parse_sweep, sobol
+from masctl.model.clock import STAGE_OFFSETS, switch_steps
+from masctl.model.scenario import paper_scenario
+from masctl.model.topology import switching_tables
 
 
 def _status_kb(key: str) -> int:
@@ -136,9 +136,9 @@ def test_signal_sizes_match_the_simulator():
     import jax
     import jax.numpy as jnp
 
-    from masctl.noise import seed_keys
+    from masctl.engine.noise import seed_keys
+    from masctl.engine.simulation import RECORDABLE, LoopOptions, signal_values, simulate_core
     from masctl.params import expand_params
-    from masctl.simulation import RECORDABLE, LoopOptions, signal_values, simulate_core
 
     scn = paper_scenario(horizon=0.01, integrator="euler")
     leaves = expand_params(scn, scn.default_params(), 3, jnp.float32, xp=np)
@@ -251,10 +251,10 @@ def test_estimates_bound_xlas_memory_analysis(noise_block, runs, record):
     (temporaries and outputs), and at most 3 times that (a scan over several noise blocks)."""
     import jax.numpy as jnp
 
-    from masctl.noise import seed_keys
+    from masctl.engine.noise import seed_keys
+    from masctl.engine.runner import _compiled, compiled_args
+    from masctl.engine.simulation import LoopOptions
     from masctl.params import expand_params
-    from masctl.runner import _compiled, compiled_args
-    from masctl.simulation import LoopOptions
 
     scn = paper_scenario(
         horizon=2 * noise_block * 1e-3, integrator="euler", noise_block=noise_block

@@ -10,10 +10,10 @@ import pytest
 
 import masctl
 from masctl import mechanisms
+from masctl.experiments.sweep import SweepError, parse_sweep
 from masctl.mechanisms import check_timing
 from masctl.mechanisms.dynamic import dynamic_theta_bound
 from masctl.params import ParameterError, check_value
-from masctl.sweep import SweepError, parse_sweep
 
 PERIODIC, DYNAMIC, CONTINUOUS = map(mechanisms.code_of, ("periodic", "dynamic", "continuous"))
 SHORT = masctl.paper_scenario(horizon=0.5)  # the start-up fires at every step until ~0.25 s
@@ -142,7 +142,7 @@ def test_dynamic_trigger_follows_girards_rule_and_keeps_eta_nonnegative(mixed):
 def test_mixed_batch_equals_runs_one_by_one_and_never_recompiles(mixed):
     """Each run in a call of its own (two copies: the two-device program of the mixed batch;
     that a run's bits do not depend on the batch or device count is tests/test_runner.py's)."""
-    from masctl.runner import _compiled
+    from masctl.engine.runner import _compiled
 
     for name in ("FT", "ST", "periodic-3", "continuous", "dynamic"):
         i = INDEX[name]
@@ -279,7 +279,7 @@ def test_sweep_trigger_axis_with_sub_grids():
 
 
 def test_relaxed_trigger_refuses_other_mechanisms():
-    from masctl.relaxed import check_relaxable
+    from masctl.model.relaxed import check_relaxable
 
     base = SHORT.default_params()
     check_relaxable(base)

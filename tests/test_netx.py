@@ -13,12 +13,12 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from masctl import networks
 from masctl.cli import main
-from masctl.edgelist import file_edges
-from masctl.netx import agent_nodes, from_networkx, to_networkx
-from masctl.scenario_file import ScenarioFileError, load_scenario, scenario_table, toml_text
-from masctl.topology import TopologyError, TopologyMode
+from masctl.model import networks
+from masctl.model.edgelist import file_edges
+from masctl.model.netx import agent_nodes, from_networkx, to_networkx
+from masctl.model.scenario_file import ScenarioFileError, load_scenario, scenario_table, toml_text
+from masctl.model.topology import TopologyError, TopologyMode
 
 ROOT = Path(__file__).resolve().parents[1]
 RING = ROOT / "scenarios" / "ring20_camps.toml"

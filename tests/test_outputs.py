@@ -1,4 +1,4 @@
-"""No file the user owns is replaced (masctl.outputs): ``scenario --plot`` and ``pareto``'s
+"""No file the user owns is replaced (masctl.files.outputs): ``scenario --plot`` and ``pareto``'s
 front table and figure, with and without ``--out``, replace only what masctl wrote there, and
 anything else only with ``--force``; a folder or a non-figure extension is refused."""
 

@@ -19,11 +19,12 @@ from reference import paper_cfg
 from test_reference import cfg_for
 
 import masctl
-from masctl import paper, plants
-from masctl.clock import sinusoids
+from masctl import plants
+from masctl.model import paper
+from masctl.model.clock import sinusoids
+from masctl.model.scenario import PAPER_HORIZON
+from masctl.model.topology import LEADER, figure1_example, switching_tables
 from masctl.params import default_params, parameter_names, spec_of
-from masctl.scenario import PAPER_HORIZON
-from masctl.topology import LEADER, figure1_example, switching_tables
 
 INF = math.inf
 

@@ -71,7 +71,7 @@ def test_bad_values_name_the_parameter_and_what_is_allowed(name, value, fragment
     ],
 )
 def test_scenario_refuses_non_finite_fields(field, value, message):
-    from masctl.scenario import ScenarioError, paper_scenario
+    from masctl.model.scenario import ScenarioError, paper_scenario
 
     with pytest.raises(ScenarioError, match=re.escape(message)):
         paper_scenario().replace(**{field: value})

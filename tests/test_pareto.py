@@ -1,5 +1,5 @@
-"""Non-dominated filter and hypervolume (masctl.pareto), aggregation over seeds and the
-end-to-end sweep + pareto commands (masctl.fronts)."""
+"""Non-dominated filter and hypervolume (masctl.analysis.pareto), aggregation over seeds and the
+end-to-end sweep + pareto commands (masctl.analysis.fronts)."""
 
 from __future__ import annotations
 
@@ -9,16 +9,16 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from strict_json import loads as strict_loads
 
-from masctl.fronts import Points, aggregate, paper_labels, reported_points
-from masctl.pareto import (
+from masctl.analysis.fronts import Points, aggregate, paper_labels, reported_points
+from masctl.analysis.pareto import (
     default_reference,
     hypervolume,
     hypervolume_improvement,
     pareto_front,
     pareto_ranks,
 )
-from masctl.plots import plot_front
-from masctl.sweep import parse_sweep
+from masctl.analysis.plots import plot_front
+from masctl.experiments.sweep import parse_sweep
 
 coords = st.lists(st.tuples(st.integers(0, 6), st.integers(0, 6)), min_size=0, max_size=40)
 real_coords = st.lists(st.tuples(st.floats(-1e3, 1e3), st.floats(-1e3, 1e3)), max_size=40)
@@ -218,7 +218,7 @@ def test_end_to_end_sweep_and_pareto(tmp_path, capsys):
 def _write_results(out, columns: dict, x: np.ndarray, y: np.ndarray, seeds: int = 2):
     """A one-agent results.csv: every point ``seeds`` times, the seeds' x and y spread by ±1%
     around the given means; ``columns`` are the swept columns (one value per point)."""
-    from masctl.results import results_header, write_csv
+    from masctl.files.results import results_header, write_csv
 
     names = list(columns)
     rows = []
@@ -234,9 +234,9 @@ def _write_results(out, columns: dict, x: np.ndarray, y: np.ndarray, seeds: int 
 
 
 def test_by_trigger_fronts_share_one_reference_point(tmp_path, capsys):
+    from masctl.analysis.fronts import run_pareto
     from masctl.cli import main
-    from masctl.fronts import run_pareto
-    from masctl.results import read_csv
+    from masctl.files.results import read_csv
 
     rng = np.random.default_rng(3)
     names = np.array(["ST"] * 12 + ["periodic"] * 9 + ["dynamic"] * 7, dtype=object)
@@ -268,14 +268,14 @@ def test_by_trigger_fronts_share_one_reference_point(tmp_path, capsys):
 
 
 def test_by_trigger_without_a_trigger_axis_reads_the_sweep_file(tmp_path):
-    from masctl.fronts import run_pareto
+    from masctl.analysis.fronts import run_pareto
 
     (tmp_path / "sweep.toml").write_text(
         "[scenario]\nhorizon = 0.1\n[grid]\nH = [0.0, 0.6, inf, 0.3]\n"
     )
     x, y = np.array([10.0, 20.0, 30.0, 15.0]), np.array([4.0, 3.0, 1.0, 2.0])
     columns = {"H": np.array([0.0, 0.6, np.inf, 0.3])}
-    from masctl.results import results_header, write_csv
+    from masctl.files.results import results_header, write_csv
 
     rows = []
     for p in range(4):

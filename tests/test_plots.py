@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 import masctl
-from masctl import plots
-from masctl.topology import figure1_example
+from masctl.analysis import plots
+from masctl.model.topology import figure1_example
 
 
 @pytest.fixture(scope="module")

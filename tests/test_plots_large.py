@@ -10,13 +10,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from masctl import networks, plots
+from masctl.analysis import plots
+from masctl.analysis.plots.groups import GROUPED_ABOVE, QUANTILES, group_band, worst_agents
+from masctl.analysis.plots.topology import DRAWN_AGENTS, draw_layers
 from masctl.cli import main
-from masctl.plots.groups import GROUPED_ABOVE, QUANTILES, group_band, worst_agents
-from masctl.plots.topology import DRAWN_AGENTS, draw_layers
-from masctl.runner import RunResult
-from masctl.scenario_file import load_scenario
-from masctl.topology import TopologyError
+from masctl.engine.runner import RunResult
+from masctl.model import networks
+from masctl.model.scenario_file import load_scenario
+from masctl.model.topology import TopologyError
 
 ROOT = Path(__file__).resolve().parents[1]
 STEPS = 200
@@ -117,7 +118,7 @@ def test_topology_by_layers_up_to_a_thousand_agents(tmp_path):
 
 
 def test_ring_closing_edge_is_drawn_beside_the_chain():
-    from masctl.plots.canvas import subplots
+    from masctl.analysis.plots.canvas import subplots
 
     _, ax = subplots()
     A, lw = networks.ring(20).arrays()

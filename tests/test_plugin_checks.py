@@ -11,10 +11,10 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from masctl import mechanisms, plants, plugins
-from masctl.config import ConfigError
+from masctl.base.config import ConfigError
+from masctl.base.registry import Registry
 from masctl.lazy import jnp
 from masctl.params import ParameterError, ParamSpec
-from masctl.registry import Registry
 
 HEAD = (
     "import jax.numpy as jnp\n"
@@ -203,7 +203,7 @@ def test_a_plugin_is_registered_whole_or_not_at_all(tmp_path):
 def test_the_identity_covers_the_plugins_own_helper_modules(tmp_path):
     import sys
 
-    from masctl.store import identity
+    from masctl.files.store import identity
 
     (tmp_path / "probe_helper_mod.py").write_text("LEVEL = 1\n")
     path = plugin(tmp_path, fires="return jnp.abs(step.sigma) >= step.level * LEVEL, state")
@@ -226,7 +226,7 @@ def test_the_identity_covers_the_plugins_own_helper_modules(tmp_path):
 
 
 def test_files_name_mechanisms_and_never_a_plugins_load_order_code(tmp_path):
-    from masctl.sweep import SweepError, parse_sweep
+    from masctl.experiments.sweep import SweepError, parse_sweep
 
     spec = parse_sweep('[parameters]\nmechanism = "Continuous"\n')
     assert float(spec.base_params["mechanism"]) == mechanisms.code_of("continuous")
@@ -246,7 +246,7 @@ def test_files_name_mechanisms_and_never_a_plugins_load_order_code(tmp_path):
 
 
 def test_a_folder_made_with_a_plugin_names_the_file_it_needs(tmp_path):
-    from masctl.store.folder import RunFolder
+    from masctl.files.store.folder import RunFolder
 
     class Folder(RunFolder):
         kind = "sweep"
@@ -364,7 +364,7 @@ def test_any_generated_mechanism_is_sound_or_refused_in_one_line(
     try:
         assert mask == "good" and state in ("none", "counter")
         p = {s.name: jnp.full((4, 2), 0.5) for s in (*mechanisms.parameters(),)}
-        from masctl.loop_params import LoopParams
+        from masctl.model.loop_params import LoopParams
 
         lp = LoopParams({**p, "mechanism": jnp.zeros((4, 2))})
         sigma = jnp.asarray(np.linspace(-1, 1, 8).reshape(4, 2), jnp.float32)
@@ -379,7 +379,7 @@ def test_any_generated_mechanism_is_sound_or_refused_in_one_line(
 def test_trigger_labels_read_every_parameter_an_alias_pins(tmp_path):
     """A plug-in alias that pins its own parameter (not H) labels runs by it; the label used
     to be computed from H alone (a KeyError for such an alias)."""
-    from masctl.commands.simulate import _trigger_name
+    from masctl.cli.simulate import _trigger_name
 
     text = plugin(tmp_path, parameters="(ParamSpec('trigger_x', 's', '-', 'x', 1.0),)")
     text.write_text(

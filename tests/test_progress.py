@@ -6,8 +6,8 @@ import sys
 
 import pytest
 
-from masctl import progress
-from masctl.progress import Progress
+from masctl.base import progress
+from masctl.base.progress import Progress
 
 
 class Clock:
@@ -116,8 +116,8 @@ def test_a_plugin_registers_without_starting_jax(tmp_path):
 def test_pareto_of_a_sweep_folder_imports_no_jax(tmp_path):
     """``masctl pareto DIR`` reads the sweep file (parameters, mechanisms, scenario) and the
     results, and draws the front, without JAX."""
-    from masctl.metrics import METRIC_NAMES
-    from masctl.results import results_header, write_csv
+    from masctl.files.results import results_header, write_csv
+    from masctl.model.metrics import METRIC_NAMES
 
     (tmp_path / "sweep.toml").write_text("[scenario]\nhorizon = 0.1\n[grid]\nH = [0.0, 0.3, inf]\n")
     rows = []

@@ -7,8 +7,8 @@ import pytest
 from reference import reference_run
 
 import masctl
-from masctl.noise import draw_noise
-from masctl.topology import TopologyMode, switching_tables
+from masctl.engine.noise import draw_noise
+from masctl.model.topology import TopologyMode, switching_tables
 
 RECORD = ("tau1", "v", "w", "Delta", "triggered", "iota", "D_hat")
 
@@ -183,7 +183,7 @@ def sampled_structure(seed):
     """A random signed 5-agent tree (`networks.tree`; seeds 2, 3 and 7 have two or more parent
     agents and mixed signs: one program for all), a sensor fault on a sampled agent at a
     sampled instant, actuator faults at sampled onsets per agent, a sampled initial state."""
-    from masctl import networks
+    from masctl.model import networks
 
     rng = np.random.default_rng(seed)
     agent = int(rng.integers(5))
@@ -209,7 +209,7 @@ def test_sampled_networks_and_fault_placements_match_reference():
     one compiled program (their structure is traced data), and each matches the float64
     reference: every trigger decision, the tracking error and the metrics as in the test of
     faults and the switch above."""
-    from masctl.runner import _compiled
+    from masctl.engine.runner import _compiled
 
     sizes = []
     for seed in (2, 3, 7):

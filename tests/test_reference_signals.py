@@ -10,7 +10,7 @@ from reference import reference_run
 from test_reference import cfg_for, early_events_scenario
 
 import masctl
-from masctl.noise import draw_noise
+from masctl.engine.noise import draw_noise
 
 #: Centres not symmetric about 0: with the paper's -3..3 a sign slip in (π - ς_j) only
 #: relabels the nodes and changes nothing.

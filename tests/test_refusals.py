@@ -10,11 +10,11 @@ from pathlib import Path
 import pytest
 
 import masctl
+from masctl.base.errors import MasctlError
 from masctl.cli import main
-from masctl.errors import MasctlError
-from masctl.scenario import ScenarioError
-from masctl.scenario_file import load_scenario
-from masctl.store import identity
+from masctl.files.store import identity
+from masctl.model.scenario import ScenarioError
+from masctl.model.scenario_file import load_scenario
 
 BASE = """\
 agents = 3
@@ -95,7 +95,7 @@ def test_a_leader_term_that_is_not_a_number_is_named_by_its_key(tmp_path, capsys
 
 
 def test_initial_rows_against_the_topology_are_named_before_the_faults():
-    chain = masctl.networks.chain(3)
+    chain = masctl.model.networks.chain(3)
     bad = masctl.Scenario(
         topology=(chain,), initial_state=((0.1, 0.2),) * 2, faults=masctl.Faults.none(3)
     )

@@ -12,7 +12,7 @@ import pytest
 
 import masctl
 from masctl import mechanisms, plants, plugins
-from masctl.config import ConfigError
+from masctl.base.config import ConfigError
 from masctl.params import PARAMETERS, ParameterError, parameter_names
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -53,7 +53,7 @@ def test_trigger_vocabulary_is_derived_from_the_registry():
 
 
 def test_no_trigger_level_is_written_into_help_or_error_texts():
-    for path in ("masctl/commands/common.py", "masctl/search/spec.py"):
+    for path in ("masctl/cli/common.py", "masctl/experiments/search/spec.py"):
         assert "0.6" not in (ROOT / path).read_text(), path
     from masctl.cli import build_parser
 
@@ -115,7 +115,7 @@ def test_plants_are_a_validated_static_scenario_choice():
         masctl.paper_scenario(plant="manipulatr")
     assert "plant" not in masctl.paper_scenario().describe()  # the paper's identity unchanged
     assert masctl.paper_scenario(plant="manipulator").describe()["plant"] == "manipulator"
-    from masctl.sweep import SweepError, parse_sweep
+    from masctl.experiments.sweep import SweepError, parse_sweep
 
     assert parse_sweep('[scenario]\nplant = "manipulator"\n').scenario.plant == "manipulator"
     with pytest.raises(SweepError, match=r"plant = 'pendulum': unknown"):
@@ -135,7 +135,7 @@ def dwell():
 def test_example_plugin_is_usable_everywhere_a_shipped_mechanism_is(dwell):
     import hashlib
 
-    from masctl.sweep import parse_sweep
+    from masctl.experiments.sweep import parse_sweep
 
     assert plugins.loaded_plugins() == [dwell]
     assert dwell["sha256"] == hashlib.sha256(EXAMPLE.read_bytes()).hexdigest()
@@ -144,7 +144,7 @@ def test_example_plugin_is_usable_everywhere_a_shipped_mechanism_is(dwell):
     code = mechanisms.code_of("dwell")
     spec = parse_sweep('[grid]\ntrigger = ["ST", "dwell"]\ntrigger_dwell = [0.002, 0.004]\n')
     assert list(spec.design().batched["mechanism"]) == [0.0, 0.0, code, code]
-    from masctl.relaxed import check_relaxable
+    from masctl.model.relaxed import check_relaxable
 
     with pytest.raises(ParameterError, match="'mechanism' = dwell"):
         check_relaxable({"mechanism": np.asarray(float(code))})
@@ -170,7 +170,7 @@ def test_example_dwell_trigger_keeps_its_dwell_and_is_st_at_zero(dwell):
 def test_front_colours_are_the_registry_entries(dwell, monkeypatch):
     """A trigger's points and front take the colour its registry entry gives (a plug-in's
     too); a name with none takes the figure's next colour."""
-    from masctl.plots.front import OTHER_COLORS, group_color
+    from masctl.analysis.plots.front import OTHER_COLORS, group_color
 
     shipped = [a.name for m in mechanisms.registered()[:4] for a in m.names()]
     colours = [group_color(name, 0) for name in shipped]

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from masctl import cli
-from masctl.paper import DESIGNS, RATIOS, TABLE2
-from masctl.reproduce import FIGURES, TABLE_FILES, reproduce
+from masctl.experiments.reproduce import FIGURES, TABLE_FILES, reproduce
+from masctl.model.paper import DESIGNS, RATIOS, TABLE2
 
 SEEDS = 2
 
@@ -119,7 +119,7 @@ def test_markdown_is_well_formed(summary):
 def test_periodic_row_is_the_whole_step_period_closest_to_st(summary):
     """The matched period minimises |MAE - ST's MAE| over every period tried; the coarse
     search was refined at every step between the best coarse period's neighbours."""
-    from masctl.reproduce.periodic import COARSE_STEPS
+    from masctl.experiments.reproduce.periodic import COARSE_STEPS
 
     match, dt = summary["periodic"], 1e-3
     n_steps = round(0.2 / dt)
@@ -146,8 +146,8 @@ def test_periodic_row_is_the_whole_step_period_closest_to_st(summary):
 
 
 def test_periodic_search_refines_between_the_best_coarse_neighbours(summary):
-    from masctl.reproduce.periodic import match_periodic
-    from masctl.scenario import paper_scenario
+    from masctl.experiments.reproduce.periodic import match_periodic
+    from masctl.model.scenario import paper_scenario
 
     scenario = paper_scenario(horizon=0.2)
     target = summary["periodic"].tried[8]  # the coarse period 8 is closest: refine 7, 9 .. 11
@@ -163,7 +163,7 @@ def test_cli_registers_reproduce():
     parser = cli.build_parser()
     args = parser.parse_args(["reproduce", "--out", "x", "--seeds", "3", "--horizon", "0.1"])
     assert args.seeds == 3 and args.horizon == 0.1 and args.out == "x"
-    assert args.func.__module__ == "masctl.commands.reproduce"
+    assert args.func.__module__ == "masctl.cli.reproduce"
     assert (
         "--horizon" not in parser._subparsers._group_actions[0].choices["reproduce"].format_help()
     )

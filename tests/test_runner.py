@@ -1,4 +1,4 @@
-"""The batch API (`masctl.runner`): vmap semantics, bit-identical results whatever the batch,
+"""The batch API (`masctl.engine.runner`): vmap semantics, bit-identical results whatever the batch,
 call size or device count, divergence isolation, compilation reuse."""
 
 import re
@@ -43,7 +43,7 @@ def test_batch_equals_vmap_of_run_and_runs_one_by_one():
 
 
 def test_noise_depends_on_seed_and_step_only():
-    from masctl.noise import noise_block, seed_keys
+    from masctl.engine.noise import noise_block, seed_keys
 
     keys = seed_keys([100, 100, 7, 100])
     a = np.asarray(noise_block(SHORT, keys, 0, 40, jnp.float32))
@@ -58,7 +58,7 @@ def test_noise_depends_on_seed_and_step_only():
 def test_written_out_threefry_gives_the_bits_of_jax_and_of_random123():
     from jax.extend.random import threefry2x32_p
 
-    from masctl.noise import threefry2x32
+    from masctl.engine.noise import threefry2x32
 
     rng = np.random.default_rng(0)
     words = [jnp.asarray(rng.integers(0, 2**32, 4096, dtype=np.uint64), jnp.uint32) for _ in "abcd"]
@@ -101,11 +101,11 @@ def test_results_do_not_depend_on_batch_size_or_devices():
 
 
 def test_step_loop_is_one_function_and_the_block_loop_is_not():
-    """The speed of `masctl.cpu`'s small-loop option and the fence that keeps results
+    """The speed of `masctl.base.cpu`'s small-loop option and the fence that keeps results
     independent of the device count, read from the compiled program."""
-    from masctl.noise import seed_keys
-    from masctl.runner import RUNS_PER_DEVICE, _compiled, compiled_args
-    from masctl.simulation import LoopOptions
+    from masctl.engine.noise import seed_keys
+    from masctl.engine.runner import RUNS_PER_DEVICE, _compiled, compiled_args
+    from masctl.engine.simulation import LoopOptions
 
     scenario = SHORT.replace(noise_block=40)  # three blocks: a block loop XLA keeps as a loop
     leaves = expand_params(scenario, scenario.default_params(), RUNS_PER_DEVICE, jnp.float32)
@@ -129,7 +129,7 @@ def test_unstable_parameter_set_is_flagged_and_isolated():
 
 
 def test_no_recompile_for_new_parameter_values():
-    from masctl.runner import _compiled
+    from masctl.engine.runner import _compiled
 
     masctl.simulate_batch(SHORT, {"c1": [10.0, 11.0]}, seeds=[0, 1])
     before = _compiled._cache_size()

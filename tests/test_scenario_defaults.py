@@ -12,13 +12,14 @@ import numpy as np
 import pytest
 
 import masctl
-from masctl import networks, params
+from masctl import params
 from masctl.cli import main
-from masctl.commands.common import target_gains
-from masctl.scenario import ScenarioError
-from masctl.scenario_file import load_scenario
-from masctl.sweep.spec import load_sweep
-from masctl.topology import (
+from masctl.cli.common import target_gains
+from masctl.experiments.sweep.spec import load_sweep
+from masctl.model import networks
+from masctl.model.scenario import ScenarioError
+from masctl.model.scenario_file import load_scenario
+from masctl.model.topology import (
     TARGET_GAIN_BAND,
     TopologyMode,
     off_tree_edges,
@@ -214,7 +215,7 @@ def test_the_divergence_step_is_where_the_run_flag_turns():
     scenario = masctl.paper_scenario(horizon=0.5)
     overrides = {"eta_bar": "0.5,0.5,0.5,1e-2"}
     run = masctl.simulate(scenario, overrides=overrides)
-    step = masctl.runner.divergence(run)["step"]
+    step = masctl.engine.runner.divergence(run)["step"]
     before = masctl.simulate(masctl.paper_scenario(horizon=step * 1e-3), overrides=overrides)
     upto = masctl.simulate(masctl.paper_scenario(horizon=(step + 1) * 1e-3), overrides=overrides)
     assert not before.diverged and upto.diverged

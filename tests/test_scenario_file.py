@@ -1,5 +1,5 @@
-"""Scenario files (masctl/scenario_file.py), generators (masctl/networks.py), [scenario] in
-sweep, search and tuning files, and the command-line overrides: host side, nothing compiled."""
+"""Scenario files (masctl/model/scenario_file.py), generators (masctl/model/networks.py), [scenario]
+in sweep, search and tuning files, and the command-line overrides: host side, nothing compiled."""
 
 from __future__ import annotations
 
@@ -9,14 +9,14 @@ import numpy as np
 import pytest
 
 import masctl
-from masctl import networks
 from masctl.cli import main
-from masctl.scenario import ScenarioError
-from masctl.scenario_file import Overrides, ScenarioFileError, load_scenario, toml_value
-from masctl.search.spec import load_search
-from masctl.sweep.spec import SweepError, load_sweep
-from masctl.topology import TopologyError
-from masctl.tune import load_spec
+from masctl.experiments.search.spec import load_search
+from masctl.experiments.sweep.spec import SweepError, load_sweep
+from masctl.experiments.tune import load_spec
+from masctl.model import networks
+from masctl.model.scenario import ScenarioError
+from masctl.model.scenario_file import Overrides, ScenarioFileError, load_scenario, toml_value
+from masctl.model.topology import TopologyError
 
 ROOT = Path(__file__).parent.parent
 PAPER = ROOT / "scenarios" / "paper.toml"
@@ -383,7 +383,7 @@ def test_recorded_sweep_text_holds_the_scenario_and_the_overrides(tmp_path):
 def test_every_shipped_scenario_file_round_trips_through_its_table():
     import tomllib
 
-    from masctl.scenario_file import parse_scenario, scenario_table, toml_text
+    from masctl.model.scenario_file import parse_scenario, scenario_table, toml_text
 
     for path in sorted((ROOT / "scenarios").glob("*.toml")):
         scenario = load_scenario(path)
@@ -395,7 +395,7 @@ def test_every_agent_following_the_leader_has_no_parent_weights():
     """A network in which the leader feeds every agent has no agent parents at all."""
     import jax.numpy as jnp
 
-    from masctl.clock import step_clocks
+    from masctl.model.clock import step_clocks
 
     text = SMALL.replace(
         "leader_edges = [[1, 1.0]]", "leader_edges = [[1, 1.0], [2, -1.0], [3, 1.0]]"
@@ -409,7 +409,7 @@ def test_every_agent_following_the_leader_has_no_parent_weights():
 def test_memory_estimate_of_a_large_network_grows_linearly_in_the_agents():
     """The limits check sizes a 1,000-agent tree before any work: the clock tables hold a few
     values per agent (and per weighted parent), not M² (which would refuse M = 4,096)."""
-    from masctl import limits
+    from masctl.engine import limits
 
     sizes = {}
     for m in (1024, 4096):
@@ -431,7 +431,7 @@ def test_largest_magnitude_stays_out_of_ynnpack_and_equals_the_max():
     import jax
     import jax.numpy as jnp
 
-    from masctl.simulation import INLINE_REDUCE_ELEMENTS, _max_rows
+    from masctl.engine.simulation import INLINE_REDUCE_ELEMENTS, _max_rows
 
     rng = np.random.default_rng(0)
     for rows in (1, 2, 3, 7, 56, 113):

@@ -12,8 +12,8 @@ from reference import reference_run, scenario_cfg
 from test_reference import cfg_for
 
 import masctl
-from masctl.noise import draw_noise
-from masctl.scenario_file import load_scenario
+from masctl.engine.noise import draw_noise
+from masctl.model.scenario_file import load_scenario
 
 HERE = Path(__file__).parent / "scenarios"
 RECORD = ("tau1", "triggered")

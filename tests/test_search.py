@@ -1,5 +1,5 @@
-"""``masctl search`` (masctl.search): the [search] table, the methods on a problem with a known
-front, the generations, determinism, resume and budget extension, and the outputs that
+"""``masctl search`` (masctl.experiments.search): the [search] table, the methods on a problem with
+a known front, the generations, determinism, resume and budget extension, and the outputs that
 ``masctl pareto`` reads."""
 
 from __future__ import annotations
@@ -10,14 +10,14 @@ import numpy as np
 import pytest
 from strict_json import loads as strict_loads
 
+from masctl.analysis.fronts import run_pareto
+from masctl.analysis.pareto import hypervolume
 from masctl.cli import main
-from masctl.fronts import run_pareto
-from masctl.pareto import hypervolume
-from masctl.results import load_results, read_csv
-from masctl.search import METHODS, SearchError, load_search, parse_search, run_search
-from masctl.search.methods import Archive, initial_design, make_method
-from masctl.search.methods.surrogate import fit_log_quadratic, greedy_improvement
-from masctl.sweep import SweepError, parse_sweep
+from masctl.experiments.search import METHODS, SearchError, load_search, parse_search, run_search
+from masctl.experiments.search.methods import Archive, initial_design, make_method
+from masctl.experiments.search.methods.surrogate import fit_log_quadratic, greedy_improvement
+from masctl.experiments.sweep import SweepError, parse_sweep
+from masctl.files.results import load_results, read_csv
 
 #: 3 generations of 32 points x 2 seeds = 64 runs of 200 RK4 steps: one compiled shape for
 #: every simulating test of this file.

@@ -6,12 +6,12 @@ import numpy as np
 import pytest
 
 import masctl
-from masctl import dynamics
-from masctl.clock import stage, step_clocks
-from masctl.integrators import rk4
-from masctl.loop_params import loop_params
+from masctl.engine.simulation import initial_state
+from masctl.model import dynamics
+from masctl.model.clock import stage, step_clocks
+from masctl.model.integrators import rk4
+from masctl.model.loop_params import loop_params
 from masctl.params import expand_params
-from masctl.simulation import initial_state
 
 SHORT = masctl.paper_scenario(horizon=0.12)
 METRICS = ("mae", "mae_true", "triggers", "min_inter_event", "mean_inter_event")
@@ -111,8 +111,8 @@ def test_trajectory_decimation_and_shapes():
 def test_weighted_parent_sums_equal_the_gather_of_parent_rows(monkeypatch):
     """ρ_{i,0} as a_i y_d [leader] + Σ_j a_i [p(i) = j] π_{j,1} (the weighted form) is the
     same number as a_i times the copied parent row, on a scenario whose modes change parents."""
-    import masctl.clock as clock
-    from masctl.topology import TopologyMode
+    import masctl.model.clock as clock
+    from masctl.model.topology import TopologyMode
 
     chain = ((0, 0, 0, 0), (1, 0, 0, 0), (0, -1, 0, 0), (0, 0, 2, 0))  # 1 -> 2 -> 3 -> 4
     base = SHORT.topology[0]
@@ -133,7 +133,7 @@ def test_weighted_parent_sums_equal_the_gather_of_parent_rows(monkeypatch):
 def test_switch_instants_are_the_float64_grid_instants_of_spec():
     """A switch on the time grid: each stage's first step is where s·dt + offset·dt (float64)
     first passes the onset, not where a fused multiply-add would put it."""
-    import masctl.clock as clock
+    import masctl.model.clock as clock
 
     scenario = masctl.paper_scenario(horizon=0.2)
     faults = scenario.faults
@@ -193,12 +193,12 @@ def test_parent_rows_are_copied_in_a_kernel_of_their_own():
     kernel from being vectorised)."""
     import re
 
-    import masctl.clock as clock
-    from masctl import networks
-    from masctl.noise import seed_keys
+    import masctl.model.clock as clock
+    from masctl.engine.noise import seed_keys
+    from masctl.engine.runner import LANES, _compiled, compiled_args
+    from masctl.engine.simulation import LoopOptions
+    from masctl.model import networks
     from masctl.params import expand_params
-    from masctl.runner import LANES, _compiled, compiled_args
-    from masctl.simulation import LoopOptions
 
     mode = networks.with_magnitude(networks.tree(6, 2), 1.0)
     scenario = masctl.Scenario(

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 import sobol_reference as reference
 
-from masctl.sweep.sobol import MAX_DIMENSIONS, sobol, sobol_at
-from masctl.sweep.spec import SweepError, load_sweep, parse_sweep
+from masctl.experiments.sweep.sobol import MAX_DIMENSIONS, sobol, sobol_at
+from masctl.experiments.sweep.spec import SweepError, load_sweep, parse_sweep
 
 ROOT = Path(__file__).resolve().parents[1]
 

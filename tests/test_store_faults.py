@@ -1,4 +1,4 @@
-"""Fault injection on the one run-folder store (masctl.store) under sweep, search and tune:
+"""Fault injection on the one run-folder store (masctl.files.store) under sweep, search and tune:
 damaged, foreign and planted parts, lost or damaged records and session logs, a resume in
 another environment, a foreign output folder, two processes claiming a folder together, lock
 files, file-system errors and disk full. Where a case applies to more than one kind, one test
@@ -27,16 +27,16 @@ from test_sweep import TINY as SWEEP_TINY
 from test_tune import SMOOTHED, _toml
 
 import masctl
-import masctl.atomic
-import masctl.store
-import masctl.tune.checkpoint
-from masctl import tune
+import masctl.base.atomic
+import masctl.experiments.tune.checkpoint
+import masctl.files.store
 from masctl.cli import main
+from masctl.experiments import tune
+from masctl.experiments.search import SearchError, run_search
+from masctl.experiments.sweep import SweepError, run_sweep
+from masctl.files.store import WorkError
+from masctl.files.store.parts import part_text
 from masctl.params import ParameterError
-from masctl.search import SearchError, run_search
-from masctl.store import WorkError
-from masctl.store.parts import part_text
-from masctl.sweep import SweepError, run_sweep
 
 KINDS = ("sweep", "search", "tune")
 TABLE_KINDS = ("sweep", "search")
@@ -353,7 +353,7 @@ def test_file_system_errors_are_one_line(kind, files, tmp_path, capsys, monkeypa
         return real(path, *args, **kw)
 
     (tmp_path / "ro").mkdir()
-    monkeypatch.setattr(masctl.store.lock.os, "open", read_only)
+    monkeypatch.setattr(masctl.files.store.lock.os, "open", read_only)
     code = main([kind, str(files[kind]), "--out", str(tmp_path / "ro"), "--quiet"])
     err = capsys.readouterr().err
     assert code == 2 and "Read-only file system" in err and "Traceback" not in err, err
@@ -376,10 +376,10 @@ def test_disk_full_keeps_the_work_and_says_how_to_resume(kind, copy, files, monk
             raise OSError(errno.ENOSPC, "No space left on device", str(dst))
         return real(src, dst)
 
-    monkeypatch.setattr(masctl.atomic.os, "replace", full)
+    monkeypatch.setattr(masctl.base.atomic.os, "replace", full)
     with pytest.raises(WorkError, match="No space left on device.*kept.*resume with masctl"):
         _run(kind, files, out, resume=True)
-    monkeypatch.setattr(masctl.atomic.os, "replace", real)
+    monkeypatch.setattr(masctl.base.atomic.os, "replace", real)
     assert _part(kind, out, 1).exists() and not _part(kind, out, 2).exists()
     _run(kind, files, out, resume=True)
     assert _tables(out) == tables
@@ -398,7 +398,7 @@ def test_a_results_csv_that_is_a_folder(copy, capsys):
 def test_an_os_error_anywhere_is_one_line(monkeypatch, capsys):
     """Case 9: an OSError that no store turned into a message still ends in one line naming
     the path (exit 2; exit 1 for disk full)."""
-    import masctl.commands.sweep as sweep_command
+    import masctl.cli.sweep as sweep_command
 
     def fail(err):
         def main(args):
@@ -454,7 +454,7 @@ def test_pareto_only_reads_dir_when_out_is_elsewhere(copy, tmp_path, monkeypatch
             raise OSError(errno.EROFS, "Read-only file system", str(dst))
         return real(src, dst)
 
-    monkeypatch.setattr(masctl.atomic.os, "replace", read_only)
+    monkeypatch.setattr(masctl.base.atomic.os, "replace", read_only)
     figure = tmp_path / "elsewhere" / "f.png"
     figure.parent.mkdir()
     assert main(["pareto", str(out), "--out", str(figure)]) == 0
@@ -476,7 +476,7 @@ def test_pareto_on_an_unfinished_search_points_at_search_resume(copy, capsys):
 
 def test_search_interrupted_says_what_was_kept(files, tmp_path, monkeypatch, capsys):
     """Case 10: Ctrl-C prints what was kept and how to resume (exit 130)."""
-    import masctl.search.execute as execute
+    import masctl.experiments.search.execute as execute
 
     real, calls = execute.evaluate, []
 
@@ -564,7 +564,7 @@ def test_run_names_missing_params():
 def test_a_failing_search_figure_keeps_the_tables(copy, files, monkeypatch, capsys):
     """Case 9: disk full at search.png: the tables and the manifest are written, the command
     says what failed and exits 1."""
-    import masctl.search.report as report
+    import masctl.experiments.search.report as report
 
     def full(*args):
         raise OSError(errno.ENOSPC, "No space left on device", "search.png")
@@ -620,9 +620,11 @@ def test_load_results_and_pareto_refuse_a_changed_table(kind, damage, manifest, 
         assert masctl.load_results(out).equals(sound)
     table = out / "results.csv"
     table.write_text("".join(TABLE_DAMAGES[damage](_rows(table))))
-    with pytest.raises(masctl.store.StoreError, match="results.csv: changed since it was merged"):
+    with pytest.raises(
+        masctl.files.store.StoreError, match="results.csv: changed since it was merged"
+    ):
         masctl.load_results(out)
-    with pytest.raises(masctl.store.StoreError, match="changed since it was merged"):
+    with pytest.raises(masctl.files.store.StoreError, match="changed since it was merged"):
         masctl.load_results(table)
     code = main(["pareto", str(out), "--no-plot"])
     err = capsys.readouterr().err
@@ -723,7 +725,7 @@ def test_a_damaged_folder_reads_as_it_was_or_is_refused_in_one_line(kind, finish
         _damage_folder(out, data)
         try:
             frame = masctl.load_results(out)
-        except masctl.store.StoreError as err:
+        except masctl.files.store.StoreError as err:
             assert "\n" not in str(err) and "results.csv" in str(err)
         except (ValueError, FileNotFoundError, pd.errors.ParserError) as err:
             raise AssertionError(f"not a store refusal: {type(err).__name__}: {err}") from None
@@ -744,7 +746,7 @@ def test_a_results_csv_that_is_not_a_file_is_refused_at_once(stand_in, copy, cap
         (out / "results.csv").symlink_to("/dev/zero")
     else:
         (out / "results.csv").mkdir()
-    with pytest.raises(masctl.store.StoreError, match="results.csv: not a regular file"):
+    with pytest.raises(masctl.files.store.StoreError, match="results.csv: not a regular file"):
         masctl.load_results(out)
 
 

@@ -1,6 +1,6 @@
-"""Fault injection on a sweep's results store (masctl.sweep.store): kills at chunk boundaries
-and mid-write, damaged, missing and foreign part files, a lost parts/sweep.json, a resume in
-another precision, a second process on the same folder, SIGINT and SIGKILL of a real process.
+"""Fault injection on a sweep's results store (masctl.experiments.sweep.store): kills at chunk
+boundaries and mid-write, damaged, missing and foreign part files, a lost parts/sweep.json, a resume
+in another precision, a second process on the same folder, SIGINT and SIGKILL of a real process.
 Every case either resumes to the byte-identical table or is refused with a message, and
 results.csv is never replaced by a worse one."""
 
@@ -20,10 +20,10 @@ import pytest
 from strict_json import loads as strict_loads
 from test_sweep import TINY as SWEEP_TINY
 
-import masctl.runner
+import masctl.engine.runner
 from masctl.cli import main
-from masctl.store import WorkError
-from masctl.sweep import SweepError, SweepInterrupted, merge_sweep, run_sweep
+from masctl.experiments.sweep import SweepError, SweepInterrupted, merge_sweep, run_sweep
+from masctl.files.store import WorkError
 
 #: test_sweep.py's tiny sweep (6 points x 2 seeds, 20 Euler steps) with more seeds: every chunk
 #: size used here (2 .. 64) runs as one compiled call of 64 runs on 2 devices, compiled once.
@@ -70,7 +70,7 @@ def test_a_crash_while_writing_a_part_loses_only_that_chunk(
 ):
     """The rename of part ``fail_at`` fails (a crash between write and rename): no part file
     and no temporary file of it are left; a temporary file a kill leaves is ignored."""
-    import masctl.atomic
+    import masctl.base.atomic
 
     real, calls = os.replace, []
 
@@ -81,10 +81,10 @@ def test_a_crash_while_writing_a_part_loses_only_that_chunk(
                 raise OSError(28, "No space left on device")
         return real(src, dst)
 
-    monkeypatch.setattr(masctl.atomic.os, "replace", replace)
+    monkeypatch.setattr(masctl.base.atomic.os, "replace", replace)
     with pytest.raises(WorkError, match=f"No space left.*{fail_at} of 6 chunks are kept.*--resume"):
         _sweep(tiny_file, tmp_path)
-    monkeypatch.setattr(masctl.atomic.os, "replace", real)
+    monkeypatch.setattr(masctl.base.atomic.os, "replace", real)
     parts = sorted(p.name for p in (tmp_path / "parts").iterdir() if p.name.startswith("part-"))
     assert parts == [f"part-{c:06d}.csv" for c in range(fail_at)]
     assert not list((tmp_path / "parts").glob(".part-*"))
@@ -162,7 +162,7 @@ def test_a_sound_part_of_the_wrong_shape_is_refused():
     """`verified` checks what a chunk must hold beyond the checksum: a self-consistent part
     (its end line matches its text) with other columns, another row count or other run ids
     than the chunk's is refused, each with its own reason; the part as written is accepted."""
-    from masctl.store.parts import part_text, verified
+    from masctl.files.store.parts import part_text, verified
 
     head = ["run", "c1", "mae_1"]
     rows = [["4", "15", "0.02"], ["5", "16", "0.03"]]
@@ -241,13 +241,18 @@ def test_resume_in_another_precision_is_refused(tiny_file, reference, tmp_path):
 
 def test_the_code_fingerprint_covers_the_model_and_engine_not_the_presentation():
     """The identity keys on the sources a run's numbers pass through, not on the version."""
-    from masctl.store import identity
+    from masctl.files.store import identity
 
-    root = Path(identity.__file__).resolve().parents[1]
+    root = Path(identity.__file__).resolve().parents[2]
     files = {p.relative_to(root).as_posix() for p in identity.fingerprint_files()}
-    for name in ("simulation.py", "metrics.py", "mechanisms/event.py", "store/parts.py"):
+    for name in (
+        "engine/simulation.py",
+        "model/metrics.py",
+        "mechanisms/event.py",
+        "files/store/parts.py",
+    ):
         assert name in files
-    assert not any(f.startswith(("plots/", "commands/")) or f == "cli.py" for f in files)
+    assert not any(f.startswith(("analysis/plots/", "cli/")) for f in files)
     assert all((root / name).exists() for name in identity.PRESENTATION)
     assert identity.environment(False)["code"] == identity.code_fingerprint()
     assert "masctl" not in identity.environment(False)
@@ -282,7 +287,7 @@ def test_a_second_process_on_the_folder_is_refused_and_a_dead_ones_lock_taken_ov
 
 
 def test_ctrl_c_says_what_was_kept_and_how_to_resume(tiny_file, reference, tmp_path, capsys):
-    real, calls = masctl.runner.simulate_batch, []
+    real, calls = masctl.engine.runner.simulate_batch, []
 
     def interrupted(*args, **kw):
         calls.append(1)
@@ -290,22 +295,24 @@ def test_ctrl_c_says_what_was_kept_and_how_to_resume(tiny_file, reference, tmp_p
             raise KeyboardInterrupt
         return real(*args, **kw)
 
-    masctl.runner.simulate_batch = interrupted
+    masctl.engine.runner.simulate_batch = interrupted
     try:
         argv = ["sweep", str(tiny_file), "--out", str(tmp_path), "--chunk-size", "2", "--quiet"]
         assert main(argv) == 130
     finally:
-        masctl.runner.simulate_batch = real
+        masctl.engine.runner.simulate_batch = real
     assert capsys.readouterr().err == (
         f"masctl sweep: interrupted: 2 of 6 chunks kept in {tmp_path}; resume with masctl "
         f"sweep {tiny_file} --out {tmp_path} --resume\n"
     )
     with pytest.raises(SweepInterrupted):  # the library raises a KeyboardInterrupt
-        masctl.runner.simulate_batch = lambda *a, **k: (_ for _ in ()).throw(KeyboardInterrupt)
+        masctl.engine.runner.simulate_batch = lambda *a, **k: (_ for _ in ()).throw(
+            KeyboardInterrupt
+        )
         try:
             _sweep(tiny_file, tmp_path, resume=True)
         finally:
-            masctl.runner.simulate_batch = real
+            masctl.engine.runner.simulate_batch = real
     _sweep(tiny_file, tmp_path, resume=True)
     assert (tmp_path / "results.csv").read_text() == reference
 

@@ -15,10 +15,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from test_sweep import TINY
 
-from masctl.scenario_file import toml_text
-from masctl.store import identity
-from masctl.sweep import check_sweep, load_sweep
-from masctl.sweep.spec import parse_sweep
+from masctl.experiments.sweep import check_sweep, load_sweep
+from masctl.experiments.sweep.spec import parse_sweep
+from masctl.files.store import identity
+from masctl.model.scenario_file import toml_text
 
 ROOT = Path(__file__).resolve().parents[1]
 

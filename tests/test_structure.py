@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 import masctl
-from masctl import networks
-from masctl.scenario import Faults
+from masctl.model import networks
+from masctl.model.scenario import Faults
+from masctl.model.topology import TopologyMode
 from masctl.structure import Layout, same_shape, shape_of, structure_of
-from masctl.topology import TopologyMode
 
 #: The paper's network with its faults and switch inside a 0.12 s horizon, so that no fault
 #: table is one value throughout (`masctl.structure.splats`): its variants below share a program.
@@ -100,7 +100,7 @@ def test_a_second_scenario_of_one_shape_compiles_nothing():
     """simulate_batch on scenarios that differ in network, fault placement, onsets, switch
     instant and initial state: one compiled program (JAX's own cache count), and each
     variant's own numbers."""
-    from masctl.runner import _compiled
+    from masctl.engine.runner import _compiled
 
     c1 = {"c1": [10.0, 20.0]}
     base = masctl.simulate_batch(EARLY, c1, seeds=[0, 1]).metrics
@@ -113,13 +113,13 @@ def test_a_second_scenario_of_one_shape_compiles_nothing():
 
 def test_a_variant_gives_the_numbers_of_its_own_program():
     """The shared program gives a variant the bits of a program that has its structure as
-    constants (`masctl.simulation.simulate_core` by default), on the same 32 lanes."""
+    constants (`masctl.engine.simulation.simulate_core` by default), on the same 32 lanes."""
     import jax
 
-    from masctl.noise import seed_keys
+    from masctl.engine.noise import seed_keys
+    from masctl.engine.runner import LANES
+    from masctl.engine.simulation import simulate_core
     from masctl.params import expand_params
-    from masctl.runner import LANES
-    from masctl.simulation import simulate_core
 
     scenario = dict(_variants())["fault on agent 3"]
     shared = masctl.simulate_batch(scenario, seeds=[3]).metrics
@@ -182,7 +182,7 @@ def test_bad_structure_arguments_are_refused_by_name(call, error, match):
 def test_two_networks_of_one_shape_are_two_identities():
     """A run folder's identity holds the whole scenario, structure included: two networks of one
     shape share a program but never a folder."""
-    from masctl.store import identity
+    from masctl.files.store import identity
 
     a = masctl.Scenario(
         topology=(networks.tree(20, 1),), initial_state=((0.1, 0.2),) * 20, faults=Faults.none(20)

@@ -1,5 +1,5 @@
 """Sweep files, design expansion, Sobol points, chunked / sharded / multi-process execution,
-crash safety and resume (masctl.sweep)."""
+crash safety and resume (masctl.experiments.sweep)."""
 
 from __future__ import annotations
 
@@ -14,8 +14,15 @@ import numpy as np
 import pytest
 from strict_json import loads
 
-from masctl.sweep import SweepError, load_sweep, merge_sweep, parse_sweep, run_sweep, sobol
-from masctl.sweep.spec import SweepSpec
+from masctl.experiments.sweep import (
+    SweepError,
+    load_sweep,
+    merge_sweep,
+    parse_sweep,
+    run_sweep,
+    sobol,
+)
+from masctl.experiments.sweep.spec import SweepSpec
 
 #: A tiny sweep: 6 points x 2 seeds = 12 runs of 20 Euler steps (every test shares its
 #: compilation: same scenario, same chunk shapes).

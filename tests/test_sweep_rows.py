@@ -16,9 +16,9 @@ import pytest
 from strict_json import loads
 
 import masctl
-from masctl.metrics import METRIC_NAMES
-from masctl.results import read_csv
-from masctl.sweep import SweepError, merge_sweep, run_sweep
+from masctl.experiments.sweep import SweepError, merge_sweep, run_sweep
+from masctl.files.results import read_csv
+from masctl.model.metrics import METRIC_NAMES
 
 SWEEP = """\
 [scenario]

@@ -7,9 +7,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from masctl.config import LISTED
-from masctl.networks import random_signed_topology
-from masctl.topology import (
+from masctl.base.config import LISTED
+from masctl.model.networks import random_signed_topology
+from masctl.model.topology import (
     Hierarchy,
     SwitchingTables,
     TopologyError,

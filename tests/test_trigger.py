@@ -10,8 +10,9 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from masctl import mechanisms, trigger
+from masctl import mechanisms
 from masctl.mechanisms.dynamic import advance_dynamic, dynamic_theta_bound
+from masctl.model import trigger
 
 EVENT, PERIODIC, DYNAMIC, CONTINUOUS = map(
     mechanisms.code_of, ("event", "periodic", "dynamic", "continuous")
@@ -31,7 +32,7 @@ DT = 1e-3
 
 
 def params(**changes):
-    """The fields of `masctl.loop_params.LoopParams` the trigger reads."""
+    """The fields of `masctl.model.loop_params.LoopParams` the trigger reads."""
     return SimpleNamespace(**{**P, **{k: jnp.asarray(v) for k, v in changes.items()}})
 
 

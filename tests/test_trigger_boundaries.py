@@ -16,9 +16,9 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from masctl import trigger
-from masctl.controller import backstepping
-from masctl.loop_params import loop_params
+from masctl.model import trigger
+from masctl.model.controller import backstepping
+from masctl.model.loop_params import loop_params
 from masctl.params import default_params
 
 # Dyadic values: every sum and product below is exact in float32 and float64.

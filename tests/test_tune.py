@@ -13,12 +13,12 @@ import numpy as np
 import pytest
 from strict_json import loads as strict_loads
 
-from masctl import tune
-from masctl.noise import seed_keys
+from masctl.engine.noise import seed_keys
+from masctl.engine.runner import simulate_batch
+from masctl.engine.simulation import LoopOptions, simulate_core
+from masctl.experiments import tune
+from masctl.model.scenario import paper_scenario
 from masctl.params import expand_params
-from masctl.runner import simulate_batch
-from masctl.scenario import paper_scenario
-from masctl.simulation import LoopOptions, simulate_core
 
 DOC = {
     "scenario": {"preset": "paper", "horizon": 0.1, "integrator": "euler"},
@@ -195,7 +195,7 @@ def test_lambda_list_and_temperature_schedule():
 
 def _fake_hard(monkeypatch, f):
     """Replace the hard runs by ``f(X) -> mae`` (updates 0): the estimator's arithmetic alone."""
-    from masctl.tune import smoothed
+    from masctl.experiments.tune import smoothed
 
     monkeypatch.setattr(smoothed, "hard_metrics", lambda spec, X: (f(X), np.zeros(len(X))))
 
@@ -204,7 +204,7 @@ def test_smoothed_gradient_of_a_quadratic(monkeypatch):
     """For a quadratic the antithetic difference is exact: (f(u + s e) - f(u - s e)) / 2s =
     grad f . e, so the estimate is (1/P) sum_k e_k e_k^T grad f with the step's directions,
     and it tends to grad f as P grows (hand-derived; wide bounds, so no clipping)."""
-    from masctl.tune.smoothed import directions
+    from masctl.experiments.tune.smoothed import directions
 
     doc = copy.deepcopy(SMOOTHED)
     doc["tune"] = {
@@ -262,7 +262,7 @@ def test_hard_metrics_are_means_over_the_agents_and_tuning_seeds_of_simulate():
     the objective's agents, each run as `masctl.simulate` gives it (two agents, two seeds,
     so that a mix-up of points and seeds or a dropped agent set shows)."""
     from masctl import simulate
-    from masctl.tune.smoothed import hard_metrics
+    from masctl.experiments.tune.smoothed import hard_metrics
 
     doc = copy.deepcopy(SMOOTHED)
     doc["objective"] |= {"agents": [1, 3], "seeds": [0, 5]}
@@ -392,7 +392,7 @@ def test_output_directory_is_never_silently_overwritten(smoothed_out, tmp_path):
 def test_cli_refuses_and_a_failing_figure_keeps_tuned_json(tmp_path, monkeypatch, capsys):
     """Exit status 2 and a message for a non-empty --out; a figure that fails is reported
     (exit status 1) after tuned.json and history.csv are written."""
-    from masctl import plots
+    from masctl.analysis import plots
     from masctl.cli import main
 
     path = tmp_path / "t.tune.toml"
@@ -479,7 +479,7 @@ def test_shipped_file_and_overrides(tmp_path):
 
 def test_front_for_the_plot_is_read_from_front_csv(tmp_path):
     """``--front DIR`` reads DIR/front.csv by its own column names, before any work."""
-    from masctl.tune.report import _front_points
+    from masctl.experiments.tune.report import _front_points
 
     with pytest.raises(tune.TuneError, match="cannot read"):
         _front_points(tmp_path)

@@ -19,11 +19,11 @@ import pytest
 from strict_json import loads
 
 import masctl
-from masctl import tune
 from masctl.cli import main
-from masctl.metrics import METRIC_NAMES
-from masctl.tune.optimise import TuneRun
-from masctl.tune.spec import TuneError
+from masctl.experiments import tune
+from masctl.experiments.tune.optimise import TuneRun
+from masctl.experiments.tune.spec import TuneError
+from masctl.model.metrics import METRIC_NAMES
 
 TUNING_FILE = """\
 [scenario]
@@ -113,10 +113,10 @@ def test_evaluate_reports_a_diverged_point_as_null(spec):
 def test_evaluate_means_over_the_seeds_that_did_not_diverge(spec, monkeypatch):
     """A point that diverges on one held-out seed (seed 7 made NaN, as a diverged run is
     reported) and not on the other: its mean is the other seed's value, its spread 0."""
-    import masctl.runner
+    import masctl.engine.runner
 
     expected = simulated(spec, START)  # before the patch: seed 7 and seed 8, unchanged
-    real = masctl.runner.simulate_batch
+    real = masctl.engine.runner.simulate_batch
 
     def first_run_diverged(*args, **kwargs):
         out = real(*args, **kwargs)
@@ -127,7 +127,7 @@ def test_evaluate_means_over_the_seeds_that_did_not_diverge(spec, monkeypatch):
         out.metrics["diverged"][0] = True
         return out
 
-    monkeypatch.setattr(masctl.runner, "simulate_batch", first_run_diverged)
+    monkeypatch.setattr(masctl.engine.runner, "simulate_batch", first_run_diverged)
     (summary,) = tune.evaluate(spec, [START])
     assert summary["diverged"] == 1
     for name in METRIC_NAMES:
@@ -174,8 +174,8 @@ def fixed_selection(spec, iterates, last):
 def fixed_optimise(monkeypatch, spec):
     """`tune` with `fixed_run` for the optimisation and `BEST` for the selection, so that what
     it does with a result runs on known points."""
-    monkeypatch.setattr("masctl.tune.report.optimise", lambda s, **kwargs: fixed_run(s))
-    monkeypatch.setattr("masctl.tune.report.select", fixed_selection)
+    monkeypatch.setattr("masctl.experiments.tune.report.optimise", lambda s, **kwargs: fixed_run(s))
+    monkeypatch.setattr("masctl.experiments.tune.report.select", fixed_selection)
 
 
 def test_tune_report_dominance_hard_objective_and_hypervolume(spec, fixed_optimise, tmp_path):

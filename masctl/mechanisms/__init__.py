@@ -17,13 +17,13 @@ from typing import Any
 
 import numpy as np
 
+from masctl.base.registry import MAX_NAME, ProtocolError, Registry, check_entry
 from masctl.mechanisms.base import Alias, Mechanism, Relaxed, Step, threshold
 from masctl.mechanisms.continuous import CONTINUOUS
 from masctl.mechanisms.dynamic import DYNAMIC
 from masctl.mechanisms.event import EVENT
 from masctl.mechanisms.periodic import PERIODIC
 from masctl.params import ParameterError, ParamSpec
-from masctl.registry import MAX_NAME, ProtocolError, Registry, check_entry
 
 
 def _changed() -> None:
@@ -273,7 +273,7 @@ def check_protocol(m: Any, source: str = "") -> None:
     """Refuse, naming what is missing, an object that is not a usable mechanism: its metadata
     (name, label, aliases, parameters: `masctl.params.check_new_spec`), then its arrays by
     abstract evaluation (`masctl.mechanisms.shapes.check_mechanism`), in the registry's one
-    check (`masctl.registry.check_entry`)."""
+    check (`masctl.base.registry.check_entry`)."""
     from masctl.mechanisms.shapes import check_mechanism
 
     check_entry("mechanism", m, source, _check_metadata, check_mechanism)

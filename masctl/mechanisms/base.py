@@ -3,8 +3,8 @@
 A mechanism is one object: its name and the trigger names (aliases) that select it, the traced
 parameters it reads, its state in the scan carry, its decision, the host-side checks that need
 the step dt, its relaxed form (or None) and its label. `masctl.mechanisms` keeps the registry;
-`masctl.trigger` runs every registered mechanism's decision in one compiled step and selects the
-run's by its ``mechanism`` code, so one program runs a batch that mixes them.
+`masctl.model.trigger` runs every registered mechanism's decision in one compiled step and selects
+the run's by its ``mechanism`` code, so one program runs a batch that mixes them.
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ from masctl.lazy import LazyModule, jnp
 from masctl.params import ParameterError, ParamSpec
 
 # The control law's module, imported on first use (it imports JAX).
-backstepping: Any = LazyModule("masctl.controller.backstepping")
+backstepping: Any = LazyModule("masctl.model.controller.backstepping")
 
 
 class Step(NamedTuple):
@@ -39,7 +39,7 @@ class Step(NamedTuple):
 
 def threshold(p, v, Delta):
     """The right-hand side of eq. (10) for the held input ``v``: ``Δ|v| + ϖ̄₁`` in the relative
-    mode (``|v| < H``, `masctl.controller.backstepping.relative_mode`), ``ϖ̄₂`` after."""
+    mode (``|v| < H``, `masctl.model.controller.backstepping.relative_mode`), ``ϖ̄₂`` after."""
     return jnp.where(backstepping.relative_mode(p, v), Delta * jnp.abs(v) + p.varpi1, p.varpi2)
 
 
@@ -61,7 +61,7 @@ class Alias:
 
 @dataclass(frozen=True)
 class Relaxed:
-    """The smooth form of a mechanism's decision, for gradients only (`masctl.relaxed`):
+    """The smooth form of a mechanism's decision, for gradients only (`masctl.model.relaxed`):
     ``decide(p, state, w) -> (trigger_state, fractional_fired, sigma_after)``."""
 
     decide: Callable[..., tuple]

@@ -14,14 +14,14 @@ from masctl.lazy import LazyModule, jax, jnp
 from masctl.mechanisms.base import Alias, Mechanism, Relaxed
 from masctl.params import core_spec
 
-backstepping: Any = LazyModule("masctl.controller.backstepping")
+backstepping: Any = LazyModule("masctl.model.controller.backstepping")
 
 #: ST's switching level: the registry's default of H.
 ST_LEVEL = float(core_spec("H").default)
 
 
 def relaxed_decide(p, state, w):
-    """Soft trigger (`masctl.relaxed`): ``q = sigmoid((|σ| - threshold) / T)`` blends the held
+    """Soft trigger (`masctl.model.relaxed`): ``q = sigmoid((|σ| - threshold) / T)`` blends the held
     input, ``v ← v + q (w - v)``; returns the blended state, q and the residual σ."""
     relative = backstepping.relative_weight(p, state.v)
     level = relative * (state.Delta * jnp.abs(state.v) + p.varpi1) + (1 - relative) * p.varpi2

@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from masctl.config import ConfigError
+from masctl.base.config import ConfigError
 
 #: The shape the checks use: M agents, n states, B runs.
 SHAPE = {"M": 4, "n": 2, "B": 2}
@@ -40,7 +40,7 @@ def _abstract_params(extra: Sequence[Any], M: int, n: int, B: int, dtype) -> Any
     (the specs of a mechanism being checked, not yet registered)."""
     import jax
 
-    from masctl.loop_params import LoopParams
+    from masctl.model.loop_params import LoopParams
     from masctl.params import PARAMETERS
 
     leaf = jax.ShapeDtypeStruct((M, B), dtype)

@@ -6,11 +6,11 @@ single-link robot arm); plug-ins (`masctl.plugins`) add theirs with `register`.
 
 from __future__ import annotations
 
-from masctl.config import ConfigError
+from masctl.base.config import ConfigError
+from masctl.base.registry import Registry, check_entry
 from masctl.plants.base import Plant
 from masctl.plants.manipulator import MANIPULATOR
 from masctl.plants.paper import PAPER
-from masctl.registry import Registry, check_entry
 
 #: The plants by name, the default first.
 REGISTRY: Registry[Plant] = Registry(
@@ -44,7 +44,7 @@ def check(name: object, n_states: int) -> str | None:
 def check_protocol(plant: object, source: str = "") -> None:
     """Refuse, naming what is missing, an object that is not a usable plant: its metadata, then
     its nonlinearity by abstract evaluation (`masctl.mechanisms.shapes.check_plant`), in the
-    registry's one check (`masctl.registry.check_entry`)."""
+    registry's one check (`masctl.base.registry.check_entry`)."""
     from masctl.mechanisms.shapes import check_plant
 
     check_entry("plant", plant, source, _check_metadata, check_plant)

@@ -1,0 +1,1 @@
+"""Reading results: Pareto fronts and hypervolume, masctl pareto's report, and the figures."""

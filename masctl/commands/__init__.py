@@ -1,1 +1,0 @@
-"""CLI subcommands; each module exposes ``register(subparsers)`` and sets ``func``."""

@@ -1,0 +1,1 @@
+"""The engine: noise, the scanned step loop, and the batched, padded, sharded calls of it."""

@@ -1,0 +1,1 @@
+"""Work built on the engine: bench, sweeps, searches, tuning and the paper's reproduction."""
