@@ -56,6 +56,9 @@ _EXPORTS = {
     "paper_scenario": "masctl.model.scenario",
     "preset": "masctl.model.scenario",
     "RECORDABLE": "masctl.engine.simulation",
+    "simulate_structures": "masctl.structures",
+    "network_family": "masctl.structures",
+    "fault_placements": "masctl.structures",
     "TopologyError": "masctl.model.topology",
     "TopologyMode": "masctl.model.topology",
     "hierarchy": "masctl.model.topology",
@@ -103,3 +106,4 @@ if TYPE_CHECKING:  # the names as mypy and editors see them
         parameter_names,
         with_overrides,
     )
+    from masctl.structures import fault_placements, network_family, simulate_structures
