@@ -90,7 +90,7 @@ def run(n_networks: int, n_points: int, horizon: float) -> dict:
 
     import masctl
     from masctl.engine.runner import _compiled
-    from masctl.structures import simulate_structures
+    from masctl.engine.structures import simulate_structures
 
     scenarios = [s.replace(horizon=horizon) for s in networks_of(n_networks)]
     points = gain_points(n_points)

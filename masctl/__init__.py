@@ -56,9 +56,9 @@ _EXPORTS = {
     "paper_scenario": "masctl.model.scenario",
     "preset": "masctl.model.scenario",
     "RECORDABLE": "masctl.engine.simulation",
-    "simulate_structures": "masctl.structures",
-    "network_family": "masctl.structures",
-    "fault_placements": "masctl.structures",
+    "simulate_structures": "masctl.engine.structures",
+    "network_family": "masctl.engine.structures",
+    "fault_placements": "masctl.engine.structures",
     "TopologyError": "masctl.model.topology",
     "TopologyMode": "masctl.model.topology",
     "hierarchy": "masctl.model.topology",
@@ -92,6 +92,7 @@ if TYPE_CHECKING:  # the names as mypy and editors see them
     from masctl.base.errors import MasctlError
     from masctl.engine.runner import BatchResult, RunResult, run, simulate, simulate_batch
     from masctl.engine.simulation import RECORDABLE
+    from masctl.engine.structures import fault_placements, network_family, simulate_structures
     from masctl.files.frames import load_results
     from masctl.model.networks import random_signed_topology
     from masctl.model.netx import from_networkx, to_networkx
@@ -106,4 +107,3 @@ if TYPE_CHECKING:  # the names as mypy and editors see them
         parameter_names,
         with_overrides,
     )
-    from masctl.structures import fault_placements, network_family, simulate_structures

@@ -1,4 +1,5 @@
-"""Structure as data (masctl/structure.py): one compiled program per shape, the structure traced."""
+"""Structure as data (masctl/model/structure.py): one compiled program per shape, the structure
+traced."""
 
 import dataclasses
 
@@ -8,11 +9,12 @@ import pytest
 import masctl
 from masctl.model import networks
 from masctl.model.scenario import Faults
+from masctl.model.structure import Layout, same_shape, shape_of, structure_of
 from masctl.model.topology import TopologyMode
-from masctl.structure import Layout, same_shape, shape_of, structure_of
 
 #: The paper's network with its faults and switch inside a 0.12 s horizon, so that no fault
-#: table is one value throughout (`masctl.structure.splats`): its variants below share a program.
+#: table is one value throughout (`masctl.model.structure.splats`): its variants below share a
+#: program.
 EARLY = masctl.paper_scenario(horizon=0.12).replace(
     faults=dataclasses.replace(
         Faults.paper(4), sensor_onset=(0.05, 9.0, 9.0, 9.0), actuator_onset=(0.04,) * 4

@@ -201,7 +201,7 @@ def call_bytes(
     M, n = scenario.n_agents, scenario.n_states
     K = scenario.noise_block
     steps = -(-scenario.n_steps // K) * K
-    from masctl.structure import shape_of
+    from masctl.model.structure import shape_of
 
     per_run = run_values(shape_of(scenario))  # the same for every structure of one shape
     draw = dtype_bytes + (4 if scenario.noise_amplitude else 0)  # normals and their hash bits

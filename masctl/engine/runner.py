@@ -27,6 +27,7 @@ from masctl.mechanisms import check_timing
 from masctl.mechanisms.shapes import check_shapes
 from masctl.model.metrics import METRIC_NAMES
 from masctl.model.scenario import Scenario, ScenarioError
+from masctl.model.structure import shape_of, structure_of
 from masctl.params import (
     ParameterError,
     expand_params,
@@ -34,7 +35,6 @@ from masctl.params import (
     validate_params,
     with_overrides,
 )
-from masctl.structure import shape_of, structure_of
 
 #: Runs per device are padded to a multiple of this, so every run sits in full SIMD vectors
 #: and gets bit-identical arithmetic whatever the batch size or its position in the batch:
@@ -103,8 +103,8 @@ def run(
 
 @functools.partial(jax.jit, static_argnames=("scenario", "options", "n_devices"))
 def _compiled(scenario, leaves, key_data, structure, options, n_devices):
-    """The compiled batch: ``scenario`` is a shape (`masctl.structure.shape_of`), ``structure``
-    the traced tree, switch steps and initial state, one per device (a leading axis of
+    """The compiled batch: ``scenario`` is a shape (`masctl.model.structure.shape_of`),
+    ``structure`` the traced tree, switch steps and initial state, one per device (a leading axis of
     ``n_devices``), shared by that device's runs."""
 
     def core(leaves, key_data, structure):
@@ -126,7 +126,7 @@ def _compiled(scenario, leaves, key_data, structure, options, n_devices):
 
 def compiled_args(scenario: Scenario, leaves, key_data, options: LoopOptions, n_devices: int):
     """The arguments of `_compiled` for one call of `simulate_batch` on ``scenario``: its shape
-    (`masctl.structure.shape_of`) is the static argument and its structure a traced one, so
+    (`masctl.model.structure.shape_of`) is the static argument and its structure a traced one, so
     every scenario of one shape and layout runs one program (``_compiled.lower(*args)`` gives
     that program)."""
     structure = structure_of(scenario, next(iter(leaves.values())).dtype)

@@ -30,7 +30,7 @@ from masctl.model.dynamics import ContinuousState
 from masctl.model.integrators import INTEGRATORS
 from masctl.model.loop_params import LoopParams, loop_params
 from masctl.model.scenario import Scenario
-from masctl.structure import Structure, structure_of
+from masctl.model.structure import Structure, structure_of
 
 #: Signals a trajectory run can record (each per step start, after the trigger decision).
 #: The values per agent each holds: 1, or "n" (one per state k).
@@ -253,7 +253,7 @@ def simulate_core(
 ):
     """Simulate a batch; ``leaves`` are ``(B, M)`` arrays, ``key_data`` the ``(B, ...)`` raw
     PRNG key data, ``options`` the loop's static choices (`LoopOptions`), ``structure`` the
-    tree, switch steps and initial state shared by the batch (`masctl.structure`; default:
+    tree, switch steps and initial state shared by the batch (`masctl.model.structure`; default:
     ``scenario``'s own, as constants of the program). Returns metrics ``(B, M)``
     (``diverged`` ``(B,)``) and the recorded signals with time first and batch second.
     """

@@ -27,8 +27,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from masctl.model.scenario import Scenario, Sinusoid
+from masctl.model.structure import Structure, structure_of
 from masctl.model.topology import switching_tables
-from masctl.structure import Structure, structure_of
 
 
 def sinusoids(terms: Sequence[Sinusoid], t):
@@ -155,7 +155,7 @@ def step_clocks(
 ) -> Clock:
     """The clocks of step ``s`` at ``t_s + offset·dt`` for each of `STAGE_OFFSETS`, stacked on
     a leading axis of 3 (continuous signals in ``dtype``, switches and the tree of the mode in
-    force from ``structure``, `masctl.structure.Structure`; default: ``scenario``'s own, as
+    force from ``structure``, `masctl.model.structure.Structure`; default: ``scenario``'s own, as
     constants).
 
     ``horizon_steps`` bounds the step indices ``s`` may take (default: the scenario's steps

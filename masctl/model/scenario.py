@@ -2,7 +2,7 @@
 
 Its shape (M, n, horizon, dt, integrator, plant, RBF layout, noise, leader and disturbance) is
 the static argument of the compiled program; its structure (topology, fault onsets, initial
-state) is traced data of the call (`masctl.structure`); every sweepable number lives in the
+state) is traced data of the call (`masctl.model.structure`); every sweepable number lives in the
 parameter pytree (`masctl.params`). A `Scenario` is a frozen dataclass of tuples, hashable.
 """
 

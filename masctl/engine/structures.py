@@ -2,9 +2,9 @@
 of one shape: `simulate_structures`.
 
 Each device of a compiled call holds one structure and its runs (`masctl.engine.runner._compiled`
-takes one `masctl.structure.Structure` per device), so the parents' gather reads indices that
+takes one `masctl.model.structure.Structure` per device), so the parents' gather reads indices that
 are the same across that device's runs, and a call of ``devices`` chunks serves ``devices``
-structures at once. Structures of another `masctl.structure.Layout` (a star against a tree, a
+structures at once. Structures of another `masctl.model.structure.Layout` (a star against a tree, a
 fault schedule that never switches) run as a program of their own: scenarios are grouped into
 one program per shape and layout, never refused for it. Only a different number of agents or
 states is refused, since the results would not stack.
@@ -21,8 +21,8 @@ from masctl.base.config import shown_value
 from masctl.engine.noise import seed_keys
 from masctl.engine.runner import BatchResult, _compiled, prepare_runs, stacked
 from masctl.model.scenario import Scenario, ScenarioError
+from masctl.model.structure import shape_of, structure_of
 from masctl.params import ParameterError
-from masctl.structure import shape_of, structure_of
 
 
 def simulate_structures(
