@@ -37,6 +37,9 @@ _EXPORTS = {
     "paper_scenario": "masctl.model.scenario",
     "preset": "masctl.model.scenario",
     "RECORDABLE": "masctl.engine.simulation",
+    "simulate_structures": "masctl.engine.structures",
+    "network_family": "masctl.engine.structures",
+    "fault_placements": "masctl.engine.structures",
     "TopologyError": "masctl.model.topology",
     "TopologyMode": "masctl.model.topology",
     "hierarchy": "masctl.model.topology",
@@ -78,6 +81,7 @@ if TYPE_CHECKING:  # the names as mypy and editors see them
     from masctl.base.errors import MasctlError
     from masctl.engine.runner import BatchResult, RunResult, run, simulate, simulate_batch
     from masctl.engine.simulation import RECORDABLE
+    from masctl.engine.structures import fault_placements, network_family, simulate_structures
     from masctl.files.frames import load_results
     from masctl.mechanisms import Alias, Mechanism, Relaxed, Step, threshold
     from masctl.model.networks import random_signed_topology

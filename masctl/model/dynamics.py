@@ -14,7 +14,6 @@ import jax
 import jax.numpy as jnp
 
 from masctl import plants
-from masctl.model import clock as clock_mod
 from masctl.model import plant
 from masctl.model.clock import Clock
 from masctl.model.controller import backstepping, filter, observer, rbf
@@ -77,11 +76,10 @@ def _from_parents(scenario: Scenario, clock: Clock, agents, leader):
     leader is the parent, for the mode in force (see `masctl.model.clock.MAX_WEIGHTED_PARENTS`)."""
     if clock.parent_weights is not None:
         out = clock.leader_weight * leader
-        for j, agent in enumerate(clock_mod.parent_agents(scenario)):
+        for j, agent in enumerate(clock.parent_agents.indices):
             out = out + clock.parent_weights[j] * agents[agent : agent + 1]
         return out
-    parents = clock_mod.static_parents(scenario) if clock.parents is None else clock.parents
-    return clock.gains * parent_rows(jnp.concatenate([agents, leader], axis=0), parents)
+    return clock.gains * parent_rows(jnp.concatenate([agents, leader], axis=0), clock.parents)
 
 
 def parent_rows(rows, parents):
