@@ -49,6 +49,8 @@ LAZY: dict[tuple[str, str], str] = {
     "constructor in the file's 1-based convention",
     ("masctl.model.edgelist", "masctl.model.scenario_file"): "an edge list is checked by the "
     "scenario file's reader, so its refusals read as a file's",
+    ("masctl.model.structure", "masctl.model.clock"): "a structure's switch and fault steps "
+    "are the clock's host-side decisions (switch_steps), which the clock then reads as data",
     ("masctl.engine.runner", "masctl.files.frames"): "BatchResult.to_dataframe and "
     "RunResult.to_dataframe (pandas, optional)",
     ("masctl.files.outputs", "masctl.analysis.plots.canvas"): "an output folder recognises "

@@ -126,11 +126,6 @@ def fault_placements(
     bias) are those of ``base``'s first agent with a fault of that kind (the paper's when it
     has none); the other agents are healthy in that kind, the other kind is ``base``'s. Named
     ``<kind>-fault-<agent>``."""
-    import dataclasses
-    import math
-
-    from masctl.model.scenario import Faults
-
     if kind not in ("sensor", "actuator"):
         raise ScenarioError(f"kind = {shown_value(kind)}: allowed: 'sensor', 'actuator'")
     M = base.n_agents
@@ -142,22 +137,9 @@ def fault_placements(
             or not 1 <= agent <= M
         ):
             raise ScenarioError(f"agents: {shown_value(agent)}; allowed: agents 1 .. {M}")
-    gain_field = "sensor_gain" if kind == "sensor" else "actuator_efficiency"
-    bias_field = f"{kind}_bias"
-    source = next(
-        (i for i, t in enumerate(getattr(base.faults, f"{kind}_onset")) if t < math.inf), None
-    )
-    origin, row = (base.faults, source) if source is not None else (Faults.paper(1), 0)
-    gain, bias = getattr(origin, gain_field)[row], getattr(origin, bias_field)[row]
     out = []
     for agent in chosen:
-        mine = [i == agent - 1 for i in range(M)]
-        changes: dict[str, Any] = {
-            f"{kind}_onset": tuple(float(onset) if on else math.inf for on in mine),
-            gain_field: tuple(gain if on else 1.0 for on in mine),
-            bias_field: tuple(bias if on else 0.0 for on in mine),
-        }
-        faults = dataclasses.replace(base.faults, **changes)
+        faults = base.faults.moved(kind, (agent - 1,), onset)
         out.append(base.replace(faults=faults, name=f"{kind}-fault-{agent}"))
     return out
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 import dataclasses
 import difflib
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -121,6 +121,31 @@ class Faults:
             actuator_efficiency=(0.5,) * n_agents,
             actuator_bias=(0.5,) * n_agents,
         )
+
+    def moved(self, kind: str, agents: Sequence[int], onset: float | None = None) -> Faults:
+        """These faults with the ``kind`` fault (``"sensor"`` or ``"actuator"``) on ``agents``
+        (0-based) only: each takes the onset (or ``onset``), magnitude and bias of the first
+        agent with a fault of that kind (the paper's when none has one); every other agent is
+        healthy in that kind, and the other kind is unchanged."""
+        if kind not in ("sensor", "actuator"):
+            raise ScenarioError(f"kind = {shown_value(kind)}: allowed: 'sensor', 'actuator'")
+        onsets = getattr(self, f"{kind}_onset")
+        magnitude = "sensor_gain" if kind == "sensor" else "actuator_efficiency"
+        names = (f"{kind}_onset", magnitude, f"{kind}_bias")
+        first = next((i for i, t in enumerate(onsets) if math.isfinite(t)), None)
+        origin, row = (self, first) if first is not None else (Faults.paper(1), 0)
+        template = {name: getattr(origin, name)[row] for name in names}
+        if onset is not None:
+            template[names[0]] = float(onset)
+        healthy, chosen = Faults.none(len(onsets)), set(agents)
+        out: dict[str, Any] = {
+            name: tuple(
+                template[name] if i in chosen else getattr(healthy, name)[i]
+                for i in range(len(onsets))
+            )
+            for name in names
+        }
+        return dataclasses.replace(self, **out)
 
 
 @dataclass(frozen=True)

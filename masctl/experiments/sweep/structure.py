@@ -45,7 +45,7 @@ import numpy as np
 
 from masctl.base.config import Checker, ConfigError, listed, shown_value
 from masctl.model.edgelist import file_edges
-from masctl.model.scenario import Faults, Scenario, ScenarioError
+from masctl.model.scenario import Scenario, ScenarioError
 from masctl.model.topology import MAGNITUDE_LIMIT, TopologyError, TopologyMode
 
 #: The keys of ``[structure]``, in the order their columns appear.
@@ -175,7 +175,7 @@ def scenario_at(base: Scenario, axes: Sequence[StructureAxis], s: int, source: s
                 dataclasses.replace(m, start=float(t)) for m, t in zip(modes[1:], value)
             )
         elif axis.key.endswith("_agents"):
-            faults = moved_fault(faults, axis.key.removesuffix("_agents"), value)
+            faults = faults.moved(axis.key.removesuffix("_agents"), value)
         else:
             kind = axis.key.removesuffix("_onset")
             onsets = getattr(faults, f"{kind}_onset")
@@ -186,20 +186,6 @@ def scenario_at(base: Scenario, axes: Sequence[StructureAxis], s: int, source: s
     if faults is not base.faults:
         changes["faults"] = faults
     return base.replace(**changes)
-
-
-def moved_fault(faults: Faults, kind: str, agents: tuple[int, ...]) -> Faults:
-    """``faults`` with its ``kind`` fault (the first faulty agent's onset, magnitude and bias)
-    on ``agents`` (0-based) only."""
-    onsets = getattr(faults, f"{kind}_onset")
-    magnitude = "sensor_gain" if kind == "sensor" else "actuator_efficiency"
-    first = next(i for i, t in enumerate(onsets) if math.isfinite(t))
-    healthy = Faults.none(len(onsets))
-    out: dict[str, Any] = {}
-    for name in (f"{kind}_onset", magnitude, f"{kind}_bias"):
-        template, clean = getattr(faults, name)[first], getattr(healthy, name)
-        out[name] = tuple(template if i in agents else clean[i] for i in range(len(onsets)))
-    return dataclasses.replace(faults, **out)
 
 
 def columns(axes: Sequence[StructureAxis]) -> list[str]:
