@@ -368,8 +368,17 @@ def test_the_per_value_figure_shows_each_values_mean_and_range_over_its_runs(tmp
     x, y = np.asarray([1.0, 2.0, 1.5, 3.0]), np.asarray([2.0, 1.0, 2.5, 0.5])
     spread = plot_spread(
         [("ST", network, x, y)],
-        [("ST", np.asarray([1.2, 2.5]), np.asarray([2.2, 0.8]))],
+        [
+            (
+                "ST",
+                np.asarray([1.2, 2.5]),
+                np.asarray([2.2, 0.8]),
+                np.asarray([2.0, 0.5]),
+                np.asarray([2.5, 1.0]),
+            )
+        ],
         tmp_path / "s.png",
         "t",
     )
     assert spread.data["ST networks"] == 2
+    np.testing.assert_array_equal(spread.data["ST mean y"], [2.2, 0.8])

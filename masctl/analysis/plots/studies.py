@@ -109,28 +109,38 @@ def plot_per_value(
 
 def plot_spread(
     networks: Sequence[tuple[str, np.ndarray, np.ndarray, np.ndarray]],
-    means: Sequence[tuple[str, np.ndarray, np.ndarray]],
+    means: Sequence[tuple[str, np.ndarray, np.ndarray, np.ndarray, np.ndarray]],
     path: Path | str,
     title: str,
     xlabel: str = "control updates of agent 1",
     ylabel: str = "MAE of agent 1",
 ):
     """Per group (e.g. a trigger): every network's front, faint (``networks``: ``(label,
-    network, x, y)``, one entry per network and gain point), and the front of the gain points'
-    means over the networks, bold (``means``: ``(label, x, y)``), in the group's colour.
-    Returns the saved figure."""
+    network, x, y)``, one entry per network and gain point), and each gain point's mean over
+    the networks with the networks' range of y as a whisker, the front of the means bold
+    (``means``: ``(label, x, y, y_low, y_high)``), in the group's colour. Returns the saved
+    figure."""
     fig, ax = subplots(figsize=(6.4, 4.4), dpi=150)
     data: dict = {}
     for k, (label, network, x, y) in enumerate(networks):
         for net in np.unique(network):
             mine = network == net
             front = pareto_front(x[mine], y[mine])
-            ax.plot(x[mine][front], y[mine][front], color=f"C{k}", alpha=0.12, lw=0.8)
-        ax.plot([], [], color=f"C{k}", alpha=0.35, lw=0.8, label=f"{label}: each network's front")
+            ax.plot(x[mine][front], y[mine][front], color=f"C{k}", alpha=0.15, lw=0.7)
+        ax.plot([], [], color=f"C{k}", alpha=0.4, lw=0.7, label=f"{label}: each network's front")
         data[f"{label} networks"] = len(np.unique(network))
-    for k, (label, x, y) in enumerate(means):
+    for k, (label, x, y, low, high) in enumerate(means):
         front = pareto_front(x, y)
-        ax.scatter(x, y, color=f"C{k}", s=8, alpha=0.6)
+        ax.errorbar(
+            x,
+            y,
+            yerr=[y - low, high - y],
+            fmt="none",
+            ecolor=f"C{k}",
+            alpha=0.5,
+            lw=0.8,
+            capsize=2,
+        )
         ax.plot(
             x[front],
             y[front],
@@ -138,7 +148,7 @@ def plot_spread(
             lw=2.2,
             marker="o",
             ms=4,
-            label=f"{label}: front of the mean over networks",
+            label=f"{label}: mean over networks (whiskers: their range), its front",
         )
         data[f"{label} mean x"], data[f"{label} mean y"] = x, y
     ax.set_xlabel(xlabel)
