@@ -253,3 +253,20 @@ def test_the_extension_api_is_importable_from_the_package():
 
     for value in (Alias, Mechanism, Relaxed, Step, threshold, ParamSpec, Plant):
         assert getattr(masctl, value.__name__) is value
+
+
+def test_no_version_literal_sits_in_the_package():
+    """The version has one source, pyproject.toml; the package reads it (base/version.py)."""
+    import tomllib
+
+    import masctl
+
+    version = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["version"]
+    assert masctl.__version__ == version
+    literals = [
+        f"{path.relative_to(PACKAGE)}:{node.lineno}"
+        for path in PACKAGE.rglob("*.py")
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8")))
+        if isinstance(node, ast.Constant) and node.value == version
+    ]
+    assert literals == []
