@@ -187,7 +187,11 @@ def print_summary(spec, doc: dict, out, figure_name: str = "tuning.png") -> None
             f"{grad['compile_seconds']:.1f} s"
         )
     ev = doc["evaluation"]
-    print(f"hard re-simulation, {len(ev['seeds'])} held-out seeds, {ev['horizon']:g} s:")
+    nets = ""
+    if "networks" in ev:
+        kind = "held-out" if ev.get("held_out_networks") else "training"
+        nets = f" on {ev['networks']} {kind} networks"
+    print(f"hard re-simulation, {len(ev['seeds'])} held-out seeds{nets}, {ev['horizon']:g} s:")
     entries = doc["tuned"] if isinstance(doc["tuned"], list) else [doc["tuned"]]
     start = doc["start"]["metrics"]
     for agent in spec.agents:

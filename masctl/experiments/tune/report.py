@@ -32,21 +32,28 @@ from masctl.model.metrics import METRIC_NAMES
 def evaluate(
     spec: TuneSpec, points: Sequence[Mapping[str, float]], simulate: Callable | None = None
 ) -> list[dict]:
-    """Re-simulate each parameter point with the hard trigger on the held-out seeds (one batch,
-    through ``simulate``: `masctl.engine.points.simulate_points` by default); per agent the mean and
-    standard deviation over the seeds that did not diverge."""
+    """Re-simulate each parameter point with the hard trigger on the held-out seeds (one batch
+    per held-out network, through ``simulate``: `masctl.engine.points.simulate_points` by
+    default); per agent the mean and standard deviation over the seeds (and networks) that did
+    not diverge."""
     from masctl.engine.points import simulate_points
 
-    E = len(spec.eval_seeds)
     given = {name: np.asarray([float(pt[name]) for pt in points]) for name in spec.names}
-    metrics = (simulate or simulate_points)(
-        spec.eval_scenario, given, spec.eval_seeds, params=spec.base, x64=spec.x64
-    )
+    parts = [
+        (simulate or simulate_points)(
+            scenario, given, spec.eval_seeds, params=spec.base, x64=spec.x64
+        )
+        for scenario in spec.evaluation()  # one batch per held-out network (one without)
+    ]
+    E, K = len(spec.eval_seeds) * len(parts), len(points)
+    # point-major over the networks, then the seeds: point i's runs are rows i*E .. (i+1)*E - 1
+    metrics = {name: _by_point([p[name] for p in parts], K) for name in parts[0]}
     summaries = []
     for i in range(len(points)):
         rows = slice(i * E, (i + 1) * E)
         summary = {
             "seeds": list(spec.eval_seeds),
+            **({"networks": len(parts)} if spec.networks else {}),
             "diverged": int(np.sum(metrics["diverged"][rows])),
         }
         for name in METRIC_NAMES:
@@ -59,6 +66,16 @@ def evaluate(
                 }
         summaries.append(summary)
     return summaries
+
+
+def _by_point(parts: Sequence[np.ndarray], K: int) -> np.ndarray:
+    """One network's runs per part (``(K * S, ...)``, point-major): every point's runs of every
+    network together, point-major (the one part itself without networks)."""
+    if len(parts) == 1:
+        return np.asarray(parts[0])
+    shaped = [np.asarray(p).reshape(K, -1, *np.shape(p)[1:]) for p in parts]
+    joined = np.concatenate(shaped, axis=1)
+    return joined.reshape(-1, *joined.shape[2:])
 
 
 def point_of(spec: TuneSpec, summary: dict) -> tuple[float, float]:
@@ -204,6 +221,7 @@ def _document(
         "tuning": {
             "horizon": spec.scenario.horizon,
             "seeds": list(spec.seeds),
+            **({"networks": len(spec.networks)} if spec.networks else {}),
             "estimator": spec.estimator,
             **estimator,
             "optimizer": spec.optimizer,
@@ -217,6 +235,8 @@ def _document(
         "evaluation": {
             "horizon": spec.eval_scenario.horizon,
             "seeds": list(spec.eval_seeds),
+            **({"networks": len(spec.evaluation())} if spec.networks else {}),
+            **({"held_out_networks": bool(spec.eval_networks)} if spec.networks else {}),
             "model": "hard trigger",
         },
         "gradient": run.gradient,

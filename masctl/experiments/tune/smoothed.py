@@ -32,20 +32,25 @@ def hard_metrics(
     spec: TuneSpec, X: np.ndarray, simulate: Callable | None = None
 ) -> tuple[np.ndarray, np.ndarray]:
     """Hard runs of the points ``X`` (``(K, P)`` physical values) on every tuning seed, in one
-    batch: per point the seed means of MAE and of updates over the agent set (NaN where a seed
-    diverged). ``simulate``: `masctl.engine.points.simulate_points` (the default) or a function with
-    its arguments and results (a Dask pool's,
-    `masctl.experiments.sweep.dask_pool.Pool.simulate_points`)."""
+    batch per training network: per point the means over the seeds (and the networks) of MAE
+    and of updates over the agent set (NaN where a run diverged). ``simulate``:
+    `masctl.engine.points.simulate_points` (the default) or a function with its arguments and
+    results (a Dask pool's, `masctl.experiments.sweep.dask_pool.Pool.simulate_points`)."""
     from masctl.engine.points import simulate_points
 
     S, K = len(spec.seeds), X.shape[0]
     points = {name: X[:, j] for j, name in enumerate(spec.names)}
     run = simulate or simulate_points
-    metrics = run(spec.scenario, points, spec.seeds, params=spec.base, x64=spec.x64)
     agents = list(spec.agents)
-    mae = metrics["mae"][:, agents].mean(axis=1).reshape(K, S).mean(axis=1)
-    trig = metrics["triggers"][:, agents].mean(axis=1).reshape(K, S).mean(axis=1)
-    return mae.astype(np.float64), trig.astype(np.float64)
+    maes, trigs = [], []
+    for scenario in spec.training():  # one batch per training network (one without networks)
+        metrics = run(scenario, points, spec.seeds, params=spec.base, x64=spec.x64)
+        maes.append(metrics["mae"][:, agents].mean(axis=1).reshape(K, S).mean(axis=1))
+        trigs.append(metrics["triggers"][:, agents].mean(axis=1).reshape(K, S).mean(axis=1))
+    if len(maes) == 1:
+        return maes[0].astype(np.float64), trigs[0].astype(np.float64)
+    mae = np.mean(np.asarray(maes, np.float64), axis=0)  # over the networks
+    return mae, np.mean(np.asarray(trigs, np.float64), axis=0)
 
 
 def objective(spec: TuneSpec, mae, triggers, lambdas):

@@ -18,6 +18,7 @@ from masctl.mechanisms import check_timing
 from masctl.model.relaxed import check_relaxable
 from masctl.model.scenario import Scenario, ScenarioError
 from masctl.model.scenario_file import Overrides, scenario_from_table
+from masctl.model.topology import TopologyMode
 from masctl.params import ParameterError, check_value, spec_of
 
 
@@ -78,6 +79,21 @@ class TuneSpec:
     pairs: int = 8
     sigma: float = 0.05
     direction_seed: int = 0
+    #: ``[objective] networks``: the training networks (each a scenario's modes); J is the mean
+    #: over them and the tuning seeds. Empty: the scenario's own network.
+    networks: tuple[tuple[TopologyMode, ...], ...] = ()
+    #: ``[evaluate] networks``: the held-out networks the result is checked on.
+    eval_networks: tuple[tuple[TopologyMode, ...], ...] = ()
+
+    def training(self) -> list[Scenario]:
+        """The scenarios J is averaged over: the scenario on each training network."""
+        return [self.scenario.replace(topology=net) for net in self.networks] or [self.scenario]
+
+    def evaluation(self) -> list[Scenario]:
+        """The scenarios the result is checked on: the evaluation scenario on each held-out
+        network (on the training ones when none is held out)."""
+        nets = self.eval_networks or self.networks
+        return [self.eval_scenario.replace(topology=n) for n in nets] or [self.eval_scenario]
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -105,12 +121,12 @@ class TuneSpec:
 TABLES: dict[str, tuple[str, ...] | None] = {
     "scenario": None,  # masctl.model.scenario_file.scenario_from_table
     "parameters": None,  # fixed overrides of the base point, masctl.params
-    "objective": ("agents", "lambda", "seeds"),
+    "objective": ("agents", "lambda", "seeds", "networks"),
     "tune": None,  # one sub-table per parameter: TUNE_KEYS
     "optimizer": ("name", "learning_rate", "steps", "clip_norm", "options"),
     "temperature": ("start", "end", "schedule"),
     "gradient": ("estimator", "pairs", "sigma", "direction_seed", "window", "x64"),
-    "evaluate": ("seeds", "horizon"),
+    "evaluate": ("seeds", "horizon", "networks"),
 }
 TUNE_KEYS = ("lower", "upper", "start", "log")
 
@@ -241,7 +257,24 @@ def parse_spec(
         pairs=check.integer("[gradient] pairs", grad.get("pairs", 8), 1),
         sigma=check.number("[gradient] sigma", grad.get("sigma", 0.05), 0.0, strict=True),
         direction_seed=check.integer("[gradient] direction_seed", grad.get("direction_seed", 0), 0),
+        networks=_networks(check, "[objective] networks", obj, scenario, source),
+        eval_networks=_networks(check, "[evaluate] networks", ev, scenario, source),
     )
+    if spec.networks and spec.estimator == "relaxed":
+        check.fail(
+            "[objective] networks",
+            "the relaxed estimator differentiates one network; allowed with "
+            'estimator = "smoothed" (the default)',
+        )
+    if spec.eval_networks and not spec.networks:
+        check.fail("[evaluate] networks", "held-out networks need [objective] networks to train on")
+    shared_nets = set(spec.networks) & set(spec.eval_networks)
+    if shared_nets:
+        check.fail(
+            "[evaluate] networks",
+            f"{len(shared_nets)} of them are also training networks: the evaluation must use "
+            f"held-out networks (another seed)",
+        )
     try:
         spec.make_optimizer()
     except TypeError as err:
@@ -261,6 +294,21 @@ def parse_spec(
 from masctl.mechanisms import DISCRETE  # noqa: E402
 
 _REQUIRED = ("objective", "tune", "optimizer", "evaluate")
+
+
+def _networks(check: Checker, key: str, table: Mapping, scenario: Scenario, source: str) -> tuple:
+    """``networks`` of a tuning table, in a sweep's ``[structure] network`` forms (a generator
+    table, or scenario files whose modes are taken): every network's modes."""
+    if "networks" not in table:
+        return ()
+    from masctl.experiments.sweep.structure import StructureReader
+
+    reader = StructureReader(source, TuneError, scenario, Path(source).parent)
+    try:
+        axis = reader.network(key, "networks", table)
+    except ConfigError as err:
+        raise TuneError(str(err).replace("[structure] network", key)) from None
+    return tuple(axis.value(j, source) for j in range(axis.size))
 
 
 def _tuned(check: Checker, name: str, table: Any, base: Any, M: int, n: int) -> Tuned:
