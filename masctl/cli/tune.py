@@ -172,10 +172,12 @@ def print_summary(spec, doc: dict, out, figure_name: str = "tuning.png") -> None
     rss = f"peak RSS {grad['peak_rss_bytes'] / 2**20:.0f} MiB"
     per = grad["seconds_per_eval"]
     per_text = "no step run in this call" if per is None else f"{per:.2f} s per step"
+    count = doc["tuning"].get("networks")
+    nets = f" on each of {count} networks" if count else ""
     if grad["estimator"] == "smoothed":
         print(
             f"gradient: smoothed hard model ({grad['pairs']} antithetic pairs, sigma "
-            f"{grad['sigma']:g}): {per_text} (batch {grad['batch']} runs, horizon "
+            f"{grad['sigma']:g}): {per_text} (batch {grad['batch']} runs{nets}, horizon "
             f"{grad['horizon']:g} s), {rss}"
         )
     else:
