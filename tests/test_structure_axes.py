@@ -334,8 +334,8 @@ def test_a_structure_axis_needs_what_it_moves_and_a_shape_it_keeps(tmp_path):
     with pytest.raises(SweepError, match="5 agents; allowed: the sweep scenario's 4"):
         parse_sweep(HEAD + '[structure]\nnetwork = ["five.toml"]\n', path)
     search = "[search]\naxes = { c1 = { low = 5.0, high = 30.0 } }\n"
-    with pytest.raises(SweepError, match="not in a search file"):
-        parse_sweep(HEAD + "[structure]\nsensor_onset = [1.0]\n" + search, path)
+    spec = parse_sweep(HEAD + "[structure]\nsensor_onset = [0.05]\n" + search, path)
+    assert spec.search is not None and spec.n_structures == 1  # a search's points run on each
 
 
 def _no_faults() -> str:
@@ -382,3 +382,46 @@ def test_the_per_value_figure_shows_each_values_mean_and_range_over_its_runs(tmp
     )
     assert spread.data["ST networks"] == 2
     np.testing.assert_array_equal(spread.data["ST mean y"], [2.2, 0.8])
+
+
+def test_a_search_over_structures_runs_every_point_on_each_and_pools_them(tmp_path):
+    """A search file's [structure]: every proposed point runs on every structure (generation 0
+    is the same points whatever the archive), each structure's rows are those of the same
+    search on that structure's scenario alone, and the archive is the mean over both."""
+    from masctl.experiments.search import run_search
+    from masctl.experiments.search.execute import archive_of, reference_point
+    from masctl.experiments.search.spec import SearchError, load_search
+    from masctl.files.results import load_results
+
+    search = (
+        "[search]\nbudget = 8\nbatch = 8\nseed = 3\n"
+        "[search.axes]\nc1 = { low = 5.0, high = 30.0 }\n[run]\nseeds = 1\n"
+    )
+    both = tmp_path / "both.search.toml"
+    both.write_text(HEAD + "[structure]\nsensor_agents = [3, 1]\nsensor_onset = [0.05]\n" + search)
+    run_search(both, tmp_path / "both", progress=False, plot=False)
+    table = rows(tmp_path / "both" / "results.csv")
+    assert len(table) == 8 and [r["sensor_agents"] for r in table[:2]] == ["3", "1"]
+    assert [int(r["run"]) for r in table] == list(range(8))
+    for agent in (3, 1):
+        alone = tmp_path / f"alone{agent}.search.toml"
+        scenario = f'[scenario]\nfile = "{_paper_file(tmp_path, agent)}"\nhorizon = 0.1\n'
+        alone.write_text(
+            scenario + search.replace("batch = 8", "batch = 4").replace("budget = 8", "budget = 4")
+        )
+        run_search(alone, tmp_path / f"alone{agent}", progress=False, plot=False)
+        expected = rows(tmp_path / f"alone{agent}" / "results.csv")
+        got = [r for r in table if r["sensor_agents"] == str(agent)]
+        assert [metrics_of(r) for r in got] == [metrics_of(r) for r in expected]
+        assert [r["c1"] for r in got] == [r["c1"] for r in expected]
+    spec = load_search(both)
+    loaded = load_results(tmp_path / "both" / "results.csv")
+    archive = archive_of(spec, loaded, reference_point(spec, loaded))
+    mae = np.asarray([float(r["mae_1"]) for r in table]).reshape(4, 2).mean(axis=1)
+    np.testing.assert_allclose(archive.objectives[:, 1], mae)
+    bad = tmp_path / "bad.search.toml"
+    bad.write_text(
+        both.read_text().replace("batch = 8", "batch = 3").replace("budget = 8", "budget = 9")
+    )
+    with pytest.raises(SearchError, match="multiple of .run. seeds = 1 x 2 structures"):
+        load_search(bad)

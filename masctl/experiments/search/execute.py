@@ -25,6 +25,7 @@ from masctl.experiments.search.methods import Archive, initial_design, make_meth
 from masctl.experiments.search.report import front_at_bounds
 from masctl.experiments.search.spec import SearchError, SearchSpec, load_search
 from masctl.experiments.search.store import SearchStore, manifest, session
+from masctl.experiments.sweep.structure import column_values
 from masctl.files.results import result_rows, results_header, table_from_rows, write_records
 from masctl.files.store.folder import WorkError
 
@@ -95,7 +96,7 @@ def _objectives(spec: SearchSpec) -> tuple:
 
 def archive_of(spec: SearchSpec, table: dict[str, np.ndarray], reference) -> Archive:
     """The method's view of the results: unit coordinates and aggregated objectives per point."""
-    seeds = spec.sweep.seeds
+    seeds = spec.runs_per_point  # every seed on every structure
     n_points = len(table["point"]) // seeds
     points = aggregate(table, *_objectives(spec))
     objectives = np.full((n_points, 2), np.inf)
@@ -112,7 +113,7 @@ def summarise(spec: SearchSpec, table: dict[str, np.ndarray], generation: int, r
     return {
         "generation": generation,
         "runs": len(table["run"]),
-        "points": len(table["run"]) // spec.sweep.seeds,
+        "points": len(table["run"]) // spec.runs_per_point,
         "diverged": int(table["diverged"].sum()),
         "front": len(front),
         "hypervolume": hypervolume(points.x[front], points.y[front], reference),
@@ -148,31 +149,46 @@ def evaluate(
     sweep, seeds = spec.sweep, spec.sweep.seeds
     first = generation * spec.points_per_generation
     design = sweep.design_values(values)
-    index, seed = layout(len(values), sweep.base_seed + np.arange(seeds))
-    point = first + index
-    run = point * seeds + np.tile(np.arange(seeds), len(values))
-    if pool is None:
-        metrics = simulate_points(
-            sweep.scenario,
-            design.batched,
-            sweep.base_seed + np.arange(seeds),
-            params=sweep.base_params,
-            x64=x64,
-            devices=devices,
-        )
-    else:
-        metrics = pool.simulate_points(
-            sweep.scenario,
-            design.batched,
-            sweep.base_seed + np.arange(seeds),
-            params=sweep.base_params,
-            x64=x64,
-            devices=devices,
-            name=f"generation {generation}",
-        )
-    columns = {k: np.repeat(v, seeds) for k, v in design.columns.items()}
+    seed_list = sweep.base_seed + np.arange(seeds)
+    parts = []
+    for s in range(sweep.n_structures):  # one batch per structure (one without [structure])
+        scenario, params = sweep.scenario_of(s), sweep.params_of(s)
+        if pool is None:
+            metrics = simulate_points(
+                scenario, design.batched, seed_list, params=params, x64=x64, devices=devices
+            )
+        else:
+            name = f"generation {generation}" + (f", structure {s}" if sweep.structure else "")
+            metrics = pool.simulate_points(
+                scenario,
+                design.batched,
+                seed_list,
+                params=params,
+                x64=x64,
+                devices=devices,
+                name=name,
+            )
+        parts.append(metrics)
+    S = sweep.n_structures
+    index, seed = layout(len(values) * S, seed_list)  # point-major, then structure, then seed
+    point, structure = first + index // S, index % S
+    run = (point * S + structure) * seeds + np.tile(np.arange(seeds), len(values) * S)
+    metrics = {name: _point_major([m[name] for m in parts], len(values)) for name in parts[0]}
+    columns = {k: np.repeat(v, seeds * S) for k, v in design.columns.items()}
+    if sweep.structure:
+        columns = {**column_values(sweep.structure, structure), **columns}
     rows = result_rows(run, point, seed, sweep.columns(), columns, metrics, sweep.scenario.n_agents)
     return [row[:3] + [str(generation)] + row[3:] for row in rows]
+
+
+def _point_major(parts: list[np.ndarray], n_points: int) -> np.ndarray:
+    """One structure's runs per part (point-major over the seeds): every point's runs on every
+    structure together, point-major (the one part itself without structures)."""
+    if len(parts) == 1:
+        return np.asarray(parts[0])
+    shaped = [np.asarray(p).reshape(n_points, -1, *np.shape(p)[1:]) for p in parts]
+    joined = np.concatenate(shaped, axis=1)
+    return joined.reshape(-1, *joined.shape[2:])
 
 
 def with_budget(

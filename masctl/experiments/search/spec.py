@@ -63,8 +63,13 @@ class SearchSpec:
         return self.sweep.random_axes
 
     @property
+    def runs_per_point(self) -> int:
+        """Every point runs every seed on every structure (``[structure]``)."""
+        return self.sweep.seeds * self.sweep.n_structures
+
+    @property
     def points_per_generation(self) -> int:
-        return self.batch // self.sweep.seeds
+        return self.batch // self.runs_per_point
 
     @property
     def generations(self) -> int:
@@ -147,13 +152,16 @@ def _parse(
     table = {**DEFAULTS, **(sweep.search or {})}
     if "budget" not in table:
         check.fail("[search] budget", "missing; give the hard-trigger runs to spend, e.g. 1024")
-    seeds = sweep.seeds
+    seeds = sweep.seeds * sweep.n_structures  # the runs of one point
     batch = check.integer("[search] batch", table["batch"], 1)
     if batch % seeds:
+        each, where = f"[run] seeds = {sweep.seeds}", ""
+        if sweep.structure:
+            each, where = f"{each} x {sweep.n_structures} structures", " on every structure"
         check.fail(
             "[search] batch",
-            f"{batch} runs is not a multiple of [run] seeds = {seeds} (every point runs every "
-            f"seed); allowed: a multiple of {seeds}, e.g. {seeds * max(1, batch // seeds)}",
+            f"{batch} runs is not a multiple of {each} (every point runs every seed{where}); "
+            f"allowed: a multiple of {seeds}, e.g. {seeds * max(1, batch // seeds)}",
         )
     budget = _check_budget(check, "[search] budget", table["budget"], batch)
     agent = table["agent"]

@@ -155,7 +155,7 @@ class SweepParser(Checker):
         for key in run:
             if key not in RUN_KEYS:
                 self.fail(f"[run] {key}", f"unknown key; allowed: {', '.join(RUN_KEYS)}")
-        axes_of_structure, network = self.structure(doc, scenario, search is not None)
+        axes_of_structure, network = self.structure(doc, scenario)
         if network is not None:  # network files: DIR/sweep.toml holds their scenarios
             doc = {**doc, "structure": {**doc["structure"], "network": network}}
             text = resolved_text(doc, scenario) if resolved else toml_text(doc)
@@ -194,17 +194,13 @@ class SweepParser(Checker):
         return spec
 
     def structure(
-        self, doc: Mapping, scenario, search: bool
+        self, doc: Mapping, scenario
     ) -> tuple[tuple[StructureAxis, ...], list[dict] | None]:
         """The ``[structure]`` axes (`masctl.experiments.sweep.structure`; `check_scenarios`
         checks each value on the scenario) and a ``network`` list of files as
         ``DIR/sweep.toml`` records it (`StructureReader.recorded`; None without one)."""
         if "structure" not in doc:
             return (), None
-        if search:
-            self.fail(
-                "[structure]", "not in a search file; a search varies gains (docs/studies.md)"
-            )
         table = self.table(doc, "structure")
         if not table:
             self.fail("[structure]", 'empty; give an axis, e.g. sensor_agents = "each"')
