@@ -425,3 +425,49 @@ def test_a_search_over_structures_runs_every_point_on_each_and_pools_them(tmp_pa
     )
     with pytest.raises(SearchError, match="multiple of .run. seeds = 1 x 2 structures"):
         load_search(bad)
+
+
+def test_onsets_per_agent_and_listed_initial_states():
+    spec = spec_of(
+        """
+[structure]
+sensor_onset = [0.05, [0.02, inf, 0.08, inf]]
+initial = [[0.1, 0.2], [[0.1, 0.1], [0.2, 0.2], [0.3, 0.3], [0.4, 0.4]]]
+"""
+    )
+    assert spec.n_structures == 4
+    per_agent = spec.scenario_of(2)  # the per-agent onsets, the shared initial state
+    assert per_agent.faults.sensor_onset == (0.02, math.inf, 0.08, math.inf)
+    assert per_agent.faults.sensor_gain == (0.34, 1.0, 0.34, 1.0)  # the fault's magnitude moves
+    assert per_agent.faults.sensor_bias == (0.28, 0.0, 0.28, 0.0)
+    np.testing.assert_array_equal(spec.params_of(2)["Gamma_bar"], [0.34, 1.0, 0.34, 1.0])
+    assert per_agent.initial_state == ((0.1, 0.2),) * 4
+    rows_of = spec.scenario_of(1).initial_state
+    assert rows_of == ((0.1, 0.1), (0.2, 0.2), (0.3, 0.3), (0.4, 0.4))
+    assert spec.scenario_of(1).faults.sensor_onset == (0.05, math.inf, math.inf, math.inf)
+    columns = spec.design(np.arange(4)).columns
+    vector = "0.02+inf+0.08+inf"
+    assert list(columns["sensor_onset"]) == [0.05, 0.05, vector, vector]
+    np.testing.assert_array_equal(columns["initial"], [0, 1, 0, 1])
+
+
+@pytest.mark.parametrize(
+    ("structure", "message"),
+    [
+        ("sensor_onset = [[0.02, inf]]", "2 onsets; allowed: one number or 4"),
+        ("sensor_onset = [[inf, inf, inf, inf]]", "at least one agent"),
+        ("sensor_agents = [1]\nsensor_onset = [[0.02, inf, 0.03, inf]]", "drop sensor_agents"),
+        ("sensor_onset = [[0.02, inf, 0.5, inf]]", "inf for a healthy agent"),
+        ("sensor_onset = [[0.02, -1.0, 0.03, inf]]", "sensor_onset[1]"),
+        ("initial = [[0.1]]", "initial[1][1]"),
+        ("initial = [[[0.1, 0.1]]]", "or 4 rows of 2"),
+        ("initial = [[0.1, nan]]", "initial[1]"),
+        ("initial = [[0.1, 1e9]]", "magnitude"),
+        ("initial = [[0.1, 0.2], [0.1, 0.2]]", "the same value"),
+        ("initial = []", "non-empty"),
+    ],
+)
+def test_bad_per_agent_onsets_and_listed_states_are_refused(structure, message):
+    with pytest.raises(SweepError) as info:
+        spec_of(f"[structure]\n{structure}\n")
+    assert message in str(info.value)

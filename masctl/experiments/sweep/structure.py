@@ -120,7 +120,7 @@ class StructureAxis:
         value = self.values[j]  # type: ignore[index]
         if self.key.endswith("_agents"):
             return "+".join(str(i + 1) for i in value)
-        if self.key == "mode_start":
+        if self.key == "mode_start" or isinstance(value, tuple):  # starts, per-agent onsets
             return float(value[0]) if len(value) == 1 else "+".join(repr(t) for t in value)
         return float(value)
 
@@ -178,10 +178,13 @@ def scenario_at(base: Scenario, axes: Sequence[StructureAxis], s: int, source: s
             faults = faults.moved(axis.key.removesuffix("_agents"), value)
         else:
             kind = axis.key.removesuffix("_onset")
-            onsets = getattr(faults, f"{kind}_onset")
-            moved: dict[str, Any] = {
-                f"{kind}_onset": tuple(value if math.isfinite(t) else t for t in onsets)
-            }
+            if isinstance(value, tuple):  # one onset per agent: inf = healthy
+                faults = faults.moved(kind, [i for i, v in enumerate(value) if math.isfinite(v)])
+                per_agent = value
+            else:
+                onsets = getattr(faults, f"{kind}_onset")
+                per_agent = tuple(value if math.isfinite(v) else v for v in onsets)
+            moved: dict[str, Any] = {f"{kind}_onset": per_agent}
             faults = dataclasses.replace(faults, **moved)
     if faults is not base.faults:
         changes["faults"] = faults
@@ -367,18 +370,36 @@ class StructureReader(Checker):
         kind = key.removesuffix("_onset")
         if not any(math.isfinite(t) for t in getattr(self.scenario.faults, f"{kind}_onset")):
             self.fail(where, f"the scenario has no {kind} fault; give one in [[faults.{kind}]]")
-        horizon = self.scenario.horizon
-        values = []
+        values: list[Any] = []
         for k, v in enumerate(self._list(where, table[key], "a non-empty list of onsets [s]")):
-            number = self.number(f"{where}[{k + 1}]", v, 0.0)
-            if number > horizon:
-                self.fail(
-                    f"{where}[{k + 1}]",
-                    f"{shown_value(v)}; allowed: onsets <= the horizon {horizon:g} s (a later "
-                    f"one never strikes)",
-                )
-            values.append(number)
+            at = f"{where}[{k + 1}]"
+            if isinstance(v, list):  # one onset per agent, inf for a healthy one
+                if len(v) != self.M:
+                    self.fail(at, f"{len(v)} onsets; allowed: one number or {self.M} (per agent)")
+                if kind + "_agents" in table:
+                    self.fail(at, f"per-agent onsets name the faulty agents; drop {kind}_agents")
+                onsets = tuple(self.onset_time(at, o, inf_ok=True) for o in v)
+                if not any(math.isfinite(o) for o in onsets):
+                    self.fail(at, "every onset inf; allowed: at least one agent with a fault")
+                values.append(onsets)
+            else:
+                values.append(self.onset_time(at, v, inf_ok=False))
         return StructureAxis(key, self.distinct(where, values))
+
+    def onset_time(self, at: str, value: Any, inf_ok: bool) -> float:
+        """An onset [s]: >= 0, at most the horizon (a later one never strikes); ``inf`` (never)
+        where ``inf_ok``."""
+        if inf_ok and isinstance(value, float) and value == math.inf:
+            return value
+        number = self.number(at, value, 0.0)
+        if number > self.scenario.horizon:
+            self.fail(
+                at,
+                f"{shown_value(value)}; allowed: onsets <= the horizon "
+                f"{self.scenario.horizon:g} s (a later one never strikes)"
+                + ("; inf for a healthy agent" if inf_ok else ""),
+            )
+        return number
 
     def start(self, where: str, key: str, table: Mapping[str, Any]) -> StructureAxis:
         horizon = self.scenario.horizon
@@ -397,10 +418,22 @@ class StructureReader(Checker):
             self.fail(where, f"{sorted(counts)} start times; allowed: one count (modes 2..K)")
         return StructureAxis(key, self.distinct(where, values))
 
+    def listed_states(self, where: str, entries: list) -> list:
+        return [
+            _state_rows(self, f"{where}[{k + 1}]", entry)
+            for k, entry in enumerate(self._list(where, entries, "a non-empty list of states"))
+        ]
+
     def initial(self, where: str, key: str, table: Mapping[str, Any]) -> StructureAxis:
         box = table[key]
+        if isinstance(box, list):
+            return StructureAxis(key, self.distinct(where, self.listed_states(where, box)))
         if not isinstance(box, dict):
-            self.fail(where, "allowed: { low = [...], high = [...], samples = N, seed = S }")
+            self.fail(
+                where,
+                "allowed: { low = [...], high = [...], samples = N, seed = S }, or a list of "
+                "initial states",
+            )
         self.known(box, INITIAL_KEYS, where)
         n = self.scenario.n_states
         bounds = []
@@ -423,6 +456,29 @@ class StructureReader(Checker):
         samples = self.integer(f"{where}.samples", box["samples"], 1, MAX_VALUES)
         seed = self.integer(f"{where}.seed", box.get("seed", 0), 0)
         return StructureAxis(key, InitialBox(bounds[0], bounds[1], samples, seed, self.M))
+
+
+def _state_rows(reader: StructureReader, at: str, entry: Any) -> tuple:
+    """One listed initial state: ``[x1, .., xn]`` for every agent, or one such row per agent."""
+    M, n = reader.M, reader.scenario.n_states
+    rows = (
+        [entry] * M
+        if isinstance(entry, list) and entry and not isinstance(entry[0], list)
+        else entry
+    )
+    if not isinstance(rows, list) or len(rows) != M:
+        reader.fail(
+            at, f"{shown_value(entry)}; allowed: {n} numbers, or {M} rows of {n} (per agent)"
+        )
+    out = []
+    for i, row in enumerate(rows):
+        if not isinstance(row, list) or len(row) != n:
+            reader.fail(f"{at}[{i + 1}]", f"{shown_value(row)}; allowed: {n} numbers")
+        numbers = tuple(reader.number(f"{at}[{i + 1}]", v) for v in row)
+        if any(abs(v) > MAGNITUDE_LIMIT for v in numbers):
+            reader.fail(f"{at}[{i + 1}]", f"allowed: numbers of magnitude <= {MAGNITUDE_LIMIT:g}")
+        out.append(numbers)
+    return tuple(out)
 
 
 def check_scenarios(
