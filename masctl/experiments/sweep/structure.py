@@ -20,11 +20,13 @@ refused too: it would run twice and weigh twice in ``pareto --across``.
   numbers or lists of them. The scenario's fault of that kind (its first faulty agent's onset,
   magnitude and bias) moves to those agents; every other agent is healthy.
 - ``sensor_onset`` / ``actuator_onset``: fault onsets [s] of every agent with that fault, at
-  most the horizon (a later one never strikes).
+  most the horizon (a later one never strikes); or per value one onset per agent (``inf``:
+  healthy), which places the fault as well (results column ``"t1+inf+..."``).
 - ``mode_start``: the start times [s] of modes 2..K, increasing, at most the horizon: a list of
   numbers (K = 2) or of lists (the results column ``"t2+t3"``, every digit kept).
 - ``initial``: ``{ low = [...], high = [...], samples = N, seed = S }``, every agent's initial
-  state drawn uniformly in the box (NumPy's PCG64 from ``S``; sample ``j`` is the j-th draw).
+  state drawn uniformly in the box (NumPy's PCG64 from ``S``; sample ``j`` is the j-th draw),
+  or a list of states: ``[x1, .., xn]`` for every agent, or one such row per agent.
 
 The fault magnitudes are traced parameters already (``sensor_gain``, ``actuator_efficiency``
 and their biases, per agent in ``[grid]``). Each structure's fixed parameters are its own
