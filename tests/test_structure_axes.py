@@ -331,7 +331,7 @@ def test_a_structure_axis_needs_what_it_moves_and_a_shape_it_keeps(tmp_path):
         'agents = 5\n[initial]\ndefault = [0.1, 0.1]\n[[modes]]\nstart = 0.0\ngenerate = "chain"\n'
     )
     path = str(tmp_path / "x.toml")
-    with pytest.raises(SweepError, match="5 agents; allowed: the sweep scenario's 4"):
+    with pytest.raises(SweepError, match="5 agents; allowed: the scenario's 4"):
         parse_sweep(HEAD + '[structure]\nnetwork = ["five.toml"]\n', path)
     search = "[search]\naxes = { c1 = { low = 5.0, high = 30.0 } }\n"
     spec = parse_sweep(HEAD + "[structure]\nsensor_onset = [0.05]\n" + search, path)

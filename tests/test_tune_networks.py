@@ -127,3 +127,23 @@ def test_bad_networks_are_refused_naming_the_table(old, new, message):
         spec_of(TEXT.replace(old, new, 1))
     assert message in str(info.value)
     assert "networks" in str(info.value)
+
+
+def test_held_out_networks_overlapping_the_training_seeds_or_of_another_mode_count_are_refused(
+    tmp_path,
+):
+    """A held-out family whose seeds overlap the training ones shares a network (named by its
+    position); a held-out network with another mode count is not of the training family."""
+    overlap = TEXT.replace("samples = 2, seed = 100", "samples = 2, seed = 2")
+    with pytest.raises(TuneError, match=r"\[evaluate\] networks\[1\]: 1 of the held-out"):
+        spec_of(overlap)
+    two = tmp_path / "two.toml"
+    two.write_text(
+        'agents = 4\n[initial]\ndefault = [0.1, 0.1]\n[[modes]]\ngenerate = "tree"\nseed = 1\n'
+        '[[modes]]\ngenerate = "tree"\nseed = 3\nstart = 0.05\n'
+    )
+    held_out = TEXT.replace(
+        '{ generate = "digraph", samples = 2, seed = 100, camps = [2, 2] }', '["two.toml"]'
+    )
+    with pytest.raises(TuneError, match=r"networks\[1\]: 2 mode\(s\); allowed: the training"):
+        parse_spec(tomllib.loads(held_out), source=str(tmp_path / "t.tune.toml"))

@@ -304,7 +304,7 @@ class StructureReader(Checker):
         if other.n_agents != self.M:
             self.fail(
                 where,
-                f"{name}: {other.n_agents} agents; allowed: the sweep scenario's {self.M} (a "
+                f"{name}: {other.n_agents} agents; allowed: the scenario's {self.M} (a "
                 f"network axis keeps the number of agents)",
             )
         assert self.recorded is not None

@@ -268,13 +268,7 @@ def parse_spec(
         )
     if spec.eval_networks and not spec.networks:
         check.fail("[evaluate] networks", "held-out networks need [objective] networks to train on")
-    shared_nets = set(spec.networks) & set(spec.eval_networks)
-    if shared_nets:
-        check.fail(
-            "[evaluate] networks",
-            f"{len(shared_nets)} of them are also training networks: the evaluation must use "
-            f"held-out networks (another seed)",
-        )
+    _check_held_out(check, spec.networks, spec.eval_networks)
     try:
         spec.make_optimizer()
     except TypeError as err:
@@ -309,6 +303,26 @@ def _networks(check: Checker, key: str, table: Mapping, scenario: Scenario, sour
     except ConfigError as err:
         raise TuneError(str(err).replace("[structure] network", key)) from None
     return tuple(axis.value(j, source) for j in range(axis.size))
+
+
+def _check_held_out(check: Checker, training: tuple, held_out: tuple) -> None:
+    """Held-out networks are new networks of the training family: none is a training network
+    (it would test on what was trained on), and each has the training networks' mode count."""
+    shared = [k for k, net in enumerate(held_out) if net in training]
+    if shared:
+        check.fail(
+            f"[evaluate] networks[{shared[0] + 1}]",
+            f"{len(shared)} of the held-out networks are also training networks; allowed: "
+            f"networks not in [objective] networks (another seed or another file)",
+        )
+    counts = {len(net) for net in training}
+    for k, net in enumerate(held_out):
+        if training and len(net) not in counts:
+            check.fail(
+                f"[evaluate] networks[{k + 1}]",
+                f"{len(net)} mode(s); allowed: the training networks' {min(counts)} (one "
+                f"family of networks)",
+            )
 
 
 def _tuned(check: Checker, name: str, table: Any, base: Any, M: int, n: int) -> Tuned:
