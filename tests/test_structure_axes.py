@@ -419,9 +419,33 @@ def test_a_search_over_structures_runs_every_point_on_each_and_pools_them(tmp_pa
     archive = archive_of(spec, loaded, reference_point(spec, loaded))
     mae = np.asarray([float(r["mae_1"]) for r in table]).reshape(4, 2).mean(axis=1)
     np.testing.assert_allclose(archive.objectives[:, 1], mae)
+    from masctl.experiments.fronts import run_pareto
+
+    plain = run_pareto(tmp_path / "both", out=tmp_path / "plain.csv", plot=False)
+    across = run_pareto(
+        tmp_path / "both", out=tmp_path / "across.csv", plot=False, across="sensor_agents"
+    )
+    assert "sensor_agents" not in plain.points.columns  # a point has no one structure
+    np.testing.assert_array_equal(plain.points.y, across.points.y)
+    np.testing.assert_allclose(np.sort(plain.points.y), np.sort(mae))
+    with pytest.raises(ValueError, match="--by sensor_agents: every point of this search"):
+        run_pareto(tmp_path / "both", out=tmp_path / "by.csv", plot=False, by="sensor_agents")
     bad = tmp_path / "bad.search.toml"
     bad.write_text(
         both.read_text().replace("batch = 8", "batch = 3").replace("budget = 8", "budget = 9")
     )
     with pytest.raises(SearchError, match="multiple of .run. seeds = 1 x 2 structures"):
         load_search(bad)
+
+
+def test_only_a_column_that_varies_within_a_point_is_mixed():
+    """A search's structure column takes several values per point (pooled by pareto); a
+    sweep's structure and gain columns take one value per point."""
+    from masctl.experiments.fronts import mixed_columns
+
+    search = {"run": np.arange(4.0), "point": np.array([0, 0, 1, 1]), "seed": np.zeros(4)}
+    search |= {"sensor_agents": np.array([3.0, 1, 3, 1]), "c1": np.array([5.0, 5, 9, 9])}
+    search |= {"mae_1": np.ones(4), "triggers_1": np.ones(4), "diverged": np.zeros(4)}
+    assert mixed_columns(search) == ("sensor_agents",)
+    sweep = dict(search, point=np.arange(4))
+    assert mixed_columns(sweep) == ()

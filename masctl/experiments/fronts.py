@@ -140,6 +140,24 @@ def pooled(table: dict[str, np.ndarray], across: Sequence[str]) -> dict[str, np.
     return out
 
 
+def mixed_columns(table: dict[str, np.ndarray]) -> tuple[str, ...]:
+    """The swept columns that take several values within one point: a search file's
+    ``[structure]`` runs every point on every structure, so a point has no one value of them
+    and its runs are pooled over them (as ``--across`` does). A sweep's structure points are
+    points of their own: none of its columns is mixed."""
+    n_agents = n_agents_of(table)
+    skip = {"run", "point", "seed", "diverged", *metric_columns(n_agents)}
+    point = np.asarray(table["point"])
+    out = []
+    for name, col in table.items():
+        if name in skip:
+            continue
+        pairs = {(p, str(v)) for p, v in zip(point.tolist(), np.asarray(col).tolist())}
+        if len(pairs) > len(set(point.tolist())):
+            out.append(name)
+    return tuple(out)
+
+
 def across_columns(
     across: str | Sequence[str], by: str | None, color_by: str | None
 ) -> tuple[str, ...]:
@@ -315,10 +333,20 @@ def run_pareto(
     unverified = check_table(out_dir)
     table = load_results(out_dir / names.RESULTS)
     check_numbers(out_dir / names.RESULTS, table)
+    mixed = tuple(name for name in mixed_columns(table) if name not in across)
+    for flag, name in (("--by", by), ("--color-by", color_by if plot else None)):
+        if name is not None and name in mixed:
+            raise ValueError(
+                f"{flag} {name}: every point of this search ran on every {name} of its "
+                f"[structure], so a point has no one value of it; allowed: a column that is "
+                f"not in [structure] (its runs are pooled over {name})"
+            )
+    across = across + mixed  # a search across structures: a point's runs pooled over them
     if across:
         table = pooled(table, across)
     points = aggregate(table, agent, x, y, worst_case)
-    notes = [
+    notes = [f"pooled over {', '.join(mixed)}: every point ran on each"] if mixed else []
+    notes += [
         f"{points.dropped_runs} diverged run(s) dropped"
         + (f" ({points.dropped_points} point(s) lost)" if points.dropped_points else "")
     ] + ([unverified] if unverified else [])
