@@ -306,12 +306,7 @@ def params_from_args(scenario: Scenario, args: argparse.Namespace) -> dict:
 def target_gains_of(scenarios: Sequence[Scenario], force: bool) -> str:
     """`target_gains` of every scenario (refused on the first outside the band, unless
     ``force``), as one range."""
-    from masctl.model.topology import switching_tables, target_gain_range
-
-    ranges = []
-    for scenario in scenarios:
-        target_gains(scenario, force)
-        ranges.append(target_gain_range(switching_tables(scenario.topology)))
+    ranges = [_target_range(scenario, force) for scenario in scenarios]
     low, high = min(r[0] for r in ranges), max(r[1] for r in ranges)
     return f"|kappa_i| {low:.3g} .. {high:.3g}"
 
@@ -320,6 +315,12 @@ def target_gains(scenario: Scenario, force: bool) -> str:
     """The range of the scenario's target gains ``|κ_i|`` as text (every command that runs a
     scenario states it); outside `masctl.model.topology.TARGET_GAIN_BAND` a `ScenarioError` naming
     the first agents, unless ``force``, which warns on stderr instead."""
+    return target_gains_of([scenario], force)
+
+
+def _target_range(scenario: Scenario, force: bool) -> tuple[float, float]:
+    """The scenario's ``(min, max)`` of ``|κ_i|``, checked against the band as `target_gains`
+    says."""
     import sys
 
     from masctl.model.scenario import ScenarioError
@@ -332,10 +333,9 @@ def target_gains(scenario: Scenario, force: bool) -> str:
 
     tables = switching_tables(scenario.topology)
     low, high = target_gain_range(tables)
-    text = f"|kappa_i| {low:.3g} .. {high:.3g}"
     outside = target_gains_outside(tables)
     if not outside:
-        return text
+        return low, high
     shown = listed(
         (
             f"agent {i + 1} kappa = {kappa:.3g}"
@@ -355,4 +355,4 @@ def target_gains(scenario: Scenario, force: bool) -> str:
             f"for a generated network), or --force to run it anyway"
         )
     print(f"masctl: warning: {problem}", file=sys.stderr)
-    return text
+    return low, high

@@ -66,3 +66,14 @@ def simulate_points(
     index, seed = layout(n_points, seeds)
     batched = {k: np.asarray(v)[index] for k, v in points.items()}
     return simulate_runs(scenario, batched, seed, params=params, x64=x64, devices=devices)
+
+
+def point_major(parts: Sequence[np.ndarray], n_points: int) -> np.ndarray:
+    """Runs of several batches of the same points (one per structure or network), each
+    point-major over its seeds: every point's runs of every batch together, point-major (the
+    one batch itself when there is one)."""
+    if len(parts) == 1:
+        return np.asarray(parts[0])
+    shaped = [np.asarray(p).reshape(n_points, -1, *np.shape(p)[1:]) for p in parts]
+    joined = np.concatenate(shaped, axis=1)
+    return joined.reshape(-1, *joined.shape[2:])

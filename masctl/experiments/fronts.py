@@ -26,9 +26,9 @@ from masctl.files.results import (
     front_view,
     load_results,
     metric_column,
-    metric_columns,
     n_agents_of,
     read_front,
+    swept_columns,
 )
 from masctl.files.results import write_front as _write_front_table
 from masctl.files.store import names
@@ -101,8 +101,7 @@ def aggregate(
             ay = np.bincount(inverse[good], weights=ys[good], minlength=len(ids)) / n_good
     first = np.zeros(len(ids), dtype=np.int64)
     first[inverse[::-1]] = np.arange(len(point))[::-1]  # first row of each point
-    skip = {"run", "point", "seed", "diverged", *metric_columns(n_agents)}
-    columns = {name: col[first][keep] for name, col in table.items() if name not in skip}
+    columns = {name: table[name][first][keep] for name in swept_columns(table)}
     return Points(
         ids[keep],
         ax[keep],
@@ -120,9 +119,7 @@ def pooled(table: dict[str, np.ndarray], across: Sequence[str]) -> dict[str, np.
     go, and each run's ``point`` becomes the first point of its setting of the remaining swept
     columns (so that `aggregate` takes the mean, or the worst case, over seeds and the pooled
     values). A name that is not a swept column is a `ValueError` listing them."""
-    n_agents = n_agents_of(table)
-    skip = {"run", "point", "seed", "diverged", *metric_columns(n_agents)}
-    swept = [name for name in table if name not in skip]
+    swept = swept_columns(table)
     for name in across:
         if name not in swept:
             raise ValueError(
@@ -145,14 +142,10 @@ def mixed_columns(table: dict[str, np.ndarray]) -> tuple[str, ...]:
     ``[structure]`` runs every point on every structure, so a point has no one value of them
     and its runs are pooled over them (as ``--across`` does). A sweep's structure points are
     points of their own: none of its columns is mixed."""
-    n_agents = n_agents_of(table)
-    skip = {"run", "point", "seed", "diverged", *metric_columns(n_agents)}
     point = np.asarray(table["point"])
     out = []
-    for name, col in table.items():
-        if name in skip:
-            continue
-        pairs = {(p, str(v)) for p, v in zip(point.tolist(), np.asarray(col).tolist())}
+    for name in swept_columns(table):
+        pairs = {(p, str(v)) for p, v in zip(point.tolist(), np.asarray(table[name]).tolist())}
         if len(pairs) > len(set(point.tolist())):
             out.append(name)
     return tuple(out)

@@ -191,6 +191,13 @@ def table_from_rows(head: Sequence[str], rows: Sequence[Sequence[str]]) -> dict[
     return table
 
 
+def swept_columns(table: Mapping[str, Any]) -> list[str]:
+    """The columns of a results table besides the run's ids, its metrics and ``diverged``: what
+    was swept (and a search's ``generation``), in table order."""
+    skip = {"run", "point", "seed", "diverged", *metric_columns(n_agents_of(table))}
+    return [name for name in table if name not in skip]
+
+
 def n_agents_of(table: Mapping[str, Any]) -> int:
     """How many agents a results table has (its ``mae_i`` columns)."""
     return sum(1 for i in range(1, len(table) + 1) if metric_column("mae", i) in table)

@@ -144,7 +144,7 @@ def evaluate(
     """Simulate a generation's points on every seed in one `simulate_batch` call (or spread
     over the workers of a Dask ``pool``, `masctl.experiments.sweep.dask_pool.points_on`); its
     rows."""
-    from masctl.engine.points import layout, simulate_points
+    from masctl.engine.points import layout, point_major, simulate_points
 
     sweep, seeds = spec.sweep, spec.sweep.seeds
     first = generation * spec.points_per_generation
@@ -173,22 +173,12 @@ def evaluate(
     index, seed = layout(len(values) * S, seed_list)  # point-major, then structure, then seed
     point, structure = first + index // S, index % S
     run = (point * S + structure) * seeds + np.tile(np.arange(seeds), len(values) * S)
-    metrics = {name: _point_major([m[name] for m in parts], len(values)) for name in parts[0]}
+    metrics = {name: point_major([m[name] for m in parts], len(values)) for name in parts[0]}
     columns = {k: np.repeat(v, seeds * S) for k, v in design.columns.items()}
     if sweep.structure:
         columns = {**column_values(sweep.structure, structure), **columns}
     rows = result_rows(run, point, seed, sweep.columns(), columns, metrics, sweep.scenario.n_agents)
     return [row[:3] + [str(generation)] + row[3:] for row in rows]
-
-
-def _point_major(parts: list[np.ndarray], n_points: int) -> np.ndarray:
-    """One structure's runs per part (point-major over the seeds): every point's runs on every
-    structure together, point-major (the one part itself without structures)."""
-    if len(parts) == 1:
-        return np.asarray(parts[0])
-    shaped = [np.asarray(p).reshape(n_points, -1, *np.shape(p)[1:]) for p in parts]
-    joined = np.concatenate(shaped, axis=1)
-    return joined.reshape(-1, *joined.shape[2:])
 
 
 def with_budget(

@@ -19,7 +19,14 @@ from masctl import mechanisms
 from masctl.base.config import Checker, ConfigError, parse_toml, read_toml
 from masctl.engine.limits import MAX_AXIS_VALUES, MAX_RUNS
 from masctl.experiments.sweep.sobol import MAX_DIMENSIONS, SOBOL_POINTS
-from masctl.experiments.sweep.spec import CATEGORICAL, Axis, RandomAxis, SweepError, SweepSpec
+from masctl.experiments.sweep.spec import (
+    CATEGORICAL,
+    Axis,
+    RandomAxis,
+    SweepError,
+    SweepSpec,
+    with_fixed,
+)
 from masctl.experiments.sweep.structure import StructureAxis, StructureReader, check_scenarios
 from masctl.mechanisms import check_timing
 from masctl.model.scenario import ScenarioError
@@ -97,14 +104,8 @@ class SweepParser(Checker):
         for name, value in self.table(doc, "parameters").items():
             key = f"[parameters] {name}"
             base_name, agent = self.param_name(key, name)
-            checked = self.check(key, base_name, value, agent)
-            fixed.append((base_name, agent, checked))
-            if agent is None:
-                base[base_name] = checked
-            else:
-                vector = np.array(np.broadcast_to(base[base_name], (self.M,)), np.float64)
-                vector[agent - 1] = checked
-                base[base_name] = vector
+            fixed.append((base_name, agent, self.check(key, base_name, value, agent)))
+        base = with_fixed(base, fixed, self.M)
         grid = tuple(
             self.grid_axis(f"[grid] {key}", key, value)
             for key, value in self.table(doc, "grid").items()

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import hashlib
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, ClassVar
 
@@ -219,15 +220,8 @@ class SweepSpec:
         bounds from its faults) with the file's ``[parameters]`` on top."""
         if not self.structure:
             return self.base_params
-        base = self.scenario_of(s).default_params()
-        for name, agent, value in self.fixed:
-            if agent is None:
-                base[name] = value
-            else:
-                vector = np.array(np.broadcast_to(base[name], (self.scenario.n_agents,)), float)
-                vector[agent - 1] = value
-                base[name] = vector
-        return base
+        defaults = self.scenario_of(s).default_params()
+        return with_fixed(defaults, self.fixed, self.scenario.n_agents)
 
     def design_values(self, values: np.ndarray) -> Design:
         """The design of explicit values of the random axes, ``(P, n_random_axes)`` in axis
@@ -241,3 +235,17 @@ class SweepSpec:
         """Run ids ``start .. stop-1`` with their point ids and seeds."""
         run = np.arange(start, stop, dtype=np.int64)
         return run, run // self.seeds, self.base_seed + run % self.seeds
+
+
+def with_fixed(base: dict, fixed: Sequence[tuple[str, int | None, Any]], n_agents: int) -> dict:
+    """``base`` (a parameter dict) with the file's ``[parameters]`` entries ``(name, agent or
+    None, value)`` written in, in order: a whole value, or one agent's (1-based) in the
+    ``n_agents`` vector."""
+    for name, agent, value in fixed:
+        if agent is None:
+            base[name] = value
+        else:
+            vector = np.array(np.broadcast_to(base[name], (n_agents,)), np.float64)
+            vector[agent - 1] = value
+            base[name] = vector
+    return base

@@ -36,7 +36,7 @@ def evaluate(
     per held-out network, through ``simulate``: `masctl.engine.points.simulate_points` by
     default); per agent the mean and standard deviation over the seeds (and networks) that did
     not diverge."""
-    from masctl.engine.points import simulate_points
+    from masctl.engine.points import point_major, simulate_points
 
     given = {name: np.asarray([float(pt[name]) for pt in points]) for name in spec.names}
     parts = [
@@ -47,7 +47,7 @@ def evaluate(
     ]
     E, K = len(spec.eval_seeds) * len(parts), len(points)
     # point-major over the networks, then the seeds: point i's runs are rows i*E .. (i+1)*E - 1
-    metrics = {name: _by_point([p[name] for p in parts], K) for name in parts[0]}
+    metrics = {name: point_major([p[name] for p in parts], K) for name in parts[0]}
     summaries = []
     for i in range(len(points)):
         rows = slice(i * E, (i + 1) * E)
@@ -66,16 +66,6 @@ def evaluate(
                 }
         summaries.append(summary)
     return summaries
-
-
-def _by_point(parts: Sequence[np.ndarray], K: int) -> np.ndarray:
-    """One network's runs per part (``(K * S, ...)``, point-major): every point's runs of every
-    network together, point-major (the one part itself without networks)."""
-    if len(parts) == 1:
-        return np.asarray(parts[0])
-    shaped = [np.asarray(p).reshape(K, -1, *np.shape(p)[1:]) for p in parts]
-    joined = np.concatenate(shaped, axis=1)
-    return joined.reshape(-1, *joined.shape[2:])
 
 
 def point_of(spec: TuneSpec, summary: dict) -> tuple[float, float]:
