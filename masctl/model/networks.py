@@ -203,6 +203,9 @@ def summary(modes: Sequence[TopologyMode]) -> list[dict]:
     return out
 
 
+#: The generators that draw at random, from a ``seed`` (the others take none).
+RANDOM_KINDS = ("tree", "digraph")
+
 #: The generators by kind (the ``generate`` key of a scenario file's mode).
 KINDS: Registry = Registry(
     "generate", [(f.__name__, f) for f in (ring, chain, star, tree, digraph)]

@@ -701,7 +701,7 @@ class _Reader(Checker):
         kind = self.choice(f"{where}.generate", mode["generate"], networks.KINDS)
         if "leader_edges" in mode:
             self.fail(f"{where}.leader_edges", "a generated mode places the leader itself")
-        random = kind in ("tree", "digraph")
+        random = kind in networks.RANDOM_KINDS
         for key, allowed in (("seed", random), ("extra_edges", kind == "digraph")):
             if key in mode and not allowed:
                 self.fail(f"{where}.{key}", f"not a parameter of generate = {kind!r}")

@@ -46,6 +46,7 @@ from typing import Any
 import numpy as np
 
 from masctl.base.config import Checker, ConfigError, listed, shown_value
+from masctl.model import networks
 from masctl.model.edgelist import file_edges
 from masctl.model.scenario import Scenario, ScenarioError
 from masctl.model.topology import MAGNITUDE_LIMIT, TopologyError, TopologyMode
@@ -66,8 +67,6 @@ MAX_VALUES = 100_000
 #: ``samples``).
 GENERATOR_KEYS = ("generate", "samples", "seed", "camps", "weight", "extra_edges")
 INITIAL_KEYS = ("low", "high", "samples", "seed")
-#: The generators that draw at random: sample ``j`` of one is drawn with ``seed + j``.
-RANDOM_KINDS = ("tree", "digraph")
 #: Drawn values (generated networks, initial states) checked before any run: the first ones
 #: (a generator's recipe is checked by them; a draw is valid by construction).
 CHECKED_DRAWS = 100
@@ -87,7 +86,7 @@ class Generated:
         from masctl.model.scenario_file import generated_mode
 
         table = dict(self.table)
-        if table["generate"] in RANDOM_KINDS:
+        if table["generate"] in networks.RANDOM_KINDS:
             table["seed"] = self.seed + j
         return generated_mode(table, self.agents, source, "[structure] network")
 
@@ -233,8 +232,8 @@ class StructureReader(Checker):
             count = len(self.modes_of(out)) - 1
             given = len(starts.values[0])  # type: ignore[index]
             if count == 0:
-                networks = any(a.key == "network" for a in out)
-                what = "the networks have" if networks else "the scenario has"
+                replaced = any(a.key == "network" for a in out)
+                what = "the networks have" if replaced else "the scenario has"
                 self.fail("[structure] mode_start", f"{what} one mode; nothing switches")
             if given != count:
                 self.fail(
@@ -322,14 +321,14 @@ class StructureReader(Checker):
             self.fail(f"{where}.generate", 'missing; e.g. generate = "tree"')
         samples = self.integer(f"{where}.samples", table.get("samples", 1), 1, MAX_VALUES)
         seed = self.integer(f"{where}.seed", table.get("seed", 0), 0, 2**32 - MAX_VALUES)
-        if table["generate"] not in RANDOM_KINDS and samples > 1:
+        if table["generate"] not in networks.RANDOM_KINDS and samples > 1:
             self.fail(
                 f"{where}.samples",
                 f"{samples}: generate = {shown_value(table['generate'])} draws nothing at random; "
                 f"allowed: samples = 1 (samples of tree and digraph differ by their seed)",
             )
         recipe = {k: v for k, v in table.items() if k not in ("samples",)}
-        if table["generate"] in RANDOM_KINDS:  # the others take no seed (a scenario file's rule)
+        if table["generate"] in networks.RANDOM_KINDS:  # the others take no seed
             recipe["seed"] = seed
         items = tuple(sorted(recipe.items(), key=lambda kv: kv[0]))
         generated = Generated(items, samples, seed, self.M)
