@@ -152,7 +152,7 @@ def evaluate(
     seed_list = sweep.base_seed + np.arange(seeds)
     parts = []
     for s in range(sweep.n_structures):  # one batch per structure (one without [structure])
-        scenario, params = sweep.scenario_of(s), sweep.params_of(s)
+        scenario, params = sweep.setting(s)
         if pool is None:
             metrics = simulate_points(
                 scenario, design.batched, seed_list, params=params, x64=x64, devices=devices

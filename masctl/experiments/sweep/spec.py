@@ -218,10 +218,15 @@ class SweepSpec:
     def params_of(self, s: int) -> dict:
         """The fixed parameters of structure point ``s``: its scenario's defaults (known
         bounds from its faults) with the file's ``[parameters]`` on top."""
+        return self.setting(s)[1]
+
+    def setting(self, s: int) -> tuple[Scenario, dict]:
+        """Structure point ``s``'s scenario and fixed parameters (`scenario_of`, `params_of`),
+        the scenario built once."""
         if not self.structure:
-            return self.base_params
-        defaults = self.scenario_of(s).default_params()
-        return with_fixed(defaults, self.fixed, self.scenario.n_agents)
+            return self.scenario, self.base_params
+        scenario = self.scenario_of(s)
+        return scenario, with_fixed(scenario.default_params(), self.fixed, scenario.n_agents)
 
     def design_values(self, values: np.ndarray) -> Design:
         """The design of explicit values of the random axes, ``(P, n_random_axes)`` in axis

@@ -419,9 +419,31 @@ class StructureReader(Checker):
             self.fail(where, f"{sorted(counts)} start times; allowed: one count (modes 2..K)")
         return StructureAxis(key, self.distinct(where, values))
 
+    def state_rows(self, at: str, entry: Any) -> tuple:
+        """One listed initial state: ``[x1, .., xn]`` for every agent, or one such row per agent."""
+        M, n = self.M, self.scenario.n_states
+        rows = (
+            [entry] * M
+            if isinstance(entry, list) and entry and not isinstance(entry[0], list)
+            else entry
+        )
+        if not isinstance(rows, list) or len(rows) != M:
+            self.fail(
+                at, f"{shown_value(entry)}; allowed: {n} numbers, or {M} rows of {n} (per agent)"
+            )
+        out = []
+        for i, row in enumerate(rows):
+            if not isinstance(row, list) or len(row) != n:
+                self.fail(f"{at}[{i + 1}]", f"{shown_value(row)}; allowed: {n} numbers")
+            numbers = tuple(self.number(f"{at}[{i + 1}]", v) for v in row)
+            if any(abs(v) > MAGNITUDE_LIMIT for v in numbers):
+                self.fail(f"{at}[{i + 1}]", f"allowed: numbers of magnitude <= {MAGNITUDE_LIMIT:g}")
+            out.append(numbers)
+        return tuple(out)
+
     def listed_states(self, where: str, entries: list) -> list:
         return [
-            _state_rows(self, f"{where}[{k + 1}]", entry)
+            self.state_rows(f"{where}[{k + 1}]", entry)
             for k, entry in enumerate(self._list(where, entries, "a non-empty list of states"))
         ]
 
@@ -457,29 +479,6 @@ class StructureReader(Checker):
         samples = self.integer(f"{where}.samples", box["samples"], 1, MAX_VALUES)
         seed = self.integer(f"{where}.seed", box.get("seed", 0), 0)
         return StructureAxis(key, InitialBox(bounds[0], bounds[1], samples, seed, self.M))
-
-
-def _state_rows(reader: StructureReader, at: str, entry: Any) -> tuple:
-    """One listed initial state: ``[x1, .., xn]`` for every agent, or one such row per agent."""
-    M, n = reader.M, reader.scenario.n_states
-    rows = (
-        [entry] * M
-        if isinstance(entry, list) and entry and not isinstance(entry[0], list)
-        else entry
-    )
-    if not isinstance(rows, list) or len(rows) != M:
-        reader.fail(
-            at, f"{shown_value(entry)}; allowed: {n} numbers, or {M} rows of {n} (per agent)"
-        )
-    out = []
-    for i, row in enumerate(rows):
-        if not isinstance(row, list) or len(row) != n:
-            reader.fail(f"{at}[{i + 1}]", f"{shown_value(row)}; allowed: {n} numbers")
-        numbers = tuple(reader.number(f"{at}[{i + 1}]", v) for v in row)
-        if any(abs(v) > MAGNITUDE_LIMIT for v in numbers):
-            reader.fail(f"{at}[{i + 1}]", f"allowed: numbers of magnitude <= {MAGNITUDE_LIMIT:g}")
-        out.append(numbers)
-    return tuple(out)
 
 
 def check_scenarios(
@@ -529,15 +528,9 @@ def chunk_calls(spec, point: np.ndarray, seed: np.ndarray, batched: Mapping) -> 
     calls = []
     for s in dict.fromkeys(which.tolist()):
         rows = np.flatnonzero(which == s)
-        calls.append(
-            Call(
-                rows,
-                spec.scenario_of(s),
-                {k: np.asarray(v)[rows] for k, v in batched.items()},
-                seed[rows],
-                spec.params_of(s),
-            )
-        )
+        scenario, params = spec.setting(s)
+        swept = {k: np.asarray(v)[rows] for k, v in batched.items()}
+        calls.append(Call(rows, scenario, swept, seed[rows], params))
     return calls
 
 
