@@ -21,6 +21,7 @@ import pytest
 distributed = pytest.importorskip("distributed")
 import cloudpickle  # noqa: E402
 from distributed.diagnostics.plugin import WorkerPlugin  # noqa: E402
+from test_sweep import TINY  # noqa: E402
 
 from masctl.cli import main  # noqa: E402
 from masctl.experiments.search import run_search  # noqa: E402
@@ -29,19 +30,8 @@ from masctl.experiments.sweep.dask_pool import DaskError, TaskFailed, connect, p
 
 cloudpickle.register_pickle_by_value(sys.modules[__name__])  # the test plug-ins below
 
-#: 6 points x 2 seeds of 20 Euler steps (tests/test_sweep.py's tiny sweep).
-SWEEP = """\
-[scenario]
-horizon = 0.02
-integrator = "euler"
-
-[grid]
-trigger = { values = ["FT", "RT", "ST"] }
-observer = { values = [true, false] }
-
-[run]
-seeds = 2
-"""
+#: 6 points x 2 seeds of 20 Euler steps: tests/test_sweep.py's tiny sweep.
+SWEEP = TINY
 
 #: 3 generations of 32 points x 2 seeds, on the sweep's scenario (one compiled shape).
 SEARCH = """\
