@@ -243,6 +243,17 @@ def test_pareto_across_a_structure_column_pools_its_runs(tmp_path):
         ('network = { generate = "tree" }\nmode_start = [0.05]', "the networks have one mode"),
         ('network = ["a\\u0000.toml"]', "network[1]: 'a\\x00.toml': not a usable path"),
         ("network = [{ agents = 4, modes = 3 }]", "network[1] [initial]"),
+        ("sensor_onset = [[0.02, inf]]", "2 onsets; allowed: one number or 4"),
+        ("sensor_onset = [[inf, inf, inf, inf]]", "at least one agent"),
+        ("sensor_agents = [1]\nsensor_onset = [[0.02, inf, 0.03, inf]]", "drop sensor_agents"),
+        ("sensor_onset = [[0.02, inf, 0.5, inf]]", "inf for a healthy agent"),
+        ("sensor_onset = [[0.02, -1.0, 0.03, inf]]", "sensor_onset[1]"),
+        ("initial = [[0.1]]", "initial[1][1]"),
+        ("initial = [[[0.1, 0.1]]]", "or 4 rows of 2"),
+        ("initial = [[0.1, nan]]", "initial[1]"),
+        ("initial = [[0.1, 1e9]]", "magnitude"),
+        ("initial = [[0.1, 0.2], [0.1, 0.2]]", "the same value"),
+        ("initial = []", "non-empty"),
     ],
 )
 def test_a_bad_structure_axis_is_refused_naming_it(structure, message):
@@ -460,28 +471,6 @@ initial = [[0.1, 0.2], [[0.1, 0.1], [0.2, 0.2], [0.3, 0.3], [0.4, 0.4]]]
     vector = "0.02+inf+0.08+inf"
     assert list(columns["sensor_onset"]) == [0.05, 0.05, vector, vector]
     np.testing.assert_array_equal(columns["initial"], [0, 1, 0, 1])
-
-
-@pytest.mark.parametrize(
-    ("structure", "message"),
-    [
-        ("sensor_onset = [[0.02, inf]]", "2 onsets; allowed: one number or 4"),
-        ("sensor_onset = [[inf, inf, inf, inf]]", "at least one agent"),
-        ("sensor_agents = [1]\nsensor_onset = [[0.02, inf, 0.03, inf]]", "drop sensor_agents"),
-        ("sensor_onset = [[0.02, inf, 0.5, inf]]", "inf for a healthy agent"),
-        ("sensor_onset = [[0.02, -1.0, 0.03, inf]]", "sensor_onset[1]"),
-        ("initial = [[0.1]]", "initial[1][1]"),
-        ("initial = [[[0.1, 0.1]]]", "or 4 rows of 2"),
-        ("initial = [[0.1, nan]]", "initial[1]"),
-        ("initial = [[0.1, 1e9]]", "magnitude"),
-        ("initial = [[0.1, 0.2], [0.1, 0.2]]", "the same value"),
-        ("initial = []", "non-empty"),
-    ],
-)
-def test_bad_per_agent_onsets_and_listed_states_are_refused(structure, message):
-    with pytest.raises(SweepError) as info:
-        spec_of(f"[structure]\n{structure}\n")
-    assert message in str(info.value)
 
 
 def test_only_a_column_that_varies_within_a_point_is_mixed():
